@@ -1,0 +1,1 @@
+"""Experiments: one spec per paper result, the 5×50 protocol, reports and figures."""
