@@ -1,0 +1,224 @@
+"""The interaction control layer: one policy step = 25 control ticks of 5 ms (paper §3.1, §4.3).
+
+Each tick: take the held F/T sample, run the PI force law, add the tick's share of the policy's
+increment to the nominal pose (Eq. 1, or the Eq. 21 ramp), turn the nominal pose plus the
+compliant displacement into joint targets (IK), and let the physics run 5 ms. The sensor is
+latched at its own 300 Hz schedule inside that interval. The step returns the tick-level log.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from peg_in_hole.control.force import ForceControlConfig, PIForceController
+from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
+from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig, latch_schedule
+from peg_in_hole.sim import names
+
+Array = NDArray[np.float64]
+
+_BAD_STATE = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Rates, interpolation and safety limits of the control layer."""
+
+    ticks_per_step: int = 25
+    """Control ticks per policy step N (8 Hz policy, 200 Hz control; Eq. 1 e = 1/N)."""
+    tick_s: float = 0.005
+    """Control tick, s."""
+    ramp: bool = False
+    """Spread actions with the linear ramp of Eq. 21 instead of equal shares (Eq. 1)."""
+    max_force_n: float = 150.0
+    """Safety limit on |F|, N; above it the step is cut short and flagged."""
+    max_torque_nm: float = 3.0
+    """Safety limit on |M|, N·m."""
+    force: ForceControlConfig = field(default_factory=ForceControlConfig)
+    """The PI force law."""
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    """The F/T sensor model."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if not isinstance(self.ticks_per_step, int) or self.ticks_per_step < 1:
+            raise ValueError(f"control.ticks_per_step must be an integer >= 1, got {self.ticks_per_step!r}")
+        for name in ("tick_s", "max_force_n", "max_torque_nm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"control.{name} must be a finite number > 0, got {value!r}")
+        self.force.validate()
+        self.sensor.validate()
+
+
+@dataclass
+class StepLog:
+    """What one policy step did, tick by tick (row j is the state at the end of tick j)."""
+
+    time_s: Array
+    """Simulated time, s (n,)."""
+    tcp_pos: Array
+    """Peg tip position, world, m (n, 3)."""
+    tcp_rotvec: Array
+    """Peg orientation relative to the reference (tool-down) orientation, world, rad (n, 3)."""
+    wrench: Array
+    """Held F/T reading used by the force law: N, N·m, world axes (n, 6)."""
+    compliance: Array
+    """Compliant displacement P_s of the force law: m, rad (n, 6)."""
+    safety_tripped: bool = False
+    """|F| or |M| passed its limit; the step stopped at that tick."""
+    unstable: bool = False
+    """The physics diverged (MuJoCo reset the state or it went non-finite)."""
+
+    @property
+    def ticks(self) -> int:
+        """Ticks actually run."""
+        return int(self.time_s.shape[0])
+
+
+class ComplianceController:
+    """Runs the control layer on a MuJoCo model and data it does not own."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        config: ControlConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        config = ControlConfig() if config is None else config
+        config.validate()
+        self.model, self.data, self.config = model, data, config
+        self.kinematics = ArmKinematics(model)
+        self.ik = ResolvedRateIK(self.kinematics)
+        self.force = PIForceController(config.force)
+        self.sensor = ForceTorqueSensor(model, config.sensor, seed=seed)
+        steps = config.tick_s / model.opt.timestep
+        if abs(steps - round(steps)) > 1e-9:
+            raise ValueError(
+                f"control.tick_s ({config.tick_s}) must be a whole number of physics steps "
+                f"({model.opt.timestep} s)"
+            )
+        self._steps_per_tick = round(steps)
+        period = Fraction(config.tick_s * config.sensor.rate_hz).limit_denominator(1000).denominator
+        self._latch = latch_schedule(config.sensor.rate_hz, config.tick_s, model.opt.timestep, period)
+        self._site = model.site(names.PEG_TIP_SITE).id
+        self._act = np.array([model.actuator(j).id for j in names.JOINTS])
+        self._qadr = self.kinematics.qadr
+        self._tick = 0
+        self.reference_quat = np.array([0.0, 1.0, 0.0, 0.0])  # tool down: world turned π about x
+        self._reference_mat = np.zeros(9)
+        mujoco.mju_quat2Mat(self._reference_mat, self.reference_quat)
+        self._reference_mat = self._reference_mat.reshape(3, 3)
+        self.nominal = np.zeros(6)  # policy's target: tip position m, rotation vector rad (world)
+        self._prev_action = np.zeros(6)
+        self._f2 = config.max_force_n**2
+        self._m2 = config.max_torque_nm**2
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, q: Array, target_pos: Array, target_rotvec: Array | None = None) -> None:
+        """Put the arm at joint angles ``q`` (at rest) and aim the controller at the target."""
+        d = self.data
+        d.qpos[self._qadr] = q
+        d.qvel[:] = 0.0
+        d.ctrl[self._act] = q
+        mujoco.mj_forward(self.model, d)
+        self.nominal[:3] = target_pos
+        self.nominal[3:] = 0.0 if target_rotvec is None else target_rotvec
+        self.force.reset()
+        self.ik.reset(q)
+        self._prev_action[:] = 0.0
+        self._tick = 0
+        self._warnings = self._warning_count()
+        self.sensor.read(d)
+
+    def target_quat(self, rotvec: Array) -> Array:
+        """Orientation quaternion of a rotation vector relative to the reference."""
+        out = np.zeros(4)
+        mujoco.mju_mulQuat(out, quat_from_rotvec(rotvec), self.reference_quat)
+        return out
+
+    def tcp_pose(self) -> tuple[Array, Array]:
+        """Current tip position (3,) m and rotation vector (3,) rad, world, from the data."""
+        mujoco.mj_kinematics(self.model, self.data)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._site])
+        return self.data.site_xpos[self._site].copy(), rotvec_between(quat, self.reference_quat)
+
+    def _warning_count(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in _BAD_STATE)
+
+    # ------------------------------------------------------------------ step
+    def step(self, action: Array) -> StepLog:
+        """Spread the pose increment ``action`` (6,: m, rad, world) over one policy step."""
+        cfg, m, d = self.config, self.model, self.data
+        n = cfg.ticks_per_step
+        if cfg.ramp:
+            # Eq. 21: the tick's action ramps from the previous action to this one.
+            frac = np.arange(1, n + 1)[:, None] / n
+            shares = (self._prev_action + frac * (action - self._prev_action)) / n
+        else:
+            shares = np.broadcast_to(action / n, (n, 6))
+        self._prev_action = np.array(action, dtype=np.float64)
+        time_s = np.empty(n)
+        tcp = np.empty((n, 3))
+        mats = np.empty((n, 9))
+        wrench_log = np.empty((n, 6))
+        comp_log = np.empty((n, 6))
+        # Correct the commanded joints onto the current target once per policy step.
+        target = self.nominal + self.force.output
+        self.ik.correct(target[:3], self.target_quat(target[3:]))
+        ctrl, xpos, xmat = d.ctrl, d.site_xpos, d.site_xmat
+        act, site, spt = self._act, self._site, self._steps_per_tick
+        sensor, force, ik = self.sensor, self.force, self.ik
+        tripped = False
+        ran = n
+        for j in range(n):
+            change = force.update(sensor.wrench)  # the sample held at this tick
+            self.nominal += shares[j]
+            ctrl[act] = ik.increment(shares[j] + change)
+            first = self._latch[self._tick % len(self._latch)]
+            mujoco.mj_step(m, d, first)
+            wrench = sensor.read(d)  # the sample the next tick will hold
+            if first < spt:
+                mujoco.mj_step(m, d, spt - first)
+            self._tick += 1
+            time_s[j] = d.time
+            tcp[j] = xpos[site]
+            mats[j] = xmat[site]
+            wrench_log[j] = wrench
+            comp_log[j] = force.output
+            f, mo = wrench[:3], wrench[3:]
+            if f @ f > self._f2 or mo @ mo > self._m2:
+                tripped, ran = True, j + 1
+                break
+        unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
+        rot = rotvecs_from_mats(mats[:ran].reshape(-1, 3, 3), self._reference_mat)
+        return StepLog(
+            time_s[:ran], tcp[:ran], rot, wrench_log[:ran], comp_log[:ran], tripped, unstable
+        )
+
+
+def rotvecs_from_mats(mats: Array, reference: Array) -> Array:
+    """Rotation vectors (n, 3) of ``mats[i] @ reference.T``, world frame, rad."""
+    rel = mats @ reference.T
+    cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    vee = np.stack(
+        (rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0], rel[:, 1, 0] - rel[:, 0, 1]),
+        axis=1,
+    )
+    sin = np.sin(angle)
+    scale = np.where(sin > 1e-9, angle / (2.0 * np.where(sin > 1e-9, sin, 1.0)), 0.5)
+    out: Array = vee * scale[:, None]
+    return out
