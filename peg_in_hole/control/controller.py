@@ -52,7 +52,9 @@ class ControlConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if not isinstance(self.ticks_per_step, int) or self.ticks_per_step < 1:
-            raise ValueError(f"control.ticks_per_step must be an integer >= 1, got {self.ticks_per_step!r}")
+            raise ValueError(
+                f"control.ticks_per_step must be an integer >= 1, got {self.ticks_per_step!r}"
+            )
         for name in ("tick_s", "max_force_n", "max_torque_nm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -111,15 +113,17 @@ class ComplianceController:
             )
         self._steps_per_tick = round(steps)
         period = Fraction(config.tick_s * config.sensor.rate_hz).limit_denominator(1000).denominator
-        self._latch = latch_schedule(config.sensor.rate_hz, config.tick_s, model.opt.timestep, period)
+        self._latch = latch_schedule(
+            config.sensor.rate_hz, config.tick_s, model.opt.timestep, period
+        )
         self._site = model.site(names.PEG_TIP_SITE).id
         self._act = np.array([model.actuator(j).id for j in names.JOINTS])
         self._qadr = self.kinematics.qadr
         self._tick = 0
         self.reference_quat = np.array([0.0, 1.0, 0.0, 0.0])  # tool down: world turned π about x
-        self._reference_mat = np.zeros(9)
-        mujoco.mju_quat2Mat(self._reference_mat, self.reference_quat)
-        self._reference_mat = self._reference_mat.reshape(3, 3)
+        flat = np.zeros(9)
+        mujoco.mju_quat2Mat(flat, self.reference_quat)
+        self._reference_mat = flat.reshape(3, 3)
         self.nominal = np.zeros(6)  # policy's target: tip position m, rotation vector rad (world)
         self._prev_action = np.zeros(6)
         self._f2 = config.max_force_n**2

@@ -24,18 +24,35 @@ Vec6 = NDArray[np.float64]
 class ForceControlConfig:
     """Gains, set point and limits of the PI force law (paper Eq. 2, §4.3)."""
 
-    desired_wrench: tuple[float, float, float, float, float, float] = (0.0, 0.0, 25.0, 0.0, 0.0, 0.0)
+    desired_wrench: tuple[float, float, float, float, float, float] = (
+        0.0,
+        0.0,
+        25.0,
+        0.0,
+        0.0,
+        0.0,
+    )
     """Desired contact wrench (F_x, F_y, F_z N; M_x, M_y, M_z N·m), world axes, on the peg."""
     ki: tuple[float, float, float, float, float, float] = (2e-4, 2e-4, 4e-4, 0.02, 0.02, 0.02)
     """Integral gains K_i: m/(N·s) on forces, rad/(N·m·s) on torques."""
     rho: float = 0.002
     """K_p = ρ·K_i, s (paper §4.3)."""
     max_step: tuple[float, float, float, float, float, float] = (
-        5e-5, 5e-5, 2.5e-5, 5e-4, 5e-4, 5e-4
+        5e-5,
+        5e-5,
+        2.5e-5,
+        5e-4,
+        5e-4,
+        5e-4,
     )
     """Largest change of the compliant displacement in one tick: m, m, m, rad, rad, rad."""
     max_offset: tuple[float, float, float, float, float, float] = (
-        0.004, 0.004, 0.02, 0.05, 0.05, 0.05
+        0.004,
+        0.004,
+        0.02,
+        0.05,
+        0.05,
+        0.05,
     )
     """Largest compliant displacement from the policy's target: m, m, m, rad, rad, rad."""
     tick_s: float = 0.005

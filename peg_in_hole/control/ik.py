@@ -104,8 +104,8 @@ class ArmKinematics:
         """Damped least squares from ``q_seed`` to the target pose; joint limits respected."""
         q = np.array(q_seed, dtype=np.float64)
         err = self.pose_error(q, pos, quat)
-        it = 0
-        for it in range(1, max_iters + 1):
+        iterations = 0
+        for iterations in range(1, max_iters + 1):  # noqa: B007 (reported after the loop)
             jac = self.jacobian()
             lam = damping * damping
             dq = jac.T @ np.linalg.solve(jac @ jac.T + lam * np.eye(6), err)
@@ -114,7 +114,7 @@ class ArmKinematics:
             if np.linalg.norm(err[:3]) < tol_pos_m and np.linalg.norm(err[3:]) < tol_rot_rad:
                 break
         pe, re = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
-        return IKResult(q, pe, re, it, pe < tol_pos_m and re < tol_rot_rad)
+        return IKResult(q, pe, re, iterations, pe < tol_pos_m and re < tol_rot_rad)
 
 
 class ResolvedRateIK:
@@ -124,7 +124,7 @@ class ResolvedRateIK:
         self.kin = kinematics
         self._lam = damping * damping
         self.q = np.zeros(6)  # commanded joint angles, rad
-        self._map = np.eye(6)  # maps a world pose change (6,) to joint increments (6,)
+        self._map: Array = np.eye(6)  # maps a world pose change (6,) to joint increments (6,)
 
     def reset(self, q: Array) -> None:
         """Start from the commanded joint angles ``q``."""
@@ -134,7 +134,9 @@ class ResolvedRateIK:
         """One Newton step of the commanded joints toward the pose target; refactor the map."""
         err = self.kin.pose_error(self.q, pos, quat)
         jac = self.kin.jacobian()
-        self._map = np.linalg.solve(jac.T @ jac + self._lam * np.eye(6), jac.T)
+        self._map = np.asarray(
+            np.linalg.solve(jac.T @ jac + self._lam * np.eye(6), jac.T), dtype=np.float64
+        )
         self.q += self._map @ err
         return self.q
 

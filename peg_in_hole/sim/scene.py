@@ -139,9 +139,13 @@ class SceneConfig:
         if not isinstance(h.pieces, int) or h.pieces < 4:
             raise ValueError(f"hole.pieces must be an integer >= 4, got {h.pieces!r}")
         if c.material not in MATERIALS:
-            raise ValueError(f"contact.material must be one of {tuple(MATERIALS)}, got {c.material!r}")
+            raise ValueError(
+                f"contact.material must be one of {tuple(MATERIALS)}, got {c.material!r}"
+            )
         if c.cone not in ("pyramidal", "elliptic"):
-            raise ValueError(f"contact.cone must be one of ('pyramidal', 'elliptic'), got {c.cone!r}")
+            raise ValueError(
+                f"contact.cone must be one of ('pyramidal', 'elliptic'), got {c.cone!r}"
+            )
         if p.length_mm <= h.depth_mm * 0.5:
             raise ValueError("peg.length_mm must exceed half the hole depth")
 
@@ -205,9 +209,7 @@ def _arm(cfg: SceneConfig) -> tuple[str, str]:
     # Flange: DH frame 6, at the end of the last link.
     xml.append(
         f'<body name="flange" pos="0 0 {ur5e.DH_D[5]}" gravcomp="1">'
-        f'<site name="{names.FLANGE_SITE}" size="0.005"/>'
-        + _peg(cfg)
-        + "</body>"
+        f'<site name="{names.FLANGE_SITE}" size="0.005"/>' + _peg(cfg) + "</body>"
     )
     return "".join(xml), "</body>" * len(names.JOINTS)
 
@@ -286,7 +288,9 @@ def _cameras(cfg: SceneConfig) -> str:
     el = math.radians(c.elevation_deg)
     # Front looks along +x... both in the xoy plane 90° apart, each aimed at the mouth.
     for name, azimuth in zip(names.CAMERAS, (math.pi, -math.pi / 2), strict=True):
-        direction = np.array([math.cos(azimuth) * math.cos(el), math.sin(azimuth) * math.cos(el), math.sin(el)])
+        direction = np.array(
+            [math.cos(azimuth) * math.cos(el), math.sin(azimuth) * math.cos(el), math.sin(el)]
+        )
         pos = mouth + c.distance_m * direction
         forward = -direction
         right = np.cross(forward, [0.0, 0.0, 1.0])

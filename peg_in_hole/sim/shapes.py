@@ -16,7 +16,9 @@ SHAPES = ("cylinder", "square", "triangle")
 """Valid peg shapes."""
 
 
-def outline(shape: str, size: float, grow: float = 0.0, sides: int = 8) -> list[tuple[float, float]]:
+def outline(
+    shape: str, size: float, grow: float = 0.0, sides: int = 8
+) -> list[tuple[float, float]]:
     """Counter-clockwise vertices of a shape's cross-section grown outward by ``grow``.
 
     ``size`` is the diameter (cylinder) or the side length (square, triangle). The cylinder's
@@ -35,7 +37,10 @@ def outline(shape: str, size: float, grow: float = 0.0, sides: int = 8) -> list[
     # Cylinder and square: a face centred on +x; triangle: a vertex on +x.
     start = 0.0 if shape == "triangle" else math.pi / n
     return [
-        (radius * math.cos(start + 2 * math.pi * k / n), radius * math.sin(start + 2 * math.pi * k / n))
+        (
+            radius * math.cos(start + 2 * math.pi * k / n),
+            radius * math.sin(start + 2 * math.pi * k / n),
+        )
         for k in range(n)
     ]
 
@@ -96,7 +101,9 @@ def hole_pieces(
     return pieces
 
 
-def peg_prism_vertices(shape: str, size: float, length: float) -> tuple[tuple[float, float, float], ...]:
+def peg_prism_vertices(
+    shape: str, size: float, length: float
+) -> tuple[tuple[float, float, float], ...]:
     """Vertices of a prism peg from z = 0 (flange side) to z = ``length`` (tip)."""
     pts = outline(shape, size)
     return tuple((x, y, z) for z in (0.0, length) for x, y in pts)

@@ -1,0 +1,76 @@
+"""MuJoCo plumbing shared by the tasks: model, data, controller, seeding, rendering."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+from peg_in_hole.control import ComplianceController, ControlConfig
+from peg_in_hole.sim import SceneConfig, build_model, names
+
+HOME_SEED = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+"""Joint angles the homing IK starts from: elbow up, wrist down, facing the hole."""
+
+
+class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
+    """A Gymnasium env over one scene and the compliance controller; tasks add the MDP."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 8}  # noqa: RUF012 (gymnasium API)
+
+    def __init__(
+        self, scene: SceneConfig, control: ControlConfig, render_mode: str | None = None
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self.scene = scene
+        self.render_mode = render_mode
+        self.model = build_model(scene)
+        self.data = mujoco.MjData(self.model)
+        self.controller = ComplianceController(self.model, self.data, control)
+        self._mouth_site = self.model.site(names.HOLE_MOUTH_SITE).id
+        mujoco.mj_kinematics(self.model, self.data)
+        self.mouth = self.data.site_xpos[self._mouth_site].copy()  # world, m
+        self.hole_rot = self.data.site_xmat[self._mouth_site].reshape(3, 3).copy()  # hole → world
+        self._renderer: Any = None
+
+    def to_hole(self, world_points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) in m → hole-frame coordinates (..., 3) in m."""
+        out: np.ndarray = (world_points - self.mouth) @ self.hole_rot
+        return out
+
+    def home(self, tip_world: np.ndarray, seed: np.ndarray | None = None) -> np.ndarray:
+        """Joint angles that put the peg tip at ``tip_world``, tool down."""
+        result = self.controller.kinematics.solve(
+            HOME_SEED if seed is None else seed, tip_world, self.controller.reference_quat
+        )
+        if not result.converged:
+            raise ValueError(
+                f"the start pose {np.round(tip_world, 4).tolist()} m is out of the arm's reach"
+            )
+        return result.q
+
+    def seed_controller(self, seed: int) -> None:
+        """Reseed the sensor noise from the env's generator."""
+        self.controller.sensor.rng = np.random.default_rng(seed)
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame from the front camera when ``render_mode == "rgb_array"``."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            cam = self.scene.camera
+            self._renderer = mujoco.Renderer(self.model, cam.height, cam.width)
+        self._renderer.update_scene(self.data, camera=names.CAMERAS[0])
+        frame: np.ndarray = self._renderer.render()
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,239 @@
+"""``PegInHole-Insertion-v0``: the insertion stage of the paper (§3.2.3, §4.3, Eq. 11–15, 23–25)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from peg_in_hole.control import ControlConfig, StepLog
+from peg_in_hole.envs.base import MujocoTaskEnv
+from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
+from peg_in_hole.sim import SceneConfig
+
+OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
+"""The 12 observation entries (Eq. 23), in order."""
+
+
+@dataclass(frozen=True)
+class InsertionTaskConfig:
+    """The insertion MDP: start, end, action scale and observation bounds."""
+
+    offset_mm: float = 1.0
+    """Start offset of the tip from the hole axis, uniform in (−offset, +offset) on x and y, mm."""
+    start_height_mm: float = 1.0
+    """Start height of the tip above the mouth, mm."""
+    success_depth_mm: float = 10.0
+    """Depth of the tip below the mouth that counts as success, mm."""
+    max_steps: int = 30
+    """Step limit k_in^m; the registered id truncates there."""
+    max_translation_mm: float = 0.8
+    """Largest translation of one action on each axis, mm (paper: Δz ≤ 0.8 mm)."""
+    max_rotation_deg: float = 0.5
+    """Largest rotation of one action about each axis, degrees."""
+    obs_low: tuple[float, ...] = (
+        -3.0,
+        -3.0,
+        -12.0,
+        -5.0,
+        -5.0,
+        -5.0,
+        -50.0,
+        -50.0,
+        -20.0,
+        -2.0,
+        -2.0,
+        -2.0,
+    )
+    """Lower normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
+    obs_high: tuple[float, ...] = (3.0, 3.0, 3.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
+    """Upper normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
+    end_on_force_limit: bool = True
+    """End the episode as a failure when |F| or |M| passes the control layer's safety limit."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
+        if not (math.isfinite(self.success_depth_mm) and self.success_depth_mm > 0):
+            raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
+        if len(self.obs_low) != 12 or len(self.obs_high) != 12:
+            raise ValueError("task.obs_low and task.obs_high must have 12 values each")
+        if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
+            raise ValueError("task.obs_high must exceed task.obs_low on every entry")
+
+
+@dataclass(frozen=True)
+class InsertionEnvConfig:
+    """Everything ``PegInHole-Insertion-v0`` is built from."""
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    """Robot, peg, hole, contact model."""
+    control: ControlConfig = field(default_factory=ControlConfig)
+    """Force law, interpolation, sensor, safety."""
+    reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
+    """The reward; its depth domain and step limit follow the task."""
+    task: InsertionTaskConfig = field(default_factory=InsertionTaskConfig)
+    """Start, end, action and observation of the MDP."""
+
+
+class InsertionEnv(MujocoTaskEnv):
+    """Insert the peg from just above the mouth to the success depth under PI force control.
+
+    **Description.** A UR5e holds the peg through a wrist F/T sensor just above the hole, with a
+    lateral offset. Each action is a pose increment that the control layer spreads over 25 ticks
+    of 5 ms (8 Hz policy, 200 Hz control) while the PI force law keeps the contact compliant
+    (desired wrench (0, 0, 25 N, 0, 0, 0)).
+
+    **Action space.** ``Box(-1, 1, (6,))``: (Δp_x, Δp_y, Δp_z, Δo_x, Δo_y, Δo_z) in the hole's
+    frame (z out of the hole), scaled to ±``max_translation_mm`` and ±``max_rotation_deg``
+    (Eq. 24). Δp_z < 0 moves into the hole.
+
+    **Observation space.** ``Box(-1, 1, (12,), float32)``, Eq. 23 normalized by Eq. 25 from
+    ``obs_low``/``obs_high`` and clipped: tip position relative to the mouth in the hole frame
+    (mm), tip rotation vector relative to tool-down (deg), contact force (N) and torque (N·m)
+    on the peg, world axes, peg weight tared.
+
+    **Rewards.** ``peg_in_hole.rewards.InsertionReward`` on the post-step state: depth d_z below
+    the mouth, progress Δz of the step, the step's peak max(|F_x|, |F_y|, |F_z|) and peak
+    max(|M_x|, |M_y|, |M_z|) (Eq. 13–15), step count k. Fuzzy by default
+    (``reward.quality="traditional"`` for the §5.2 ablation). The terms go into ``info``.
+
+    **Starting state.** Arm at rest, tip ``start_height_mm`` above the mouth, offset uniform in
+    (−``offset_mm``, ``offset_mm``) on x and y of the hole frame, tool down.
+
+    **Episode end.** Terminated on success (depth ≥ ``success_depth_mm``), on the force/torque
+    limit (|F| > 150 N or |M| > 3 N·m, ``info["force_limit"]``) or on a diverging simulation
+    (``info["sim_unstable"]``). Truncated at ``max_steps`` (30) by the registered time limit.
+
+    **Arguments.** ``config``: an :class:`InsertionEnvConfig`; ``render_mode``: None or
+    "rgb_array"; any further keyword is a dotted config key (``scene.hole.clearance_mm=0.5``).
+    ``env.unwrapped.model`` and ``env.unwrapped.data`` are the MuJoCo model and data;
+    ``env.unwrapped.last_log`` is the tick-level :class:`~peg_in_hole.control.StepLog` of the
+    last step.
+    """
+
+    def __init__(
+        self,
+        config: InsertionEnvConfig | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        from peg_in_hole.config import override
+
+        config = InsertionEnvConfig() if config is None else config
+        if overrides:
+            config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
+        config.task.validate()
+        task = config.task
+        if config.scene.hole.depth_mm < task.success_depth_mm:
+            raise ValueError(
+                f"scene.hole.depth_mm ({config.scene.hole.depth_mm}) must be at least "
+                f"task.success_depth_mm ({task.success_depth_mm})"
+            )
+        reward = replace(config.reward, max_steps=task.max_steps).with_success_depth(
+            task.success_depth_mm
+        )
+        self.config = replace(config, reward=reward)
+        super().__init__(config.scene, config.control, render_mode)
+        self.task = task
+        self.reward_fn = InsertionReward(reward)
+        self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
+        self._obs_low = np.array(task.obs_low)
+        self._obs_span = np.array(task.obs_high) - self._obs_low
+        t, r = task.max_translation_mm * 1e-3, math.radians(task.max_rotation_deg)
+        self._action_scale = np.array([t, t, t, r, r, r])
+        self._q_home = self.home(
+            self.mouth + self.hole_rot @ np.array([0, 0, task.start_height_mm * 1e-3])
+        )
+        self._step = 0
+        self._depth_mm = 0.0
+        self.last_log: StepLog | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def normalize(self, raw: np.ndarray) -> np.ndarray:
+        """Eq. 25: raw observation (12,) in mm, deg, N, N·m → [−1, 1], float32."""
+        out = np.clip(-1.0 + 2.0 * (raw - self._obs_low) / self._obs_span, -1.0, 1.0)
+        normalized: np.ndarray = np.nan_to_num(out, nan=0.0).astype(np.float32)
+        return normalized
+
+    def denormalize(self, obs: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`normalize` (inside the bounds)."""
+        out: np.ndarray = (
+            self._obs_low + (np.asarray(obs, dtype=np.float64) + 1.0) * 0.5 * self._obs_span
+        )
+        return out
+
+    def _raw_obs(self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        raw = np.empty(12)
+        raw[:3] = self.to_hole(tip_world) * 1e3
+        raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
+        raw[6:] = wrench
+        return raw
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.seed_controller(int(self.np_random.integers(2**31)))
+        if options and "offset_mm" in options:
+            dx, dy = (float(v) for v in options["offset_mm"])
+        else:
+            dx, dy = self.np_random.uniform(-self.task.offset_mm, self.task.offset_mm, 2)
+        start_hole = np.array([dx, dy, self.task.start_height_mm]) * 1e-3
+        start = self.mouth + self.hole_rot @ start_hole
+        q = self.home(start, seed=self._q_home)
+        self.controller.reset(q, start)
+        self._step = 0
+        self._depth_mm = 0.0
+        self.last_log = None
+        raw = self._raw_obs(start, np.zeros(3), self.controller.sensor.wrench)
+        return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": 0.0}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        delta = a * self._action_scale
+        delta[:3] = self.hole_rot @ delta[:3]
+        delta[3:] = self.hole_rot @ delta[3:]
+        log = self.controller.step(delta)
+        self.last_log = log
+        self._step += 1
+        tip = log.tcp_pos[-1]
+        raw = self._raw_obs(tip, log.tcp_rotvec[-1], log.wrench[-1])
+        unstable = bool(log.unstable or not np.isfinite(raw).all())
+        depth = float(-raw[2]) if not unstable else 0.0
+        dz = depth - self._depth_mm
+        self._depth_mm = depth
+        peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
+        max_force, max_torque = float(peak[:3].max()), float(peak[3:].max())
+        terms = self.reward_fn(depth, dz, max_force, max_torque, self._step)
+        success = depth >= self.task.success_depth_mm and not unstable
+        force_limit = log.safety_tripped and self.task.end_on_force_limit
+        terminated = bool(success or force_limit or unstable)
+        truncated = not terminated and self._step >= self.task.max_steps
+        info: dict[str, Any] = {
+            **terms.as_info(),
+            "depth_mm": depth,
+            "dz_mm": dz,
+            "max_force_n": max_force,
+            "max_torque_nm": max_torque,
+            "lateral_offset_mm": (float(raw[0]), float(raw[1])),
+            "is_success": bool(success),
+            "force_limit": bool(log.safety_tripped),
+            "sim_unstable": unstable,
+            "steps": self._step,
+            "time_s": self._step
+            * self.controller.config.ticks_per_step
+            * self.controller.config.tick_s,
+        }
+        reward = float(terms.total) if not unstable else 0.0
+        return self.normalize(raw), reward, terminated, truncated, info

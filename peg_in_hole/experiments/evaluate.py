@@ -1,0 +1,204 @@
+"""The paper's evaluation protocol (§5): groups × trials from seeded starts, per-group success,
+steps, simulated assembly time, peak force and torque; tables, JSON and figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from peg_in_hole.config import as_dict
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.experiments.policies import Policy, make_policy
+from peg_in_hole.io import write_json
+from peg_in_hole.provenance import provenance
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """One evaluation run."""
+
+    policy: str = "scripted"
+    """``zero``, ``scripted`` or the path of a trained model."""
+    algo: str = "ppo"
+    """Algorithm of a model file: ppo, sac, td3 or ddpg."""
+    groups: int = 5
+    """Groups of trials (paper: 5)."""
+    trials: int = 50
+    """Trials per group (paper: 50)."""
+    seed: int = 0
+    """Seed of the trials' start states; never one used in training or model selection."""
+    env: InsertionEnvConfig = field(default_factory=InsertionEnvConfig)
+    """The environment evaluated."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("groups", "trials"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+@dataclass
+class Trial:
+    """One trial's outcome and its tick-level record."""
+
+    group: int
+    index: int
+    seed: int
+    start_offset_mm: tuple[float, float]
+    success: bool
+    steps: int
+    time_s: float
+    max_force_n: float
+    max_torque_nm: float
+    force_limit: bool
+    sim_unstable: bool
+    time: np.ndarray = field(repr=False)
+    """Simulated time of each tick, s (n,)."""
+    position_mm: np.ndarray = field(repr=False)
+    """Tip position relative to the mouth, hole frame, mm (n, 3)."""
+    wrench: np.ndarray = field(repr=False)
+    """F/T reading, N and N·m (n, 6)."""
+
+
+def trial_seeds(seed: int, count: int) -> list[int]:
+    """The start seeds of ``count`` trials, drawn from ``seed``."""
+    return [int(s) for s in np.random.SeedSequence(seed).generate_state(count)]
+
+
+def run_trial(env: InsertionEnv, policy: Policy, seed: int, group: int, index: int) -> Trial:
+    """One episode from the start drawn by ``seed``."""
+    obs, info = env.reset(seed=seed)
+    offset = info["start_offset_mm"]
+    times, positions, wrenches = [], [], []
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        done = terminated or truncated
+        log = env.last_log
+        assert log is not None
+        times.append(log.time_s)
+        positions.append(env.to_hole(log.tcp_pos) * 1e3)
+        wrenches.append(log.wrench)
+    wrench = np.concatenate(wrenches)
+    finite = np.isfinite(wrench).all(axis=1)
+    peak = np.abs(wrench[finite]).max(axis=0) if finite.any() else np.zeros(6)
+    return Trial(
+        group=group,
+        index=index,
+        seed=seed,
+        start_offset_mm=(float(offset[0]), float(offset[1])),
+        success=bool(info["is_success"]),
+        steps=int(info["steps"]),
+        time_s=float(info["time_s"]),
+        max_force_n=float(peak[:3].max()),
+        max_torque_nm=float(peak[3:].max()),
+        force_limit=bool(info["force_limit"]),
+        sim_unstable=bool(info["sim_unstable"]),
+        time=np.concatenate(times) - times[0][0],
+        position_mm=np.concatenate(positions),
+        wrench=wrench,
+    )
+
+
+def run_trials(cfg: EvalConfig, progress: bool = True) -> list[Trial]:
+    """Every trial of the protocol, with a progress bar on stderr."""
+    from tqdm import tqdm
+
+    cfg.validate()
+    env = InsertionEnv(cfg.env)
+    policy = make_policy(cfg.policy, env, cfg.algo)
+    seeds = trial_seeds(cfg.seed, cfg.groups * cfg.trials)
+    trials = []
+    bar = tqdm(total=len(seeds), desc=f"evaluate {cfg.policy}", unit="trial", disable=not progress)
+    for n, seed in enumerate(seeds):
+        trials.append(run_trial(env, policy, seed, n // cfg.trials, n % cfg.trials))
+        bar.update()
+    bar.close()
+    env.close()
+    return trials
+
+
+def _stats(values: list[float], keys: tuple[str, ...]) -> dict[str, float | None]:
+    if not values:
+        return {k: None for k in keys}
+    a = np.asarray(values, dtype=np.float64)
+    table = {
+        "mean": float(a.mean()),
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(a.max()),
+    }
+    return {k: table[k] for k in keys}
+
+
+def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
+    """The JSON summary of a run (see the README for the fields)."""
+    ok = [t for t in trials if t.success]
+    groups = [
+        float(np.mean([t.success for t in trials if t.group == g])) for g in range(cfg.groups)
+    ]
+    return {
+        "task": "insertion",
+        "policy": cfg.policy,
+        "seed": cfg.seed,
+        "n_trials": len(trials),
+        "success_rate": float(np.mean([t.success for t in trials])),
+        "groups": groups,
+        "steps": _stats([t.steps for t in ok], ("mean", "median", "p95")),
+        "steps_all_trials": _stats([t.steps for t in trials], ("mean", "median", "p95")),
+        "time_s": _stats([t.time_s for t in ok], ("mean", "median")),
+        "max_force_n": _stats([t.max_force_n for t in trials], ("median", "p95", "max")),
+        "max_torque_nm": _stats([t.max_torque_nm for t in trials], ("median", "p95", "max")),
+        "force_limit_trials": sum(t.force_limit for t in trials),
+        "sim_unstable_trials": sum(t.sim_unstable for t in trials),
+        "config": {**as_dict(cfg)},
+        **provenance(),
+    }
+
+
+def format_table(rows: list[tuple[str, dict[str, Any]]]) -> str:
+    """Per-group success like the paper's Table 4, one row per labelled summary."""
+    if not rows:
+        return ""
+    n_groups = len(rows[0][1]["groups"])
+    head = (
+        ["run"]
+        + [f"exp {g + 1}" for g in range(n_groups)]
+        + ["average", "steps med", "time s", "F p95 N", "M p95 N·m"]
+    )
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for label, s in rows:
+        cells = [label] + [f"{100 * g:.1f}%" for g in s["groups"]]
+        cells.append(f"{100 * s['success_rate']:.1f}%")
+        med, tm = s["steps"]["median"], s["time_s"]["mean"]
+        cells.append("–" if med is None else f"{med:g}")
+        cells.append("–" if tm is None else f"{tm:.3f}")
+        cells.append(f"{s['max_force_n']['p95']:.2f}")
+        cells.append(f"{s['max_torque_nm']['p95']:.3f}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def evaluate(
+    cfg: EvalConfig,
+    out: str | Path | None = None,
+    json_path: str | Path | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the protocol; write the JSON summary and the figures when asked; return the summary."""
+    trials = run_trials(cfg, progress=progress)
+    summary = summarize(trials, cfg)
+    if out is not None:
+        from peg_in_hole.experiments.figures import write_figures
+
+        summary["figures"] = [str(p) for p in write_figures(trials, Path(out), cfg.policy)]
+        write_json(Path(out) / "summary.json", summary)
+    if json_path is not None:
+        write_json(json_path, summary)
+    return summary
