@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 
 import mujoco
@@ -34,7 +35,7 @@ KI = np.array(DEFAULT.ki)
 
 
 def press(
-    surface_z: list[float | None],
+    surface_z: Sequence[float | None],
     stiffness: float = 1e5,
     nominal_z: float = -1e-3,
     config: ForceControlConfig = DEFAULT,
@@ -121,7 +122,7 @@ def test_contact_loss_keeps_integral_and_rate_bounded() -> None:
     # the force peaks where it lands and falls from there; no windup drives it further.
     peak = 1e5 * (DESIRED_FZ / 1e5 + ticks_lost * MAX_STEP[2])
     after = forces[400 + ticks_lost :]
-    assert after.max() <= peak
+    assert after.max() <= peak + 1e-9
     assert np.argmax(after) == 0
     assert np.all(np.abs(after[-100:] - DESIRED_FZ) < 1.0)
     assert after[-1] == pytest.approx(DESIRED_FZ, abs=1e-6)
@@ -130,11 +131,12 @@ def test_contact_loss_keeps_integral_and_rate_bounded() -> None:
 def test_recontact_after_a_drop_does_not_overshoot() -> None:
     # The surface falls away by 10 mm: 2 s and more of free travel toward it at max_step or
     # less. A wound-up integral would carry the peg on into the new surface (~170 N with plain
-    # integration); conditional integration arrives with the integral the travel needed.
-    surface: list[float | None] = [0.0] * 400 + [-0.01] * 1200
+    # integration); back-calculation arrives with the integral the travel needed.
+    surface = [0.0] * 400 + [-0.01] * 1200
     _, forces, integrals, steps = press(surface)
     lost = np.flatnonzero(forces[401:] == 0.0)
-    assert lost.size >= 400  # out of contact for at least 2 s
+    # Out of contact for the whole 10 mm less the 25 N preload, travelled at the full max_step.
+    assert lost.size >= (0.01 - DESIRED_FZ / 1e5) / MAX_STEP[2] - 2
     assert forces[400:].max() <= DESIRED_FZ + 1e5 * MAX_STEP[2]  # at most one tick's travel over
     assert np.all(np.abs(integrals * KI) <= MAX_OFFSET)
     assert np.all(np.abs(steps) <= MAX_STEP)

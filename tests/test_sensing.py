@@ -60,17 +60,13 @@ def test_latch_schedule_golden_values(rate_hz: float, expected: list[int]) -> No
     assert latch_schedule(rate_hz, 0.005, 0.001, 4) == expected
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="latch_schedule clamps to >= 1 step: below the 200 Hz control rate a tick with no new "
-    "sample still latches a fresh reading 1 ms into the interval instead of holding the old one",
-)
-def test_latch_schedule_below_the_control_rate_holds_the_last_sample() -> None:
-    # 100 Hz: samples at 0, 10, 20 ms. At 5 ms the newest sample is the one at 0 ms, taken
-    # before this interval, so nothing new should be latched inside [0, 5] ms.
-    schedule = latch_schedule(100.0, 0.005, 0.001, 4)
-    latch_ms = [5 * j + steps for j, steps in enumerate(schedule)]
-    assert all(t % 10 == 0 for t in latch_ms), latch_ms  # every latch is a sample instant
+def test_a_sensor_slower_than_the_control_rate_is_refused() -> None:
+    # Every tick holds the newest sample, so the schedule needs a sample per tick at least.
+    from peg_in_hole.control import ControlConfig, SensorConfig
+
+    with pytest.raises(ValueError, match="sensor.rate_hz must be at least the control rate 200 Hz"):
+        ControlConfig(sensor=SensorConfig(rate_hz=100.0)).validate()
+    ControlConfig(sensor=SensorConfig(rate_hz=200.0)).validate()
 
 
 @pytest.mark.parametrize("q", FREE_CONFIGS)

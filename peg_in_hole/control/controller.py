@@ -61,6 +61,11 @@ class ControlConfig:
                 raise ValueError(f"control.{name} must be a finite number > 0, got {value!r}")
         self.force.validate()
         self.sensor.validate()
+        if self.sensor.rate_hz * self.tick_s < 1.0:
+            raise ValueError(
+                f"sensor.rate_hz must be at least the control rate {1 / self.tick_s:g} Hz "
+                f"(each tick holds the newest sample), got {self.sensor.rate_hz!r}"
+            )
 
 
 @dataclass
@@ -81,6 +86,8 @@ class StepLog:
     """|F| or |M| passed its limit; the step stopped at that tick."""
     unstable: bool = False
     """The physics diverged (MuJoCo reset the state or it went non-finite)."""
+    penetration_m: Array | None = None
+    """Deepest contact penetration at the end of each tick, m (n,); only when recorded."""
 
     @property
     def ticks(self) -> int:
@@ -126,6 +133,7 @@ class ComplianceController:
         self._reference_mat = flat.reshape(3, 3)
         self.nominal = np.zeros(6)  # policy's target: tip position m, rotation vector rad (world)
         self._prev_action = np.zeros(6)
+        self.record_penetration = False  # StepLog.penetration_m costs a little per tick
         self._f2 = config.max_force_n**2
         self._m2 = config.max_torque_nm**2
 
@@ -179,6 +187,7 @@ class ComplianceController:
         mats = np.empty((n, 9))
         wrench_log = np.empty((n, 6))
         comp_log = np.empty((n, 6))
+        pen = np.zeros(n) if self.record_penetration else None
         # Correct the commanded joints onto the current target once per policy step.
         target = self.nominal + self.force.output
         self.ik.correct(target[:3], self.target_quat(target[3:]))
@@ -202,6 +211,8 @@ class ComplianceController:
             mats[j] = xmat[site]
             wrench_log[j] = wrench
             comp_log[j] = force.output
+            if pen is not None and d.ncon:
+                pen[j] = max(0.0, -float(d.contact.dist[: d.ncon].min()))
             f, mo = wrench[:3], wrench[3:]
             if f @ f > self._f2 or mo @ mo > self._m2:
                 tripped, ran = True, j + 1
@@ -209,7 +220,14 @@ class ComplianceController:
         unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
         rot = rotvecs_from_mats(mats[:ran].reshape(-1, 3, 3), self._reference_mat)
         return StepLog(
-            time_s[:ran], tcp[:ran], rot, wrench_log[:ran], comp_log[:ran], tripped, unstable
+            time_s[:ran],
+            tcp[:ran],
+            rot,
+            wrench_log[:ran],
+            comp_log[:ran],
+            tripped,
+            unstable,
+            None if pen is None else pen[:ran],
         )
 
 

@@ -4,9 +4,10 @@
 is a compliant displacement (m on x, y, z; rad about x, y, z) added to the policy's pose target:
 a measured force above the desired one moves the peg along that force, away from what pushes it.
 
-Anti-windup is conditional integration: on an axis whose per-tick change is clamped, or whose
-integral would pass its limit, the integral holds still. Loss of contact therefore moves the peg
-at the clamped rate only, and the integral never holds more than the displacement it produced.
+Anti-windup is back-calculation: on an axis whose per-tick change or total displacement is
+clamped, the integral is reset to the value that reproduces the displacement actually output
+(``K_i·∫e = P_s − K_p·e``). Loss of contact therefore moves the peg at the clamped rate, and the
+integral never holds more than the displacement it produced, so re-contact does not overshoot.
 """
 
 from __future__ import annotations
@@ -68,8 +69,11 @@ class ForceControlConfig:
             raise ValueError(f"force.ki must be >= 0 on every axis, got {self.ki!r}")
         if not (math.isfinite(self.rho) and self.rho >= 0):
             raise ValueError(f"force.rho must be a finite number >= 0, got {self.rho!r}")
-        if any(v <= 0 for v in self.max_step) or any(v <= 0 for v in self.max_offset):
-            raise ValueError("force.max_step and force.max_offset must be > 0 on every axis")
+        for name in ("max_step", "max_offset"):
+            if any(v <= 0 for v in getattr(self, name)):
+                raise ValueError(
+                    f"force.{name} must be > 0 on every axis, got {getattr(self, name)!r}"
+                )
         if not self.tick_s > 0:
             raise ValueError(f"force.tick_s must be > 0, got {self.tick_s!r}")
 
@@ -90,9 +94,8 @@ class PIForceController:
         self._ki = np.array(config.ki, dtype=np.float64)
         self._kp = config.rho * self._ki
         self._max_step = np.array(config.max_step, dtype=np.float64)
-        # The integral's limit: the displacement it may produce on its own.
-        with np.errstate(divide="ignore"):
-            self._i_max = np.where(self._ki > 0, np.array(config.max_offset) / self._ki, 0.0)
+        self._has_ki = self._ki > 0
+        self._ki_inv = np.divide(1.0, self._ki, out=np.zeros(6), where=self._has_ki)
         self._max_offset = np.array(config.max_offset, dtype=np.float64)
         self._dt = config.tick_s
         self.integral = np.zeros(6)  # ∫e dt, N·s and N·m·s
@@ -113,13 +116,14 @@ class PIForceController:
         The displacement itself, P_s, is :attr:`output`.
         """
         error = wrench - self._desired
-        candidate = self.integral + error * self._dt
-        raw = self._kp * error + self._ki * candidate
-        np.clip(raw, -self._max_offset, self._max_offset, out=raw)
-        step = raw - self.output
-        clipped = np.clip(step, -self._max_step, self._max_step)
-        # Integrate only where the output follows the law unclamped and the limit holds.
-        free = (clipped == step) & (np.abs(candidate) <= self._i_max)
-        np.copyto(self.integral, candidate, where=free)
-        self.output += clipped
-        return clipped
+        self.integral += error * self._dt
+        law = self._kp * error + self._ki * self.integral
+        target = np.clip(law, -self._max_offset, self._max_offset)
+        step = np.clip(target - self.output, -self._max_step, self._max_step)
+        self.output += step
+        clamped = self.output != law
+        if clamped.any():
+            # Back-calculate the integral to what the realized output implies.
+            back = (self.output - self._kp * error) * self._ki_inv
+            np.copyto(self.integral, back, where=clamped & self._has_ki)
+        return step

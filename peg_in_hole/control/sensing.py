@@ -45,7 +45,8 @@ def latch_schedule(rate_hz: float, tick_s: float, physics_dt: float, ticks: int)
     """For each of ``ticks`` control intervals, the physics step after which to latch a sample.
 
     Entry j is the number of physics steps into interval j (which ends at tick j + 1) after which
-    the newest sensor sample at tick j + 1 has been taken; it is in 1 … steps per tick.
+    the newest sensor sample at tick j + 1 has been taken; it is in 1 … steps per tick. The
+    sensor must sample at least once per tick (``ControlConfig.validate`` checks it).
     """
     steps = round(tick_s / physics_dt)
     out = []
