@@ -64,7 +64,9 @@ def test_a_sensor_slower_than_the_control_rate_is_refused() -> None:
     # Every tick holds the newest sample, so the schedule needs a sample per tick at least.
     from peg_in_hole.control import ControlConfig, SensorConfig
 
-    with pytest.raises(ValueError, match="sensor.rate_hz must be at least the control rate 200 Hz"):
+    with pytest.raises(
+        ValueError, match=r"sensor\.rate_hz must be at least the control rate 200 Hz"
+    ):
         ControlConfig(sensor=SensorConfig(rate_hz=100.0)).validate()
     ControlConfig(sensor=SensorConfig(rate_hz=200.0)).validate()
 
