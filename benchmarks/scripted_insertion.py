@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from peg_in_hole.envs import InsertionEnv
+from peg_in_hole.config import override
+from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
 from peg_in_hole.experiments.policies import make_policy
 from peg_in_hole.sim.shapes import SHAPES
 
@@ -30,18 +31,17 @@ def run_case(
     shape: str, clearance: float, offset: float, chamfer: float, policy: str
 ) -> dict[str, Any]:
     """One episode from offset (offset, 0) mm; returns its outcome and peaks."""
-    env = InsertionEnv(
-        **{
-            "scene.peg.shape": shape,
-            "scene.hole.clearance_mm": clearance,
-            "scene.hole.chamfer_mm": chamfer,
-        }
-    )
+    changes = {
+        "scene.peg.shape": shape,
+        "scene.hole.clearance_mm": clearance,
+        "scene.hole.chamfer_mm": chamfer,
+    }
+    env = InsertionEnv(override(InsertionEnvConfig(), changes))
     env.controller.record_penetration = True
     act = make_policy(policy, env)
     obs, _ = env.reset(seed=0, options={"offset_mm": (offset, 0.0)})
     peak_pen, peak_force, max_depth = 0.0, 0.0, 0.0
-    done, info = False, {}
+    done, info = False, dict[str, Any]()
     while not done:
         obs, _, terminated, truncated, info = env.step(act(obs))
         done = terminated or truncated
