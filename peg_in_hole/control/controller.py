@@ -76,8 +76,12 @@ class StepLog:
     """Simulated time, s (n,)."""
     tcp_pos: Array
     """Peg tip position, world, m (n, 3)."""
-    tcp_rotvec: Array
-    """Peg orientation relative to the reference (tool-down) orientation, world, rad (n, 3)."""
+    tcp_mat: Array
+    """Peg tip orientation matrices, world, row-major (n, 9)."""
+    reference_mat: Array = field(repr=False)
+    """The reference (tool-down) orientation, (3, 3)."""
+    final_rotvec: Array
+    """Orientation at the last tick relative to the reference, world, rad (3,)."""
     wrench: Array
     """Held F/T reading used by the force law: N, N·m, world axes (n, 6)."""
     compliance: Array
@@ -88,6 +92,11 @@ class StepLog:
     """The physics diverged (MuJoCo reset the state or it went non-finite)."""
     penetration_m: Array | None = None
     """Deepest contact penetration at the end of each tick, m (n,); only when recorded."""
+
+    @property
+    def tcp_rotvec(self) -> Array:
+        """Orientation of each tick relative to the reference, world, rad (n, 3)."""
+        return rotvecs_from_mats(self.tcp_mat.reshape(-1, 3, 3), self.reference_mat)
 
     @property
     def ticks(self) -> int:
@@ -124,7 +133,9 @@ class ComplianceController:
             config.sensor.rate_hz, config.tick_s, model.opt.timestep, period
         )
         self._site = model.site(names.PEG_TIP_SITE).id
-        self._act = np.array([model.actuator(j).id for j in names.JOINTS])
+        ids = [int(model.actuator(j).id) for j in names.JOINTS]
+        contiguous = ids == list(range(ids[0], ids[0] + 6))
+        self._act: slice | Array = slice(ids[0], ids[0] + 6) if contiguous else np.array(ids)
         self._qadr = self.kinematics.qadr
         self._tick = 0
         self.reference_quat = np.array([0.0, 1.0, 0.0, 0.0])  # tool down: world turned π about x
@@ -194,35 +205,42 @@ class ComplianceController:
         ctrl, xpos, xmat = d.ctrl, d.site_xpos, d.site_xmat
         act, site, spt = self._act, self._site, self._steps_per_tick
         sensor, force, ik = self.sensor, self.force, self.ik
+        share_dq = shares @ ik.map.T  # joint increments of the policy's shares (n, 6)
+        jmap, q = ik.map, ik.q
+        latch = self._latch
+        firsts = [latch[(self._tick + j) % len(latch)] for j in range(n)]
         tripped = False
         ran = n
         for j in range(n):
-            change = force.update(sensor.wrench)  # the sample held at this tick
-            self.nominal += shares[j]
-            ctrl[act] = ik.increment(shares[j] + change)
-            first = self._latch[self._tick % len(self._latch)]
+            change = force.update(sensor.values)  # the sample held at this tick
+            q += share_dq[j] + jmap @ change
+            ctrl[act] = q
+            first = firsts[j]
             mujoco.mj_step(m, d, first)
             wrench = sensor.read(d)  # the sample the next tick will hold
             if first < spt:
                 mujoco.mj_step(m, d, spt - first)
-            self._tick += 1
-            time_s[j] = d.time
             tcp[j] = xpos[site]
             mats[j] = xmat[site]
             wrench_log[j] = wrench
-            comp_log[j] = force.output
+            comp_log[j] = force.displacement
             if pen is not None and d.ncon:
                 pen[j] = max(0.0, -float(d.contact.dist[: d.ncon].min()))
-            f, mo = wrench[:3], wrench[3:]
-            if f @ f > self._f2 or mo @ mo > self._m2:
+            if sensor.force_sq > self._f2 or sensor.torque_sq > self._m2:
                 tripped, ran = True, j + 1
                 break
+        self._tick += ran
+        time_s[:ran] = d.time - (ran - 1 - np.arange(ran)) * cfg.tick_s
+        self.nominal += shares[:ran].sum(axis=0)
         unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
-        rot = rotvecs_from_mats(mats[:ran].reshape(-1, 3, 3), self._reference_mat)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, mats[ran - 1])
         return StepLog(
             time_s[:ran],
             tcp[:ran],
-            rot,
+            mats[:ran],
+            self._reference_mat,
+            rotvec_between(quat, self.reference_quat),
             wrench_log[:ran],
             comp_log[:ran],
             tripped,

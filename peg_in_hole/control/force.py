@@ -84,46 +84,66 @@ class ForceControlConfig:
 
 
 class PIForceController:
-    """Discrete PI force law; :meth:`update` once per control tick."""
+    """Discrete PI force law; :meth:`update` once per control tick.
+
+    The per-tick arithmetic runs on Python floats over the six axes: on 6-vectors that is about
+    three times cheaper than NumPy's per-call overhead (benchmarks/sim_throughput.py).
+    """
 
     def __init__(self, config: ForceControlConfig | None = None) -> None:
         config = ForceControlConfig() if config is None else config
         config.validate()
         self.config = config
-        self._desired = np.array(config.desired_wrench, dtype=np.float64)
-        self._ki = np.array(config.ki, dtype=np.float64)
-        self._kp = config.rho * self._ki
-        self._max_step = np.array(config.max_step, dtype=np.float64)
-        self._has_ki = self._ki > 0
-        self._ki_inv = np.divide(1.0, self._ki, out=np.zeros(6), where=self._has_ki)
-        self._max_offset = np.array(config.max_offset, dtype=np.float64)
+        self._desired = [float(v) for v in config.desired_wrench]
+        self._ki = [float(v) for v in config.ki]
+        self._kp = [config.rho * k for k in self._ki]
+        self._max_step = [float(v) for v in config.max_step]
+        self._max_offset = [float(v) for v in config.max_offset]
         self._dt = config.tick_s
-        self.integral = np.zeros(6)  # ∫e dt, N·s and N·m·s
-        self.output = np.zeros(6)  # P_s, m and rad
+        self._integral = [0.0] * 6  # ∫e dt, N·s and N·m·s
+        self.displacement = [0.0] * 6
+        """P_s as a live list of six floats, m and rad (read it, do not write it)."""
+
+    @property
+    def integral(self) -> Vec6:
+        """∫e dt on each axis (6,): N·s, N·m·s (a copy)."""
+        return np.array(self._integral)
+
+    @property
+    def output(self) -> Vec6:
+        """The compliant displacement P_s (6,): m, rad (a copy)."""
+        return np.array(self.displacement)
 
     def reset(self) -> None:
         """Zero the integral and the output."""
-        self.integral[:] = 0.0
-        self.output[:] = 0.0
+        self._integral = [0.0] * 6
+        self.displacement = [0.0] * 6
 
     def set_desired(self, wrench: Vec6) -> None:
         """Change the desired wrench (six values, world axes)."""
-        self._desired[:] = wrench
+        self._desired = [float(v) for v in wrench]
 
-    def update(self, wrench: Vec6) -> Vec6:
+    def update(self, wrench: Vec6 | tuple[float, ...] | list[float]) -> Vec6:
         """Advance one tick with the measured ``wrench`` (6,); returns the change of P_s (6,).
 
         The displacement itself, P_s, is :attr:`output`.
         """
-        error = wrench - self._desired
-        self.integral += error * self._dt
-        law = self._kp * error + self._ki * self.integral
-        target = np.clip(law, -self._max_offset, self._max_offset)
-        step = np.clip(target - self.output, -self._max_step, self._max_step)
-        self.output += step
-        clamped = self.output != law
-        if clamped.any():
-            # Back-calculate the integral to what the realized output implies.
-            back = (self.output - self._kp * error) * self._ki_inv
-            np.copyto(self.integral, back, where=clamped & self._has_ki)
-        return step
+        w = wrench.tolist() if isinstance(wrench, np.ndarray) else wrench
+        dt, integral, output = self._dt, self._integral, self.displacement
+        change = []
+        for k, (wk, desired, kp, ki, off, lim) in enumerate(
+            zip(w, self._desired, self._kp, self._ki, self._max_offset, self._max_step, strict=True)
+        ):
+            e = wk - desired
+            i = integral[k] + e * dt
+            law = kp * e + ki * i
+            target = off if law > off else -off if law < -off else law
+            before = output[k]
+            step = target - before
+            step = lim if step > lim else -lim if step < -lim else step
+            out = before + step
+            output[k] = out
+            change.append(step)
+            # Back-calculate the integral where the output could not follow the law.
+            integral[k] = i if out == law or ki == 0.0 else (out - kp * e) / ki
+        return np.array(change)

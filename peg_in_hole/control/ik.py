@@ -124,7 +124,7 @@ class ResolvedRateIK:
         self.kin = kinematics
         self._lam = damping * damping
         self.q = np.zeros(6)  # commanded joint angles, rad
-        self._map: Array = np.eye(6)  # maps a world pose change (6,) to joint increments (6,)
+        self.map: Array = np.eye(6)  # maps a world pose change (6,) to joint increments (6,)
 
     def reset(self, q: Array) -> None:
         """Start from the commanded joint angles ``q``."""
@@ -134,13 +134,13 @@ class ResolvedRateIK:
         """One Newton step of the commanded joints toward the pose target; refactor the map."""
         err = self.kin.pose_error(self.q, pos, quat)
         jac = self.kin.jacobian()
-        self._map = np.asarray(
+        self.map = np.asarray(
             np.linalg.solve(jac.T @ jac + self._lam * np.eye(6), jac.T), dtype=np.float64
         )
-        self.q += self._map @ err
+        self.q += self.map @ err
         return self.q
 
     def increment(self, delta: Array) -> Array:
         """Move the commanded joints by the target's change ``delta`` (6,): m, rad (world)."""
-        self.q += self._map @ delta
+        self.q += self.map @ delta
         return self.q

@@ -70,33 +70,47 @@ class ForceTorqueSensor:
         self._site = model.site(names.FT_SITE).id
         adr_f = int(model.sensor_adr[model.sensor(names.FORCE_SENSOR).id])
         adr_m = int(model.sensor_adr[model.sensor(names.TORQUE_SENSOR).id])
-        self._adr_f, self._adr_m = adr_f, adr_m
+        if adr_m != adr_f + 3:
+            raise ValueError("the model's torque sensor must follow its force sensor")
+        self._adr = adr_f
         peg = model.body(names.PEG_BODY).id
-        self._weight = float(model.body_subtreemass[peg]) * -model.opt.gravity  # (3,) world, N
-        self._com_local = model.body_ipos[peg] - model.site_pos[self._site]  # site frame, m
-        self._bias = np.array(config.bias, dtype=np.float64)
+        weight = float(model.body_subtreemass[peg]) * -model.opt.gravity  # (3,) world, N
+        self._weight = [float(v) for v in weight]
+        com = model.body_ipos[peg] - model.site_pos[self._site]  # site frame, m
+        self._com = [float(v) for v in com]
+        self._bias = [float(v) for v in config.bias]
         self._std = np.array(config.noise_std, dtype=np.float64)
         self._noisy = bool(self._std.any())
         self.rng = np.random.default_rng(seed)
         self.wrench = np.zeros(6)  # the held reading
+        self.values: tuple[float, ...] = (0.0,) * 6  # the same, as floats
+        self.force_sq = 0.0  # |F|² of the held reading, N²
+        self.torque_sq = 0.0  # |M|² of the held reading, N²·m²
 
     def read(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """Take a sample now and hold it; returns the held wrench (6,), a view."""
-        rot = data.site_xmat[self._site].reshape(3, 3)  # site → world
-        sd = data.sensordata
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self._site].tolist()  # site → world
+        fx, fy, fz, mx, my, mz = data.sensordata[self._adr : self._adr + 6].tolist()
         # MuJoCo reports what the flange exerts on the peg, in the sensor frame. The
         # environment's wrench on the peg balances it and the peg's weight (the peg's
-        # acceleration is negligible at these speeds).
-        f_parent = rot @ sd[self._adr_f : self._adr_f + 3]
-        m_parent = rot @ sd[self._adr_m : self._adr_m + 3]
-        rx, ry, rz = rot @ self._com_local  # sensor origin → peg COM, world
-        gx, gy, gz = -self._weight  # the peg's weight, N
+        # acceleration is negligible at these speeds). Plain floats: see PIForceController.
+        wx, wy, wz = self._weight
+        cx, cy, cz = self._com
+        rx, ry, rz = r0 * cx + r1 * cy + r2 * cz, r3 * cx + r4 * cy + r5 * cz, r6 * cx + r7 * cy + r8 * cz
+        bx, by, bz, bmx, bmy, bmz = self._bias
+        f0 = wx - (r0 * fx + r1 * fy + r2 * fz) + bx
+        f1 = wy - (r3 * fx + r4 * fy + r5 * fz) + by
+        f2 = wz - (r6 * fx + r7 * fy + r8 * fz) + bz
+        # Torque of the weight (−w) about the sensor origin is r × (−w).
+        m0 = -(r0 * mx + r1 * my + r2 * mz) + (ry * wz - rz * wy) + bmx
+        m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + bmy
+        m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + bmz
         w = self.wrench
-        w[:3] = self._weight - f_parent
-        w[3] = -m_parent[0] - (ry * gz - rz * gy)
-        w[4] = -m_parent[1] - (rz * gx - rx * gz)
-        w[5] = -m_parent[2] - (rx * gy - ry * gx)
-        w += self._bias
+        w[:] = (f0, f1, f2, m0, m1, m2)
         if self._noisy:
             w += self._std * self.rng.standard_normal(6)
+            f0, f1, f2, m0, m1, m2 = w.tolist()
+        self.values = (f0, f1, f2, m0, m1, m2)
+        self.force_sq = f0 * f0 + f1 * f1 + f2 * f2
+        self.torque_sq = m0 * m0 + m1 * m1 + m2 * m2
         return w

@@ -208,7 +208,7 @@ class InsertionEnv(MujocoTaskEnv):
         self.last_log = log
         self._step += 1
         tip = log.tcp_pos[-1]
-        raw = self._raw_obs(tip, log.tcp_rotvec[-1], log.wrench[-1])
+        raw = self._raw_obs(tip, log.final_rotvec, log.wrench[-1])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
         depth = float(-raw[2]) if not unstable else 0.0
         dz = depth - self._depth_mm
