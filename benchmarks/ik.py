@@ -54,7 +54,7 @@ def errors(
 def run(
     name: str,
     step: Callable[[int, np.ndarray, np.ndarray], np.ndarray],
-    plan: list,
+    plan: list[tuple[np.ndarray, np.ndarray]],
     kin: ArmKinematics,
 ) -> None:
     qs = []

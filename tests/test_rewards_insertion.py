@@ -224,3 +224,26 @@ def test_bad_input_names_the_field(field: str) -> None:
     args[field] = float("nan")
     with pytest.raises(ValueError, match=f"{field} must be a finite number"):
         insertion_fuzzy_reward(**args)
+
+
+def test_success_completion_pays_the_best_continuation() -> None:
+    cfg = replace(InsertionRewardConfig(), success_completion=True)
+    r = InsertionReward(cfg)
+    k = 10
+    done = r(DEPTH, 0.8, 0.0, 0.0, k, success=True)
+    best_rest = sum(14.0 - 8.0 * j / 30 for j in range(k + 1, 31))
+    assert done.terms["completion"] == pytest.approx(best_rest)
+    assert done.total == pytest.approx(14.0 - 8.0 * k / 30 + best_rest)
+    # Succeeding now is worth at least as much as any continuation of quality <= 1.
+    assert done.total >= sum(14.0 - 8.0 * j / 30 for j in range(k, 31)) - 1e-9
+    assert r(DEPTH, 0.8, 0.0, 0.0, k, success=False).terms["completion"] == 0.0
+    batch = r(
+        np.full(3, DEPTH),
+        np.full(3, 0.8),
+        np.zeros(3),
+        np.zeros(3),
+        np.array([5, 10, 30]),
+        success=np.array([True, False, True]),
+    )
+    assert batch.terms["completion"][1] == 0.0 and batch.terms["completion"][2] == 0.0
+    assert "completion" not in InsertionReward()(DEPTH, 0.8, 0.0, 0.0, k, success=True).terms

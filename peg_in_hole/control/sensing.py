@@ -96,7 +96,11 @@ class ForceTorqueSensor:
         # acceleration is negligible at these speeds). Plain floats: see PIForceController.
         wx, wy, wz = self._weight
         cx, cy, cz = self._com
-        rx, ry, rz = r0 * cx + r1 * cy + r2 * cz, r3 * cx + r4 * cy + r5 * cz, r6 * cx + r7 * cy + r8 * cz
+        rx, ry, rz = (
+            r0 * cx + r1 * cy + r2 * cz,
+            r3 * cx + r4 * cy + r5 * cz,
+            r6 * cx + r7 * cy + r8 * cz,
+        )
         bx, by, bz, bmx, bmy, bmz = self._bias
         f0 = wx - (r0 * fx + r1 * fy + r2 * fz) + bx
         f1 = wy - (r3 * fx + r4 * fy + r5 * fz) + by

@@ -215,8 +215,8 @@ class InsertionEnv(MujocoTaskEnv):
         self._depth_mm = depth
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
         max_force, max_torque = float(peak[:3].max()), float(peak[3:].max())
-        terms = self.reward_fn(depth, dz, max_force, max_torque, self._step)
         success = depth >= self.task.success_depth_mm and not unstable
+        terms = self.reward_fn(depth, dz, max_force, max_torque, self._step, success=success)
         force_limit = log.safety_tripped and self.task.end_on_force_limit
         terminated = bool(success or force_limit or unstable)
         truncated = not terminated and self._step >= self.task.max_steps

@@ -125,6 +125,14 @@ class InsertionRewardConfig:
     """Layer-2 system: rows the position output, columns the force output."""
     traditional: TraditionalInsertionConfig = field(default_factory=TraditionalInsertionConfig)
     """The deterministic r⁺ used when ``quality == "traditional"``."""
+    success_completion: bool = False
+    """On success, also pay the steps left as if held at the best state (term ``completion``).
+
+    Eq. 11 pays about +13 per step until late in an episode, so ending it by succeeding forfeits
+    reward and hovering short of the success depth pays more. With this on, the success step
+    adds Σ_{k'=k+1}^{k_max} (w⁺ − w⁻·k'/k_max), the most any continuation could earn, so
+    succeeding early is never worse than waiting. Off by default: the paper's Eq. 11 exactly.
+    """
 
     def with_success_depth(self, depth_mm: float) -> InsertionRewardConfig:
         """This configuration with the depth domain [0, depth_mm]."""
@@ -216,8 +224,13 @@ class InsertionReward:
         max_force_n: FloatOrArray,
         max_torque_nm: FloatOrArray,
         step: FloatOrArray,
+        success: FloatOrArray = False,
     ) -> RewardTerms:
-        """Terms ``quality`` (r⁺) and ``time`` (r⁻) and their weighted total after ``step``."""
+        """Terms ``quality`` (r⁺) and ``time`` (r⁻) and their weighted total after ``step``.
+
+        With ``success_completion`` there is a third term, ``completion`` (weight 1), non-zero
+        on the success step only.
+        """
         d, dz, f, m, k = as_inputs(
             depth_mm=depth_mm,
             dz_mm=dz_mm,
@@ -229,7 +242,19 @@ class InsertionReward:
             "quality": self._quality(d, dz, abs(f), abs(m)),
             "time": -k / self.config.max_steps,
         }
-        return weighted_total(terms, self.weights)
+        if not self.config.success_completion:
+            return weighted_total(terms, self.weights)
+        terms["completion"] = self._completion(k, success)
+        return weighted_total(terms, {**self.weights, "completion": 1.0})
+
+    def _completion(self, k: FloatOrArray, success: FloatOrArray) -> FloatOrArray:
+        """Σ_{k'=k+1}^{K} (w⁺ − w⁻·k'/K) where ``success``, else 0."""
+        big_k, wq, wt = self.config.max_steps, self.config.w_quality, self.config.w_time
+        left = np.maximum(big_k - np.asarray(k, dtype=np.float64), 0.0)
+        # Σ k' over k+1 … K = (K(K+1) − k(k+1)) / 2
+        sum_k = (big_k * (big_k + 1) - np.asarray(k) * (np.asarray(k) + 1)) / 2.0
+        value = np.where(np.asarray(success, dtype=bool), wq * left - wt * sum_k / big_k, 0.0)
+        return float(value) if value.ndim == 0 else value
 
 
 def _validate_traditional(t: TraditionalInsertionConfig) -> None:

@@ -22,13 +22,13 @@ class Material:
 
 
 MATERIALS: dict[str, Material] = {
-    # Dry machined aluminium on aluminium. The contacts are strongly damped (ratio 4): with
+    # Dry machined aluminium on aluminium. The contacts are strongly damped (ratio 6): with
     # critical damping a stiff position-servoed arm bounces on landing and chatters on an edge.
-    "aluminium_6061": Material("aluminium_6061", 0.40, 0.002, 4.0, (0.95, 0.99, 0.0002)),
+    "aluminium_6061": Material("aluminium_6061", 0.40, 0.002, 6.0, (0.95, 0.99, 0.0002)),
     # Steel on steel with a light oil film; the stiffest preset.
-    "steel": Material("steel", 0.30, 0.002, 4.0, (0.97, 0.995, 0.0002)),
+    "steel": Material("steel", 0.30, 0.002, 6.0, (0.97, 0.995, 0.0002)),
     # Nylon on nylon: low friction, softer (more penetration under load).
-    "nylon": Material("nylon", 0.25, 0.004, 4.0, (0.9, 0.97, 0.0005)),
+    "nylon": Material("nylon", 0.25, 0.004, 6.0, (0.9, 0.97, 0.0005)),
 }
 """The presets, by name."""
 
