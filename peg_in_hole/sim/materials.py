@@ -22,13 +22,15 @@ class Material:
 
 
 MATERIALS: dict[str, Material] = {
-    # Dry machined aluminium on aluminium. The contacts are strongly damped (ratio 6): with
-    # critical damping a stiff position-servoed arm bounces on landing and chatters on an edge.
-    "aluminium_6061": Material("aluminium_6061", 0.40, 0.002, 6.0, (0.95, 0.99, 0.0002)),
-    # Steel on steel with a light oil film; the stiffest preset.
-    "steel": Material("steel", 0.30, 0.002, 6.0, (0.97, 0.995, 0.0002)),
+    # Dry machined aluminium on aluminium. Over-damped contacts (ratio 3, 4 ms): with critical
+    # damping and 2 ms a stiff position-servoed arm bounces on landing and chatters on an edge
+    # (benchmarks/contact_stability.py). Stiffness goes as 1/(time constant · ratio)².
+    "aluminium_6061": Material("aluminium_6061", 0.40, 0.004, 3.0, (0.95, 0.99, 0.0002)),
+    # Steel on steel with a light oil film: lower friction. As stiff as aluminium here: a
+    # stiffer impedance (solimp 0.97–0.995) chattered in 6–10 of 40 rim landings.
+    "steel": Material("steel", 0.30, 0.004, 3.0, (0.95, 0.99, 0.0002)),
     # Nylon on nylon: low friction, softer (more penetration under load).
-    "nylon": Material("nylon", 0.25, 0.004, 6.0, (0.9, 0.97, 0.0005)),
+    "nylon": Material("nylon", 0.25, 0.006, 3.0, (0.9, 0.97, 0.0005)),
 }
 """The presets, by name."""
 

@@ -1,0 +1,342 @@
+"""The paper's learning loop (Algorithm 1) as a Stable-Baselines3 training run.
+
+A run folder holds everything needed to trust and to resume it::
+
+    config.json           TrainConfig, command line, seeds, git revision, package versions
+    tb/                   TensorBoard logs
+    monitor/              per-episode reward, length and success (SB3 VecMonitor CSV)
+    last/                 the newest checkpoint: model.zip, vecnormalize.pkl, state.json
+    best/                 the best model on the selection seed: model.zip, vecnormalize.pkl, eval.json
+    final/                the model when training ended
+    curves.png            the paper's Fig. 12: reward, steps and time per episode
+    result.json           wall time, steps, the final selection score
+
+Every file is written to a temporary name and renamed, so an interrupted run keeps its last
+checkpoint whole; ``resume`` continues from it to the configured number of steps.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from peg_in_hole.agents.algorithms import (
+    ALGORITHMS,
+    OffPolicyConfig,
+    PPOConfig,
+    make_model,
+    model_class,
+)
+from peg_in_hole.config import as_dict, override
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.io import atomic_path, write_json
+from peg_in_hole.provenance import provenance
+from peg_in_hole.rewards import InsertionRewardConfig
+
+
+def _training_env_default() -> InsertionEnvConfig:
+    # The success completion term keeps Eq. 11 from paying more for hovering than for success.
+    return InsertionEnvConfig(reward=InsertionRewardConfig(success_completion=True))
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run."""
+
+    algo: str = "ppo"
+    """ppo (the paper's method), sac, td3 or ddpg."""
+    seed: int = 0
+    """Seed of the networks and of the training environments (env i gets seed + i)."""
+    timesteps: int = 300_000
+    """Environment steps to train for (all environments together)."""
+    n_envs: int = 2
+    """Parallel environments, one subprocess each (1: in this process)."""
+    env: InsertionEnvConfig = field(default_factory=_training_env_default)
+    """The training environment."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO hyperparameters."""
+    off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
+    """DDPG, SAC and TD3 hyperparameters."""
+    normalize_obs: bool = True
+    """Running observation normalization (VecNormalize), saved beside every checkpoint."""
+    normalize_reward: bool = True
+    """Running return normalization of the reward during training."""
+    eval_every: int = 10_000
+    """Environment steps between model-selection evaluations."""
+    eval_episodes: int = 40
+    """Episodes of each model-selection evaluation."""
+    eval_seed: int = 900_000
+    """First start seed of model selection; never used by the final evaluation."""
+    checkpoint_every: int = 20_000
+    """Environment steps between checkpoints."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
+        for name in ("timesteps", "n_envs", "eval_every", "eval_episodes", "checkpoint_every"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+def _make_env(cfg: InsertionEnvConfig) -> Any:
+    def build() -> InsertionEnv:
+        return InsertionEnv(cfg)
+
+    return build
+
+
+def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
+    """The training environments: subprocesses, episode monitor, normalization."""
+    from stable_baselines3.common.vec_env import (
+        DummyVecEnv,
+        SubprocVecEnv,
+        VecMonitor,
+        VecNormalize,
+    )
+
+    fns = [_make_env(cfg.env) for _ in range(cfg.n_envs)]
+    venv = SubprocVecEnv(fns, start_method="fork") if cfg.n_envs > 1 else DummyVecEnv(fns)
+    venv.seed(cfg.seed)
+    filename = None
+    if monitor_dir is not None:
+        monitor_dir.mkdir(parents=True, exist_ok=True)
+        filename = str(monitor_dir / "train")
+    venv = VecMonitor(venv, filename=filename, info_keywords=("is_success", "max_force_n"))
+    return VecNormalize(
+        venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=_gamma(cfg)
+    )
+
+
+def _gamma(cfg: TrainConfig) -> float:
+    return cfg.ppo.gamma if cfg.algo == "ppo" else cfg.off_policy.gamma
+
+
+def save_policy(
+    model: Any, normalizer: Any, folder: Path, extra: dict[str, Any] | None = None
+) -> None:
+    """Write ``model.zip`` and ``vecnormalize.pkl`` (and ``state.json``) atomically."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_path(folder / "model.zip") as tmp:
+        model.save(tmp)
+    with atomic_path(folder / "vecnormalize.pkl") as tmp, open(tmp, "wb") as handle:
+        pickle.dump(normalizer, handle)
+    if extra is not None:
+        write_json(folder / "state.json", extra)
+
+
+def selection_episodes(
+    model: Any, normalizer: Any, env: InsertionEnv, seeds: list[int]
+) -> dict[str, float]:
+    """Deterministic episodes from fixed seeds: success rate, mean steps, p95 peak force."""
+    successes, steps, forces, returns = [], [], [], []
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        done, total, peak = False, 0.0, 0.0
+        info: dict[str, Any] = {}
+        while not done:
+            x = normalizer.normalize_obs(obs) if normalizer is not None else obs
+            action, _ = model.predict(x, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += reward
+            peak = max(peak, info["max_force_n"])
+            done = terminated or truncated
+        successes.append(info["is_success"])
+        steps.append(info["steps"])
+        forces.append(peak)
+        returns.append(total)
+    return {
+        "success_rate": float(np.mean(successes)),
+        "mean_steps": float(np.mean(steps)),
+        "p95_peak_force_n": float(np.percentile(forces, 95)),
+        "mean_return": float(np.mean(returns)),
+    }
+
+
+def _score(result: dict[str, float]) -> tuple[float, float, float]:
+    """Higher is better: success first, then fewer steps, then lower peak force."""
+    return (result["success_rate"], -result["mean_steps"], -result["p95_peak_force_n"])
+
+
+def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[Any]:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    eval_env = InsertionEnv(cfg.env)
+    seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
+    previous = out / "best" / "eval.json"
+    best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None
+
+    class Periodic(BaseCallback):  # type: ignore[misc]
+        """Checkpoints, model selection and the progress bar, on environment-step counts."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.best = best_score
+            self.bar: Any = None
+            self.next_eval = self.next_ckpt = 0
+
+        def _on_training_start(self) -> None:
+            from tqdm import tqdm
+
+            self.next_eval = (self.num_timesteps // cfg.eval_every + 1) * cfg.eval_every
+            self.next_ckpt = (self.num_timesteps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+            self.bar = tqdm(
+                total=cfg.timesteps,
+                initial=self.num_timesteps,
+                unit="step",
+                desc=f"train {cfg.algo}",
+                disable=not progress,
+                file=sys.stderr,
+            )
+
+        def _on_step(self) -> bool:
+            n = self.num_timesteps
+            if self.bar is not None:
+                self.bar.update(n - self.bar.n)
+            if n >= self.next_eval:
+                self.next_eval += cfg.eval_every
+                self._evaluate(n)
+            if n >= self.next_ckpt:
+                self.next_ckpt += cfg.checkpoint_every
+                save_policy(self.model, venv, out / "last", {"num_timesteps": n})
+                write_curves(out)
+            return True
+
+        def _evaluate(self, n: int) -> None:
+            frozen = _frozen_copy(venv)
+            result = selection_episodes(self.model, frozen, eval_env, seeds)
+            for key, value in result.items():
+                self.logger.record(f"selection/{key}", value)
+            if self.best is None or _score(result) > self.best:
+                self.best = _score(result)
+                save_policy(self.model, frozen, out / "best")
+                write_json(
+                    out / "best" / "eval.json", {**result, "num_timesteps": n, "seeds": seeds}
+                )
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
+    return [Periodic()]
+
+
+def _frozen_copy(venv: Any) -> Any:
+    """A copy of the normalizer's statistics for use outside training (no updates).
+
+    VecNormalize pickles without its wrapped environments, so a round trip is a detached copy.
+    """
+    frozen = pickle.loads(pickle.dumps(venv))
+    frozen.training = False
+    frozen.norm_reward = False
+    return frozen
+
+
+def write_curves(out: Path) -> Path | None:
+    """The run's Fig. 12 from its monitor files, if any episode has ended."""
+    from peg_in_hole.experiments.curves import load_monitor, plot_training_curves
+
+    episodes = load_monitor(out / "monitor")
+    if not episodes:
+        return None
+    return plot_training_curves(episodes, out / "curves.png", tick_s=0.125)
+
+
+def train(
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Train (or, with ``resume``, continue) into the run folder ``out``; returns the result."""
+    cfg.validate()
+    out = Path(out)
+    last = out / "last"
+    if resume and not (last / "model.zip").is_file():
+        raise ValueError(f"--resume {out}: no checkpoint at {last}/model.zip")
+    if not resume and (out / "config.json").is_file():
+        raise ValueError(f"--out {out} already holds a run; pass --resume {out} or another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        write_json(
+            out / "config.json",
+            {
+                "config": as_dict(cfg),
+                "command": command or " ".join(sys.argv),
+                **provenance(),
+            },
+        )
+    venv = make_vec_env(cfg, out / "monitor")
+    if resume:
+        with open(last / "vecnormalize.pkl", "rb") as handle:
+            stats = pickle.load(handle)
+        venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
+        model = model_class(cfg.algo).load(
+            last / "model.zip", env=venv, device="cpu", tensorboard_log=str(out / "tb")
+        )
+    else:
+        model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
+    start = time.perf_counter()
+    remaining = cfg.timesteps - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=_callbacks(cfg, out, venv, progress),
+            reset_num_timesteps=not resume,
+            tb_log_name=cfg.algo,
+        )
+    wall = time.perf_counter() - start
+    save_policy(model, venv, out / "final")
+    save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps)})
+    venv.close()
+    write_curves(out)
+    previous = (
+        json.loads((out / "result.json").read_text()) if (out / "result.json").is_file() else {}
+    )
+    best = (
+        json.loads((out / "best" / "eval.json").read_text())
+        if (out / "best" / "eval.json").is_file()
+        else None
+    )
+    result = {
+        "num_timesteps": int(model.num_timesteps),
+        "wall_time_s": float(previous.get("wall_time_s", 0.0)) + wall,
+        "best_selection": best,
+    }
+    write_json(out / "result.json", result)
+    return result
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def load_train_config(path: str | Path | None, changes: dict[str, Any]) -> TrainConfig:
+    """A TrainConfig from an optional JSON file, then ``changes`` (dotted keys) on top.
+
+    The file holds dotted keys or nested objects, or is a run's ``config.json``.
+    """
+    cfg = TrainConfig()
+    if path is not None:
+        data = json.loads(Path(path).read_text())
+        if "config" in data and isinstance(data["config"], dict):
+            data = data["config"]
+        cfg = override(cfg, _flatten(data))
+    return override(cfg, changes)

@@ -1,0 +1,80 @@
+"""Training curves like the paper's Fig. 12: reward, assembly steps and assembly time per episode."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from peg_in_hole.io import save_figure
+
+
+def load_monitor(folder: Path) -> list[dict[str, float]]:
+    """Episodes of every ``*.monitor.csv`` under ``folder``, in the order they ended."""
+    rows: list[dict[str, float]] = []
+    for path in sorted(Path(folder).glob("*.monitor.csv")):
+        with open(path, encoding="utf-8") as handle:
+            first = handle.readline()
+            if not first.startswith("#"):
+                handle.seek(0)
+            for row in csv.DictReader(handle):
+                try:
+                    rows.append(
+                        {
+                            k: float(v) if v not in ("True", "False") else float(v == "True")
+                            for k, v in row.items()
+                            if v != ""
+                        }
+                    )
+                except ValueError:
+                    continue  # a line cut short by an interrupted run
+        del first
+    rows.sort(key=lambda r: r.get("t", 0.0))
+    return rows
+
+
+def _smooth(x: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Moving mean and the moving 10th/90th percentiles over ``window`` episodes."""
+    n = len(x)
+    mean, lo, hi = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        w = x[max(0, i - window + 1) : i + 1]
+        mean[i], lo[i], hi[i] = w.mean(), np.percentile(w, 10), np.percentile(w, 90)
+    return mean, lo, hi
+
+
+def plot_training_curves(
+    episodes: list[dict[str, float]], path: Path, tick_s: float = 0.125, label: str = ""
+) -> Path:
+    """Reward, steps and simulated assembly time per episode: smoothed line, raw band."""
+    from matplotlib.figure import Figure
+
+    reward = np.array([e["r"] for e in episodes])
+    steps = np.array([e["l"] for e in episodes])
+    x = np.arange(1, len(episodes) + 1)
+    window = max(1, len(episodes) // 50)
+    fig = Figure(figsize=(10.0, 3.2), layout="constrained")
+    axes = fig.subplots(1, 3)
+    for ax, y, name in zip(
+        axes,
+        (reward, steps, steps * tick_s),
+        ("reward", "assembly steps", "assembly time [s]"),
+        strict=True,
+    ):
+        mean, lo, hi = _smooth(y, window)
+        ax.fill_between(x, lo, hi, alpha=0.25, lw=0, label=f"10–90% of {window} episodes")
+        ax.plot(x, mean, lw=1.2, label="moving mean")
+        ax.set(xlabel="episode", ylabel=name, title=f"{label} {name}".strip())
+    axes[0].legend(fontsize=7)
+    return save_figure(fig, path)
+
+
+def curves_from_run(run: Path) -> Path:
+    """Fig. 12 of a run folder (``monitor/``), written as ``curves.png`` in it."""
+    episodes = load_monitor(run / "monitor")
+    if not episodes:
+        raise ValueError(f"{run}/monitor holds no finished episode")
+    cfg = json.loads((run / "config.json").read_text()).get("config", {})
+    return plot_training_curves(episodes, run / "curves.png", label=str(cfg.get("algo", "")))
