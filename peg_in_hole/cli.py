@@ -76,16 +76,51 @@ def _evaluate_insertion(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
+    from peg_in_hole.experiments.paper import TABLE_4, paper_row
 
-    rows = []
-    for clearance in (1.0, 0.5, 0.3):
-        env = override(InsertionEnvConfig(), {"scene.hole.clearance_mm": clearance})
-        cfg = EvalConfig(policy="scripted", seed=args.seed, env=env)
-        out = Path(args.out) / f"scripted_{clearance:g}mm"
-        rows.append((f"scripted {clearance:g} mm", evaluate(cfg, out=out)))
-    print("PegInHole-Insertion-v0, scripted insertion, 5 groups x 50 trials (paper Table 4 layout)")
-    print(format_table(rows))
-    print(f"figures and summary.json under {args.out}/")
+    cfg = EvalConfig(policy="bundled", seed=args.seed)
+    summary = evaluate(cfg, out=Path(args.out))
+    print(
+        f"PegInHole-Insertion-v0, bundled PPO policy, 1 mm clearance, ±1 mm offset, "
+        f"5 groups x 50 trials, seed {args.seed} (paper Table 4)"
+    )
+    print(format_table([("PPO, this project", summary)]))
+    print(paper_row("PPO, paper Table 4", TABLE_4["PPO"]))
+    print(f"figures and summary.json in {args.out}/")
+    return 0
+
+
+def _train_insertion(args: argparse.Namespace) -> int:
+    from peg_in_hole.agents.training import load_train_config, train
+
+    if args.resume:
+        run = Path(args.resume)
+        cfg = load_train_config(run / "config.json", parse_assignments(args.set or []))
+        if args.timesteps is not None:
+            cfg = override(cfg, {"timesteps": args.timesteps})
+        out = run
+    else:
+        changes: dict[str, object] = {}
+        for key in ("algo", "seed", "timesteps", "n_envs"):
+            value = getattr(args, key)
+            if value is not None:
+                changes[key] = value
+        changes.update(parse_assignments(args.set or []))
+        cfg = load_train_config(args.config, changes)
+        out = Path(args.out) if args.out else Path("runs") / "train" / f"{cfg.algo}_seed{cfg.seed}"
+    command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
+    result = train(cfg, out, resume=bool(args.resume), command=command)
+    best = result["best_selection"]
+    print(
+        f"trained {cfg.algo} for {result['num_timesteps']} steps in {result['wall_time_s']:.0f} s"
+    )
+    if best:
+        print(
+            f"best on the selection seeds: success {100 * best['success_rate']:.1f}%, "
+            f"{best['mean_steps']:.1f} steps, p95 peak force {best['p95_peak_force_n']:.1f} N "
+            f"(at {best['num_timesteps']} steps)"
+        )
+    print(f"run folder: {out} (best/model.zip, curves.png, tb/)")
     return 0
 
 
@@ -115,7 +150,11 @@ def _build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("evaluate", help="the 5x50 evaluation protocol")
     esub = evaluate.add_subparsers(dest="task", required=True)
     ins = esub.add_parser("insertion", help="PegInHole-Insertion-v0")
-    ins.add_argument("--policy", default="scripted", help="zero, scripted or a model .zip")
+    ins.add_argument(
+        "--policy",
+        default="bundled",
+        help="bundled (the shipped PPO), zero, scripted or a model .zip",
+    )
     ins.add_argument("--algo", default="ppo", choices=ALGORITHMS, help="algorithm of a model")
     ins.add_argument("--groups", type=int, default=5)
     ins.add_argument("--trials", type=int, default=50)
@@ -128,6 +167,19 @@ def _build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--json", help="also write the summary JSON here")
     ins.add_argument("--out", default="runs/evaluate", help="folder for figures and summary")
     ins.set_defaults(func=_evaluate_insertion)
+
+    train = sub.add_parser("train", help="train a policy with Stable-Baselines3")
+    tsub = train.add_subparsers(dest="task", required=True)
+    tr = tsub.add_parser("insertion", help="PegInHole-Insertion-v0")
+    tr.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
+    tr.add_argument("--seed", type=int, help="default 0")
+    tr.add_argument("--timesteps", type=int, help="environment steps, all envs together")
+    tr.add_argument("--n-envs", type=int, dest="n_envs", help="parallel subprocess envs")
+    tr.add_argument("--config", help="JSON file of config keys")
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    tr.add_argument("--out", help="run folder (default runs/train/ALGO_seedN)")
+    tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
+    tr.set_defaults(func=_train_insertion)
 
     rewards = sub.add_parser("rewards", help="inspect the reward functions")
     rsub = rewards.add_subparsers(dest="rewards_command", required=True)

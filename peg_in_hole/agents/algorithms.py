@@ -76,7 +76,12 @@ def make_model(
 
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
-    common = {"seed": seed, "tensorboard_log": tensorboard_log, "device": "cpu", "verbose": 0}
+    common: dict[str, Any] = {
+        "seed": seed,
+        "tensorboard_log": tensorboard_log,
+        "device": "cpu",
+        "verbose": 0,
+    }
     if algo == "ppo":
         return PPO(
             "MlpPolicy",

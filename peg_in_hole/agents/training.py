@@ -106,7 +106,7 @@ def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     )
 
     fns = [_make_env(cfg.env) for _ in range(cfg.n_envs)]
-    venv = SubprocVecEnv(fns, start_method="fork") if cfg.n_envs > 1 else DummyVecEnv(fns)
+    venv: Any = SubprocVecEnv(fns, start_method="fork") if cfg.n_envs > 1 else DummyVecEnv(fns)
     venv.seed(cfg.seed)
     filename = None
     if monitor_dir is not None:
@@ -176,7 +176,7 @@ def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[A
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None
 
-    class Periodic(BaseCallback):  # type: ignore[misc]
+    class Periodic(BaseCallback):
         """Checkpoints, model selection and the progress bar, on environment-step counts."""
 
         def __init__(self) -> None:
@@ -195,6 +195,7 @@ def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[A
                 initial=self.num_timesteps,
                 unit="step",
                 desc=f"train {cfg.algo}",
+                mininterval=5.0,
                 disable=not progress,
                 file=sys.stderr,
             )
@@ -237,6 +238,7 @@ def _frozen_copy(venv: Any) -> Any:
     VecNormalize pickles without its wrapped environments, so a round trip is a detached copy.
     """
     frozen = pickle.loads(pickle.dumps(venv))
+    frozen.class_attributes, frozen.returns = {}, np.zeros(1)  # what pickling it again expects
     frozen.training = False
     frozen.norm_reward = False
     return frozen

@@ -20,8 +20,8 @@ from peg_in_hole.provenance import provenance
 class EvalConfig:
     """One evaluation run."""
 
-    policy: str = "scripted"
-    """``zero``, ``scripted`` or the path of a trained model."""
+    policy: str = "bundled"
+    """``bundled`` (the shipped PPO policy), ``zero``, ``scripted`` or a trained model's path."""
     algo: str = "ppo"
     """Algorithm of a model file: ppo, sac, td3 or ddpg."""
     groups: int = 5

@@ -13,8 +13,11 @@ from peg_in_hole.envs.insertion import InsertionEnv
 Policy = Callable[[np.ndarray], np.ndarray]
 """Observation (12,) float32 in [−1, 1] → action (6,) in [−1, 1]."""
 
-BUILTIN_POLICIES = ("zero", "scripted")
+BUILTIN_POLICIES = ("bundled", "zero", "scripted")
 """Policies that need no file; anything else is a path to a trained model."""
+
+BUNDLED = Path(__file__).resolve().parent.parent / "policies" / "insertion_ppo" / "model.zip"
+"""The shipped insertion policy (see its manifest.json)."""
 ALGORITHMS = ("ppo", "sac", "td3", "ddpg")
 """Stable-Baselines3 algorithms a model file may come from."""
 
@@ -87,9 +90,13 @@ def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
 
 
 def make_policy(name: str, env: InsertionEnv, algo: str = "ppo") -> Policy:
-    """``zero``, ``scripted`` or a path to a trained model."""
+    """``bundled``, ``zero``, ``scripted`` or a path to a trained model."""
     if name == "zero":
         return zero_policy(env)
     if name == "scripted":
         return scripted_policy(env)
+    if name == "bundled":
+        if not BUNDLED.is_file():
+            raise ValueError(f"the bundled policy is missing from this install ({BUNDLED})")
+        return model_policy(BUNDLED, "ppo")
     return model_policy(name, algo)

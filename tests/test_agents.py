@@ -1,0 +1,108 @@
+"""Training plumbing: tiny runs of every algorithm, determinism, save/load, resume, export."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from peg_in_hole.agents import ALGORITHMS, TrainConfig, load_train_config, train
+from peg_in_hole.agents.export import load_numpy_policy
+from peg_in_hole.config import override
+from peg_in_hole.experiments.policies import BUNDLED, model_policy
+
+TINY = {
+    "n_envs": 1,
+    "timesteps": 256,
+    "ppo.n_steps": 128,
+    "ppo.batch_size": 64,
+    "ppo.n_epochs": 2,
+    "off_policy.learning_starts": 64,
+    "off_policy.buffer_size": 1000,
+    "off_policy.batch_size": 32,
+    "eval_every": 128,
+    "eval_episodes": 2,
+    "checkpoint_every": 128,
+}
+
+OBS = np.random.default_rng(0).uniform(-1, 1, (16, 12)).astype(np.float32)
+
+
+def tiny(algo: str = "ppo", seed: int = 0, **changes: object) -> TrainConfig:
+    return override(TrainConfig(), {**TINY, "algo": algo, "seed": seed, **changes})
+
+
+def actions(run: Path, folder: str = "final", algo: str = "ppo") -> np.ndarray:
+    act = model_policy(run / folder / "model.zip", algo)
+    return np.array([act(o) for o in OBS])
+
+
+@pytest.mark.parametrize("algo", ALGORITHMS)
+def test_tiny_training_run_writes_a_complete_run_folder(algo: str, tmp_path: Path) -> None:
+    result = train(tiny(algo), tmp_path, progress=False)
+    assert result["num_timesteps"] >= 256
+    for name in ("final", "last", "best"):
+        assert (tmp_path / name / "model.zip").is_file()
+        assert (tmp_path / name / "vecnormalize.pkl").is_file()
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["config"]["algo"] == algo and config["config"]["seed"] == 0
+    assert config["git"] and config["versions"]["stable_baselines3"] != "missing"
+    assert (tmp_path / "curves.png").is_file()
+    assert any((tmp_path / "tb").iterdir())
+    assert np.all(np.abs(actions(tmp_path, algo=algo)) <= 1.0)
+
+
+def test_same_seed_gives_the_same_actions(tmp_path: Path) -> None:
+    train(tiny(seed=3), tmp_path / "a", progress=False)
+    train(tiny(seed=3), tmp_path / "b", progress=False)
+    train(tiny(seed=4), tmp_path / "c", progress=False)
+    a, b, c = (actions(tmp_path / x) for x in "abc")
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_save_load_gives_identical_actions_and_the_numpy_export_agrees(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    train(tiny(), tmp_path, progress=False)
+    loaded = actions(tmp_path)
+    again = actions(tmp_path)
+    assert np.array_equal(loaded, again)
+    exported = load_numpy_policy(tmp_path / "final" / "model.zip")
+    numpy_actions = np.array([exported(o) for o in OBS])
+    assert np.max(np.abs(numpy_actions - loaded)) < 1e-5
+    model = PPO.load(tmp_path / "final" / "model.zip", device="cpu")
+    assert exported.layers[0][0].shape == (64, 12)
+    assert model.policy is not None
+
+
+def test_resume_continues_from_the_last_checkpoint(tmp_path: Path) -> None:
+    train(tiny(), tmp_path, progress=False)
+    first = json.loads((tmp_path / "last" / "state.json").read_text())["num_timesteps"]
+    assert first >= 256
+    cfg = load_train_config(tmp_path / "config.json", {"timesteps": 512})
+    result = train(cfg, tmp_path, resume=True, progress=False)
+    assert result["num_timesteps"] >= 512
+    assert json.loads((tmp_path / "last" / "state.json").read_text())["num_timesteps"] >= 512
+    with pytest.raises(ValueError, match="already holds a run"):
+        train(tiny(), tmp_path, progress=False)
+
+
+def test_unknown_keys_are_refused_with_the_valid_ones() -> None:
+    with pytest.raises(
+        ValueError, match=r"unknown config key 'ppo\.lr'; valid keys: .*ppo\.learning_rate"
+    ):
+        load_train_config(None, {"ppo.lr": "1e-3"})
+    with pytest.raises(ValueError, match="algo must be one of"):
+        train(override(TrainConfig(), {"algo": "a2c"}), "/nonexistent", progress=False)
+
+
+@pytest.mark.skipif(not BUNDLED.is_file(), reason="the bundled policy is not in this checkout")
+def test_bundled_policy_passes_a_short_evaluation() -> None:
+    from peg_in_hole.experiments.evaluate import EvalConfig, run_trials
+
+    trials = run_trials(EvalConfig(policy="bundled", groups=1, trials=20, seed=77), progress=False)
+    assert all(t.success for t in trials)
+    assert all(t.max_force_n < 150 for t in trials)
