@@ -70,7 +70,7 @@ def main() -> None:
             LATENCY_MS["state normalization"],
         ),
         (
-            "policy inference: SB3 predict",
+            "policy inference: SB3 predict (with obs normalization)",
             best_us(sb3_predict, 2000, args.repeat),
             LATENCY_MS["policy inference"],
         ),
@@ -80,8 +80,8 @@ def main() -> None:
             LATENCY_MS["policy inference"],
         ),
         (
-            "policy inference: NumPy export",
-            best_us(lambda: exported(x), 20000, args.repeat),
+            "policy inference: NumPy export (with obs normalization)",
+            best_us(lambda: exported(obs), 20000, args.repeat),
             LATENCY_MS["policy inference"],
         ),
         (
@@ -93,7 +93,7 @@ def main() -> None:
 
     def cycle() -> object:
         o, _ = env.reset(seed=1)
-        return env.step(exported(normalizer.normalize_obs(o)))
+        return env.step(exported(o))
 
     rows.append(
         (
@@ -106,16 +106,16 @@ def main() -> None:
         float(
             np.max(
                 np.abs(
-                    exported(normalizer.normalize_obs(o))
+                    exported(o)
                     - model.predict(normalizer.normalize_obs(o), deterministic=True)[0]
                 )
             )
         )
         for o in np.random.default_rng(0).uniform(-1, 1, (200, 12)).astype(np.float32)
     )
-    print(f"{'stage':<36}{'this machine':>14}{'paper':>12}")
+    print(f"{'stage':<54}{'this machine':>14}{'paper':>12}")
     for name, us, paper_ms in rows:
-        print(f"{name:<36}{us / 1000:>11.4f} ms{paper_ms:>9.3f} ms")
+        print(f"{name:<54}{us / 1000:>11.4f} ms{paper_ms:>9.3f} ms")
     print(f"largest |NumPy − SB3| action difference over 200 observations: {same:.2e}")
     print("execution and cycle are one policy step (0.125 s simulated) from a fresh start")
 

@@ -124,6 +124,21 @@ def _train_insertion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bundle(args: argparse.Namespace) -> int:
+    from peg_in_hole.agents.bundle import bundle_policy
+    from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
+    from peg_in_hole.experiments.policies import BUNDLED
+
+    run = Path(args.run)
+    cfg = EvalConfig(policy=str(run / "best" / "model.zip"), seed=args.seed)
+    summary = evaluate(cfg, out=run / "bundle_eval")
+    print(format_table([(f"{run.name} best", summary)]))
+    command = "peg-in-hole " + " ".join(sys.argv[1:])
+    manifest = bundle_policy(run, BUNDLED.parent, summary, command)
+    print(f"bundled into {BUNDLED.parent} ({manifest})")
+    return 0
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peg-in-hole",
@@ -180,6 +195,11 @@ def _build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run folder (default runs/train/ALGO_seedN)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     tr.set_defaults(func=_train_insertion)
+
+    bundle = sub.add_parser("bundle", help="evaluate a run's selected model and ship it")
+    bundle.add_argument("run", help="a finished training run folder")
+    bundle.add_argument("--seed", type=int, default=2024, help="evaluation seed (never trained on)")
+    bundle.set_defaults(func=_bundle)
 
     rewards = sub.add_parser("rewards", help="inspect the reward functions")
     rsub = rewards.add_subparsers(dest="rewards_command", required=True)
