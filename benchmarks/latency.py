@@ -106,8 +106,7 @@ def main() -> None:
         float(
             np.max(
                 np.abs(
-                    exported(o)
-                    - model.predict(normalizer.normalize_obs(o), deterministic=True)[0]
+                    exported(o) - model.predict(normalizer.normalize_obs(o), deterministic=True)[0]
                 )
             )
         )

@@ -30,16 +30,19 @@ def contact_env(changes: dict[str, object]) -> InsertionEnv:
     return InsertionEnv(override(InsertionEnvConfig(), {"task.max_steps": 10**6, **changes}))
 
 
-def measure(changes: dict[str, object], steps: int) -> dict[str, float]:
-    """Env and bare-physics wall time over ``steps`` policy steps in contact."""
+def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str, float]:
+    """Env and bare-physics wall time over ``steps`` policy steps in contact, best of ``repeat``.
+
+    Each repeat times the env, then the bare ``mj_step`` over the same simulated time from the
+    state the env reached (servos holding), so both see the same contacts; the shares use the
+    best (least disturbed) time of each.
+    """
     env = contact_env(changes)
     env.reset(seed=0, options={"offset_mm": (1.0, 0.0)})
     zero = np.zeros(6, dtype=np.float32)
     for _ in range(8):  # land and settle on the rim
         env.step(zero)
     contacts = env.data.ncon
-    sim0 = env.data.time
-    # Time inside the env's own mj_step calls, measured by wrapping the function it calls.
     inside = [0.0]
     plain = mujoco.mj_step
 
@@ -48,26 +51,35 @@ def measure(changes: dict[str, object], steps: int) -> dict[str, float]:
         plain(m, d, nstep)
         inside[0] += time.perf_counter() - t0
 
-    mujoco.mj_step = timed
-    try:
-        start = time.perf_counter()
-        for _ in range(steps):
-            env.step(zero)
-        env_wall = time.perf_counter() - start
-    finally:
-        mujoco.mj_step = plain
-    sim = env.data.time - sim0
-    # Bare physics: the same model from the same contact state, servos holding, same sim time.
+    env_walls, inside_walls, bare_walls = [], [], []
     m, d = env.model, env.data
-    n = round(sim / m.opt.timestep)
-    start = time.perf_counter()
-    mujoco.mj_step(m, d, n)
-    bare_wall = time.perf_counter() - start
+    for _ in range(repeat):
+        sim0 = d.time
+        inside[0] = 0.0
+        mujoco.mj_step = timed  # the env's own mj_step calls, timed from outside
+        try:
+            start = time.perf_counter()
+            for _ in range(steps):
+                env.step(zero)
+            env_walls.append(time.perf_counter() - start)
+        finally:
+            mujoco.mj_step = plain
+        inside_walls.append(inside[0] / env_walls[-1])
+        sim = d.time - sim0
+        state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
+        mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        n = round(sim / m.opt.timestep)
+        start = time.perf_counter()
+        mujoco.mj_step(m, d, n)
+        bare_walls.append(time.perf_counter() - start)
+        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    best = int(np.argmin(env_walls))
+    env_wall, bare_wall = env_walls[best], min(bare_walls)
     return {
         "env_rtf": sim / env_wall,
         "bare_rtf": sim / bare_wall,
         "outside_share": 1.0 - bare_wall / env_wall,
-        "outside_calls_share": 1.0 - inside[0] / env_wall,
+        "outside_calls_share": 1.0 - inside_walls[best],
         "contacts": float(contacts),
         "us_per_physics_step": bare_wall / n * 1e6,
     }
@@ -90,6 +102,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=600, help="policy steps timed per case")
     parser.add_argument("--variants", action="store_true", help="also price contact choices")
+    parser.add_argument("--repeat", type=int, default=3, help="timed repeats per case (best kept)")
     args = parser.parse_args()
     cases = VARIANTS if args.variants else VARIANTS[:1]
     print("outside (bare): 1 − bare mj_step time / env time, same simulated time and contact state")
@@ -99,7 +112,7 @@ def main() -> None:
         f"{'µs/mj_step':>11}{'ncon':>6}"
     )
     for name, changes in cases:
-        r = measure(changes, args.steps)
+        r = measure(changes, args.steps, args.repeat)
         print(
             f"{name:<46}{r['env_rtf']:>9.1f}{r['bare_rtf']:>10.1f}{100 * r['outside_share']:>15.1f}%"
             f"{100 * r['outside_calls_share']:>16.1f}%{r['us_per_physics_step']:>11.1f}{r['contacts']:>6.0f}"

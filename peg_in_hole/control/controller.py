@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from fractions import Fraction
 
 import mujoco
@@ -70,16 +71,22 @@ class ControlConfig:
 
 @dataclass
 class StepLog:
-    """What one policy step did, tick by tick (row j is the state at the end of tick j)."""
+    """What one policy step did, tick by tick (row j is the state at the end of tick j).
+
+    The tick loop records joint angles only; tip poses per tick are computed from them on first
+    access (forward kinematics), so a training step pays for the final pose alone.
+    """
 
     time_s: Array
     """Simulated time, s (n,)."""
-    tcp_pos: Array
-    """Peg tip position, world, m (n, 3)."""
-    tcp_mat: Array
-    """Peg tip orientation matrices, world, row-major (n, 9)."""
+    qpos: Array
+    """Arm joint angles, rad (n, 6)."""
+    kinematics: ArmKinematics = field(repr=False)
+    """Forward kinematics of the tip, for the per-tick poses."""
     reference_mat: Array = field(repr=False)
     """The reference (tool-down) orientation, (3, 3)."""
+    final_pos: Array
+    """Tip position at the last tick, world, m (3,)."""
     final_rotvec: Array
     """Orientation at the last tick relative to the reference, world, rad (3,)."""
     wrench: Array
@@ -93,10 +100,25 @@ class StepLog:
     penetration_m: Array | None = None
     """Deepest contact penetration at the end of each tick, m (n,); only when recorded."""
 
+    @cached_property
+    def _poses(self) -> tuple[Array, Array]:
+        pos, mats = np.empty((self.ticks, 3)), np.empty((self.ticks, 3, 3))
+        for j, q in enumerate(self.qpos):
+            pos[j], quat = self.kinematics.forward(q)
+            flat = np.zeros(9)
+            mujoco.mju_quat2Mat(flat, quat)
+            mats[j] = flat.reshape(3, 3)
+        return pos, mats
+
+    @property
+    def tcp_pos(self) -> Array:
+        """Peg tip position of each tick, world, m (n, 3)."""
+        return self._poses[0]
+
     @property
     def tcp_rotvec(self) -> Array:
         """Orientation of each tick relative to the reference, world, rad (n, 3)."""
-        return rotvecs_from_mats(self.tcp_mat.reshape(-1, 3, 3), self.reference_mat)
+        return rotvecs_from_mats(self._poses[1], self.reference_mat)
 
     @property
     def ticks(self) -> int:
@@ -128,6 +150,8 @@ class ComplianceController:
                 f"({model.opt.timestep} s)"
             )
         self._steps_per_tick = round(steps)
+        n = config.ticks_per_step
+        self._time_offsets = (n - 1 - np.arange(n)) * config.tick_s  # tick j's time before the last
         period = Fraction(config.tick_s * config.sensor.rate_hz).limit_denominator(1000).denominator
         self._latch = latch_schedule(
             config.sensor.rate_hz, config.tick_s, model.opt.timestep, period
@@ -137,6 +161,9 @@ class ComplianceController:
         contiguous = ids == list(range(ids[0], ids[0] + 6))
         self._act: slice | Array = slice(ids[0], ids[0] + 6) if contiguous else np.array(ids)
         self._qadr = self.kinematics.qadr
+        a0 = int(self._qadr[0])
+        contiguous_q = self._qadr.tolist() == list(range(a0, a0 + 6))
+        self._qslice: slice | Array = slice(a0, a0 + 6) if contiguous_q else self._qadr
         self._tick = 0
         self.reference_quat = np.array([0.0, 1.0, 0.0, 0.0])  # tool down: world turned π about x
         flat = np.zeros(9)
@@ -179,7 +206,8 @@ class ComplianceController:
         return self.data.site_xpos[self._site].copy(), rotvec_between(quat, self.reference_quat)
 
     def _warning_count(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in _BAD_STATE)
+        warning = self.data.warning
+        return int(sum(warning[w].number for w in _BAD_STATE))
 
     # ------------------------------------------------------------------ step
     def step(self, action: Array) -> StepLog:
@@ -191,58 +219,67 @@ class ComplianceController:
             frac = np.arange(1, n + 1)[:, None] / n
             shares = (self._prev_action + frac * (action - self._prev_action)) / n
         else:
-            shares = np.broadcast_to(action / n, (n, 6))
+            shares = (np.asarray(action, dtype=np.float64) / n)[None, :]  # Eq. 1, every tick
         self._prev_action = np.array(action, dtype=np.float64)
-        time_s = np.empty(n)
-        tcp = np.empty((n, 3))
-        mats = np.empty((n, 9))
-        wrench_log = np.empty((n, 6))
-        comp_log = np.empty((n, 6))
+        qlog: list[list[float]] = []
+        wrench_log: list[tuple[float, ...]] = []
+        comp_log: list[list[float]] = []
         pen = np.zeros(n) if self.record_penetration else None
         # Correct the commanded joints onto the current target once per policy step.
         target = self.nominal + self.force.output
         self.ik.correct(target[:3], self.target_quat(target[3:]))
-        ctrl, xpos, xmat = d.ctrl, d.site_xpos, d.site_xmat
-        act, site, spt = self._act, self._site, self._steps_per_tick
+        ctrl, qpos, qadr = d.ctrl, d.qpos, self._qslice
+        act, spt = self._act, self._steps_per_tick
         sensor, force, ik = self.sensor, self.force, self.ik
-        share_dq = shares @ ik.map.T  # joint increments of the policy's shares (n, 6)
-        jmap, q = ik.map, ik.q
+        update, read, physics = force.update_floats, sensor.read_floats, mujoco.mj_step
+        # Joint increments of the policy's shares, and the IK map, as floats (see force.py).
+        share_dq = (shares @ ik.map.T).tolist()
+        per_tick = len(share_dq) > 1
+        rows = ik.map.tolist()
+        q = ik.q.tolist()
         latch = self._latch
         firsts = [latch[(self._tick + j) % len(latch)] for j in range(n)]
+        displacement = force.displacement
         tripped = False
         ran = n
         for j in range(n):
-            change = force.update(sensor.values)  # the sample held at this tick
-            q += share_dq[j] + jmap @ change
+            c0, c1, c2, c3, c4, c5 = update(sensor.values)  # the sample held at this tick
+            q = [
+                qk + sk + r0 * c0 + r1 * c1 + r2 * c2 + r3 * c3 + r4 * c4 + r5 * c5
+                for qk, sk, (r0, r1, r2, r3, r4, r5) in zip(
+                    q, share_dq[j if per_tick else 0], rows, strict=True
+                )
+            ]
             ctrl[act] = q
             first = firsts[j]
-            mujoco.mj_step(m, d, first)
-            wrench = sensor.read(d)  # the sample the next tick will hold
+            physics(m, d, first)
+            wrench = read(d)  # the sample the next tick will hold
             if first < spt:
-                mujoco.mj_step(m, d, spt - first)
-            tcp[j] = xpos[site]
-            mats[j] = xmat[site]
-            wrench_log[j] = wrench
-            comp_log[j] = force.displacement
+                physics(m, d, spt - first)
+            qlog.append(qpos[qadr].tolist())
+            wrench_log.append(wrench)
+            comp_log.append(displacement[:])
             if pen is not None and d.ncon:
                 pen[j] = max(0.0, -float(d.contact.dist[: d.ncon].min()))
             if sensor.force_sq > self._f2 or sensor.torque_sq > self._m2:
                 tripped, ran = True, j + 1
                 break
+        ik.q[:] = q
+        sensor.wrench[:] = sensor.values
         self._tick += ran
-        time_s[:ran] = d.time - (ran - 1 - np.arange(ran)) * cfg.tick_s
-        self.nominal += shares[:ran].sum(axis=0)
+        time_s = d.time - self._time_offsets[n - ran :]
+        self.nominal += shares[:ran].sum(axis=0) if cfg.ramp else shares[0] * ran
         unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, mats[ran - 1])
+        pos, rotvec = self.tcp_pose()
         return StepLog(
-            time_s[:ran],
-            tcp[:ran],
-            mats[:ran],
+            time_s,
+            np.array(qlog),
+            self.kinematics,
             self._reference_mat,
-            rotvec_between(quat, self.reference_quat),
-            wrench_log[:ran],
-            comp_log[:ran],
+            pos,
+            rotvec,
+            np.array(wrench_log),
+            np.array(comp_log),
             tripped,
             unstable,
             None if pen is None else pen[:ran],

@@ -100,7 +100,9 @@ class PIForceController:
         self._max_step = [float(v) for v in config.max_step]
         self._max_offset = [float(v) for v in config.max_offset]
         self._dt = config.tick_s
+        self._build_axes()
         self._integral = [0.0] * 6  # ∫e dt, N·s and N·m·s
+        self._change = [0.0] * 6
         self.displacement = [0.0] * 6
         """P_s as a live list of six floats, m and rad (read it, do not write it)."""
 
@@ -119,9 +121,15 @@ class PIForceController:
         self._integral = [0.0] * 6
         self.displacement = [0.0] * 6
 
+    def _build_axes(self) -> None:
+        self._per_axis = list(
+            zip(self._desired, self._kp, self._ki, self._max_offset, self._max_step, strict=True)
+        )
+
     def set_desired(self, wrench: Vec6) -> None:
         """Change the desired wrench (six values, world axes)."""
         self._desired = [float(v) for v in wrench]
+        self._build_axes()
 
     def update(self, wrench: Vec6 | tuple[float, ...] | list[float]) -> Vec6:
         """Advance one tick with the measured ``wrench`` (6,); returns the change of P_s (6,).
@@ -129,12 +137,13 @@ class PIForceController:
         The displacement itself, P_s, is :attr:`output`.
         """
         w = wrench.tolist() if isinstance(wrench, np.ndarray) else wrench
-        dt, integral, output = self._dt, self._integral, self.displacement
-        change = []
-        for k, (wk, desired, kp, ki, off, lim) in enumerate(
-            zip(w, self._desired, self._kp, self._ki, self._max_offset, self._max_step, strict=True)
-        ):
-            e = wk - desired
+        return np.array(self.update_floats(w))
+
+    def update_floats(self, wrench: tuple[float, ...] | list[float]) -> list[float]:
+        """:meth:`update` on six floats, returning six floats (the control tick's fast path)."""
+        integral, output, change, dt = self._integral, self.displacement, self._change, self._dt
+        for k, (desired, kp, ki, off, lim) in enumerate(self._per_axis):
+            e = wrench[k] - desired
             i = integral[k] + e * dt
             law = kp * e + ki * i
             target = off if law > off else -off if law < -off else law
@@ -143,7 +152,7 @@ class PIForceController:
             step = lim if step > lim else -lim if step < -lim else step
             out = before + step
             output[k] = out
-            change.append(step)
+            change[k] = step
             # Back-calculate the integral where the output could not follow the law.
             integral[k] = i if out == law or ki == 0.0 else (out - kp * e) / ki
-        return np.array(change)
+        return change

@@ -69,13 +69,19 @@ class ArmKinematics:
         self.dadr = np.array([model.joint(j).dofadr[0] for j in names.JOINTS])
         self.lower = model.jnt_range[[model.joint(j).id for j in names.JOINTS], 0]
         self.upper = model.jnt_range[[model.joint(j).id for j in names.JOINTS], 1]
+        a0, d0 = int(self.qadr[0]), int(self.dadr[0])
+        contiguous = self.qadr.tolist() == list(range(a0, a0 + 6))
+        self._qidx: slice | Array = slice(a0, a0 + 6) if contiguous else self.qadr
+        contiguous = self.dadr.tolist() == list(range(d0, d0 + 6))
+        self._didx: slice | Array = slice(d0, d0 + 6) if contiguous else self.dadr
+        self._jac = np.zeros((6, 6))
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self._quat = np.zeros(4)
 
     def forward(self, q: Array) -> tuple[Array, Array]:
         """Site position (3,) m and orientation quaternion (4,) at joint angles ``q``."""
-        self.data.qpos[self.qadr] = q
+        self.data.qpos[self._qidx] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mju_mat2Quat(self._quat, self.data.site_xmat[self.site])
         return self.data.site_xpos[self.site].copy(), self._quat.copy()
@@ -84,7 +90,10 @@ class ArmKinematics:
         """6×6 Jacobian (linear; angular, world frame) at the last :meth:`forward` call."""
         mujoco.mj_comPos(self.model, self.data)
         mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.site)
-        return np.vstack((self._jacp[:, self.dadr], self._jacr[:, self.dadr]))
+        jac = self._jac
+        jac[:3] = self._jacp[:, self._didx]
+        jac[3:] = self._jacr[:, self._didx]
+        return jac.copy()
 
     def pose_error(self, q: Array, pos: Array, quat: Array) -> Array:
         """(position error m, rotation error rad) of ``q`` to the target, world frame (6,)."""
@@ -122,7 +131,7 @@ class ResolvedRateIK:
 
     def __init__(self, kinematics: ArmKinematics, damping: float = 1e-4) -> None:
         self.kin = kinematics
-        self._lam = damping * damping
+        self._damp = damping * damping * np.eye(6)
         self.q = np.zeros(6)  # commanded joint angles, rad
         self.map: Array = np.eye(6)  # maps a world pose change (6,) to joint increments (6,)
 
@@ -134,9 +143,7 @@ class ResolvedRateIK:
         """One Newton step of the commanded joints toward the pose target; refactor the map."""
         err = self.kin.pose_error(self.q, pos, quat)
         jac = self.kin.jacobian()
-        self.map = np.asarray(
-            np.linalg.solve(jac.T @ jac + self._lam * np.eye(6), jac.T), dtype=np.float64
-        )
+        self.map = np.asarray(np.linalg.solve(jac.T @ jac + self._damp, jac.T), dtype=np.float64)
         self.q += self.map @ err
         return self.q
 

@@ -89,6 +89,12 @@ class ForceTorqueSensor:
 
     def read(self, data: mujoco.MjData) -> NDArray[np.float64]:
         """Take a sample now and hold it; returns the held wrench (6,), a view."""
+        self.wrench[:] = self.read_floats(data)
+        return self.wrench
+
+    def read_floats(self, data: mujoco.MjData) -> tuple[float, ...]:
+        """:meth:`read` as six floats (the control tick's fast path); :attr:`wrench` is not
+        updated, :attr:`values` is."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self._site].tolist()  # site → world
         fx, fy, fz, mx, my, mz = data.sensordata[self._adr : self._adr + 6].tolist()
         # MuJoCo reports what the flange exerts on the peg, in the sensor frame. The
@@ -109,12 +115,10 @@ class ForceTorqueSensor:
         m0 = -(r0 * mx + r1 * my + r2 * mz) + (ry * wz - rz * wy) + bmx
         m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + bmy
         m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + bmz
-        w = self.wrench
-        w[:] = (f0, f1, f2, m0, m1, m2)
         if self._noisy:
-            w += self._std * self.rng.standard_normal(6)
-            f0, f1, f2, m0, m1, m2 = w.tolist()
+            noise = self._std * self.rng.standard_normal(6)
+            f0, f1, f2, m0, m1, m2 = (np.array((f0, f1, f2, m0, m1, m2)) + noise).tolist()
         self.values = (f0, f1, f2, m0, m1, m2)
         self.force_sq = f0 * f0 + f1 * f1 + f2 * f2
         self.torque_sq = m0 * m0 + m1 * m1 + m2 * m2
-        return w
+        return self.values

@@ -149,6 +149,8 @@ class InsertionEnv(MujocoTaskEnv):
         self.observation_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
         self._obs_low = np.array(task.obs_low)
         self._obs_span = np.array(task.obs_high) - self._obs_low
+        self._obs_scale = 2.0 / self._obs_span  # Eq. 25 with [a, b] = [-1, 1]
+        self._obs_shift = -1.0 - self._obs_low * self._obs_scale
         t, r = task.max_translation_mm * 1e-3, math.radians(task.max_rotation_deg)
         self._action_scale = np.array([t, t, t, r, r, r])
         self._q_home = self.home(
@@ -161,8 +163,12 @@ class InsertionEnv(MujocoTaskEnv):
     # ------------------------------------------------------------------ helpers
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Eq. 25: raw observation (12,) in mm, deg, N, N·m → [−1, 1], float32."""
-        out = np.clip(-1.0 + 2.0 * (raw - self._obs_low) / self._obs_span, -1.0, 1.0)
-        normalized: np.ndarray = np.nan_to_num(out, nan=0.0).astype(np.float32)
+        out = raw * self._obs_scale + self._obs_shift
+        np.maximum(out, -1.0, out=out)
+        np.minimum(out, 1.0, out=out)
+        if not np.isfinite(out).all():
+            out = np.nan_to_num(out, nan=0.0)
+        normalized: np.ndarray = out.astype(np.float32)
         return normalized
 
     def denormalize(self, obs: np.ndarray) -> np.ndarray:
@@ -207,7 +213,7 @@ class InsertionEnv(MujocoTaskEnv):
         log = self.controller.step(delta)
         self.last_log = log
         self._step += 1
-        tip = log.tcp_pos[-1]
+        tip = log.final_pos
         raw = self._raw_obs(tip, log.final_rotvec, log.wrench[-1])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
         depth = float(-raw[2]) if not unstable else 0.0
