@@ -4,8 +4,9 @@
 
 Prints, from one run: the environment's real-time factor (simulated seconds per wall second)
 with the peg pressed on the mouth's rim at 25 N; the same model's bare ``mj_step`` over the same
-simulated time from the same contact state; and the share of the environment's time spent
-outside ``mj_step`` (IK, force law, sensor model, observation, reward). With ``--variants`` it
+simulated time (replaying the env's own calls and joint targets from the same state); and the
+share of the environment's time spent outside ``mj_step`` (IK, force law, sensor model,
+observation, reward). With ``--variants`` it
 also prices the contact-model choices (hole pieces, friction cone, multiccd, time step).
 Targets (issue 3): real-time factor >= 40 in contact, outside-mj_step share <= 20%.
 """
@@ -33,9 +34,11 @@ def contact_env(changes: dict[str, object]) -> InsertionEnv:
 def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str, float]:
     """Env and bare-physics wall time over ``steps`` policy steps in contact, best of ``repeat``.
 
-    Each repeat times the env, then the bare ``mj_step`` over the same simulated time from the
-    state the env reached (servos holding), so both see the same contacts; the shares use the
-    best (least disturbed) time of each.
+    Each repeat times the env from a saved contact state, recording every ``mj_step`` call it
+    makes (targets and step counts). The bare run restores that state and replays the same calls
+    with the same joint targets, timing only ``mj_step``: the same physics, inputs and contacts,
+    without the control layer and env around them. A second bare run holds the servos still
+    over the same simulated time in one call (less solver work; for reference).
     """
     env = contact_env(changes)
     env.reset(seed=0, options={"offset_mm": (1.0, 0.0)})
@@ -43,20 +46,22 @@ def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str
     for _ in range(8):  # land and settle on the rim
         env.step(zero)
     contacts = env.data.ncon
-    inside = [0.0]
-    plain = mujoco.mj_step
-
-    def timed(m: mujoco.MjModel, d: mujoco.MjData, nstep: int = 1) -> None:
-        t0 = time.perf_counter()
-        plain(m, d, nstep)
-        inside[0] += time.perf_counter() - t0
-
-    env_walls, inside_walls, bare_walls = [], [], []
     m, d = env.model, env.data
+    kind = mujoco.mjtState.mjSTATE_INTEGRATION
+    plain = mujoco.mj_step
+    calls: list[tuple[np.ndarray, int]] = []
+
+    def recording(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
+        calls.append((data.ctrl.copy(), nstep))
+        plain(model, data, nstep)
+
+    env_walls, replay_walls, held_walls = [], [], []
     for _ in range(repeat):
+        state = np.empty(mujoco.mj_stateSize(m, kind))
+        mujoco.mj_getState(m, d, state, kind)
+        calls.clear()
         sim0 = d.time
-        inside[0] = 0.0
-        mujoco.mj_step = timed  # the env's own mj_step calls, timed from outside
+        mujoco.mj_step = recording  # the env's own calls, recorded from outside
         try:
             start = time.perf_counter()
             for _ in range(steps):
@@ -64,30 +69,42 @@ def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str
             env_walls.append(time.perf_counter() - start)
         finally:
             mujoco.mj_step = plain
-        inside_walls.append(inside[0] / env_walls[-1])
         sim = d.time - sim0
-        state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
-        mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        end_state = np.empty_like(state)
+        mujoco.mj_getState(m, d, end_state, kind)
+        # Replay: same state, same targets, same calls; only mj_step is timed.
+        mujoco.mj_setState(m, d, state, kind)
+        replay = 0.0
+        for ctrl, nstep in calls:
+            d.ctrl[:] = ctrl
+            t0 = time.perf_counter()
+            plain(m, d, nstep)
+            replay += time.perf_counter() - t0
+        replay_walls.append(replay)
+        # Held servos, one call, same simulated time.
+        mujoco.mj_setState(m, d, state, kind)
         n = round(sim / m.opt.timestep)
-        start = time.perf_counter()
-        mujoco.mj_step(m, d, n)
-        bare_walls.append(time.perf_counter() - start)
-        mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        t0 = time.perf_counter()
+        plain(m, d, n)
+        held_walls.append(time.perf_counter() - t0)
+        mujoco.mj_setState(m, d, end_state, kind)
     best = int(np.argmin(env_walls))
-    env_wall, bare_wall = env_walls[best], min(bare_walls)
+    env_wall = env_walls[best]
+    replay_wall = replay_walls[best]
+    held_wall = min(held_walls)
     return {
         "env_rtf": sim / env_wall,
-        "bare_rtf": sim / bare_wall,
-        "outside_share": 1.0 - bare_wall / env_wall,
-        "outside_calls_share": 1.0 - inside_walls[best],
+        "bare_rtf": sim / replay_wall,
+        "outside_share": 1.0 - replay_wall / env_wall,
+        "outside_held_share": 1.0 - held_wall / env_wall,
         "contacts": float(contacts),
-        "us_per_physics_step": bare_wall / n * 1e6,
+        "us_per_physics_step": replay_wall / round(sim / m.opt.timestep) * 1e6,
     }
 
 
 VARIANTS: list[tuple[str, dict[str, object]]] = [
-    ("default (8 pieces, elliptic, multiccd, 1 ms)", {}),
-    ("12 pieces", {"scene.hole.pieces": 12}),
+    ("default (12 pieces, elliptic, multiccd, 1 ms)", {}),
+    ("8 pieces", {"scene.hole.pieces": 8}),
     ("16 pieces", {"scene.hole.pieces": 16}),
     ("pyramidal cone", {"scene.contact.cone": "pyramidal"}),
     ("multiccd off", {"scene.contact.multiccd": False}),
@@ -105,17 +122,17 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="timed repeats per case (best kept)")
     args = parser.parse_args()
     cases = VARIANTS if args.variants else VARIANTS[:1]
-    print("outside (bare): 1 − bare mj_step time / env time, same simulated time and contact state")
-    print("outside (calls): share of env time not spent inside its own mj_step calls")
+    print("outside: 1 − (bare mj_step time replaying the env's calls) / (env time)")
+    print("outside (held): the same against one bare mj_step call with the servos held")
     print(
-        f"{'case':<46}{'env RTF':>9}{'bare RTF':>10}{'outside (bare)':>16}{'outside (calls)':>17}"
+        f"{'case':<46}{'env RTF':>9}{'bare RTF':>10}{'outside':>9}{'outside (held)':>16}"
         f"{'µs/mj_step':>11}{'ncon':>6}"
     )
     for name, changes in cases:
         r = measure(changes, args.steps, args.repeat)
         print(
-            f"{name:<46}{r['env_rtf']:>9.1f}{r['bare_rtf']:>10.1f}{100 * r['outside_share']:>15.1f}%"
-            f"{100 * r['outside_calls_share']:>16.1f}%{r['us_per_physics_step']:>11.1f}{r['contacts']:>6.0f}"
+            f"{name:<46}{r['env_rtf']:>9.1f}{r['bare_rtf']:>10.1f}{100 * r['outside_share']:>8.1f}%"
+            f"{100 * r['outside_held_share']:>15.1f}%{r['us_per_physics_step']:>11.1f}{r['contacts']:>6.0f}"
         )
 
 
