@@ -18,12 +18,16 @@ from dataclasses import replace
 import numpy as np
 
 import peg_in_hole.sim.materials as materials
-from peg_in_hole.config import override
+from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
 
 
 def run(
-    dampratio: float | None, starts: int, timeconst: float | None, name: str = "aluminium_6061"
+    dampratio: float | None,
+    starts: int,
+    timeconst: float | None,
+    name: str = "aluminium_6061",
+    changes: dict[str, str] | None = None,
 ) -> tuple[int, int, float, float]:
     base = materials.MATERIALS[name]
     tc = base.timeconst_s if timeconst is None else timeconst
@@ -32,7 +36,12 @@ def run(
     try:
         cfg = override(
             InsertionEnvConfig(),
-            {"task.max_steps": 16, "task.end_on_force_limit": True, "scene.contact.material": name},
+            {
+                "task.max_steps": 16,
+                "task.end_on_force_limit": True,
+                "scene.contact.material": name,
+                **(changes or {}),
+            },
         )
         env = InsertionEnv(cfg)
     finally:
@@ -62,15 +71,18 @@ def main() -> None:
     parser.add_argument("--dampratios", type=float, nargs="+", help="default: the preset's")
     parser.add_argument("--timeconsts", type=float, nargs="+", help="solref time constants, s")
     parser.add_argument("--material", default="aluminium_6061", choices=tuple(materials.MATERIALS))
+    parser.add_argument("--set", action="append", metavar="KEY=VALUE", help="env config keys")
     args = parser.parse_args()
-    print(f"material {args.material}")
+    print(f"material {args.material} {' '.join(args.set or [])}")
     print(
         f"{'timeconst':>9}{'dampratio':>10}{'chatter':>9}{'trips':>7}{'median peak N':>15}{'max peak N':>12}"
     )
     preset = materials.MATERIALS[args.material]
     for tc in args.timeconsts or [preset.timeconst_s]:
         for dr in args.dampratios or [preset.dampratio]:
-            c, t, med, top = run(dr, args.starts, tc, args.material)
+            c, t, med, top = run(
+                dr, args.starts, tc, args.material, parse_assignments(args.set or [])
+            )
             print(f"{tc:>9g}{dr:>10g}{c:>6}/{args.starts:<2}{t:>7}{med:>15.1f}{top:>12.1f}")
 
 

@@ -103,8 +103,8 @@ def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str
 
 
 VARIANTS: list[tuple[str, dict[str, object]]] = [
-    ("default (12 pieces, elliptic, multiccd, 1 ms)", {}),
-    ("8 pieces", {"scene.hole.pieces": 8}),
+    ("default (8 pieces, elliptic, multiccd, 1 ms)", {}),
+    ("12 pieces", {"scene.hole.pieces": 12}),
     ("16 pieces", {"scene.hole.pieces": 16}),
     ("pyramidal cone", {"scene.contact.cone": "pyramidal"}),
     ("multiccd off", {"scene.contact.multiccd": False}),

@@ -47,10 +47,10 @@ class HoleConfig:
     """45° chamfer at the mouth, mm (0 for a sharp edge)."""
     wall_mm: float = 30.0
     """Thickness of the wall pieces around the outline, mm (the top face's width)."""
-    pieces: int = 12
+    pieces: int = 8
     """Wall pieces of a cylindrical hole (faces of the polygon around the circle). Every face is
-    clearance/2 from the peg; the corners leave gaps of R(1/cos(π/n) − 1): 0.37 mm for 12 pieces
-    on a 20 mm peg (0.87 mm for 8), where a tilted peg's rim could dip in."""
+    clearance/2 from the peg; the corners leave gaps of R(1/cos(π/n) − 1): 0.87 mm for 8 pieces
+    on a 20 mm peg (0.37 mm for 12, which chattered more often on the rim: see the README)."""
     position: tuple[float, float, float] = (0.45, 0.10, 0.08)
     """World position of the mouth centre, m."""
     tilt_deg: tuple[float, float] = (0.0, 0.0)
