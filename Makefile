@@ -30,8 +30,12 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check peg_in_hole tests benchmarks
 	$(BIN)/mypy
 
+# The quick benchmark scripts; each prints its figures (see the README for what they mean).
 bench: $(STAMP)
 	$(BIN)/python benchmarks/rewards.py
+	$(BIN)/python benchmarks/ik.py
+	$(BIN)/python benchmarks/sim_throughput.py
+	$(BIN)/python benchmarks/latency.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
