@@ -122,7 +122,8 @@ def main() -> None:
         task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(quat), pos))
         vel = mink.solve_ik(config, [task], dt, "daqp", damping=1e-8)
         config.integrate_inplace(vel, dt)
-        return config.q[:6]
+        q: np.ndarray = np.asarray(config.q[:6], dtype=np.float64)
+        return q
 
     run("mink solve_ik (daqp) every tick", mink_tick, plan, kin)
 
