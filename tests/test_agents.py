@@ -79,13 +79,19 @@ def test_save_load_gives_identical_actions_and_the_numpy_export_agrees(tmp_path:
 
 
 def test_resume_continues_from_the_last_checkpoint(tmp_path: Path) -> None:
+    from peg_in_hole.experiments.curves import load_monitor
+
     train(tiny(), tmp_path, progress=False)
     first = json.loads((tmp_path / "last" / "state.json").read_text())["num_timesteps"]
     assert first >= 256
+    episodes_before = len(load_monitor(tmp_path / "monitor"))
     cfg = load_train_config(tmp_path / "config.json", {"timesteps": 512})
     result = train(cfg, tmp_path, resume=True, progress=False)
     assert result["num_timesteps"] >= 512
     assert json.loads((tmp_path / "last" / "state.json").read_text())["num_timesteps"] >= 512
+    # The resumed run adds its episodes; the first run's stay.
+    assert len(list((tmp_path / "monitor").glob("*.monitor.csv"))) == 2
+    assert len(load_monitor(tmp_path / "monitor")) > episodes_before
     with pytest.raises(ValueError, match="already holds a run"):
         train(tiny(), tmp_path, progress=False)
 

@@ -110,8 +110,10 @@ def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     venv.seed(cfg.seed)
     filename = None
     if monitor_dir is not None:
+        # One file per start or resume (SB3 overwrites an existing one), in name order.
         monitor_dir.mkdir(parents=True, exist_ok=True)
-        filename = str(monitor_dir / "train")
+        earlier = len(list(monitor_dir.glob("*.monitor.csv")))
+        filename = str(monitor_dir / ("train" if earlier == 0 else f"train_r{earlier:03d}"))
     venv = VecMonitor(venv, filename=filename, info_keywords=("is_success", "max_force_n"))
     return VecNormalize(
         venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=_gamma(cfg)

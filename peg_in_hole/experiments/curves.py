@@ -11,27 +11,25 @@ import numpy as np
 from peg_in_hole.io import save_figure
 
 
+def _number(value: str) -> float:
+    return float(value == "True") if value in ("True", "False") else float(value)
+
+
 def load_monitor(folder: Path) -> list[dict[str, float]]:
-    """Episodes of every ``*.monitor.csv`` under ``folder``, in the order they ended."""
+    """Episodes of the run's ``*.monitor.csv`` files (one per start or resume), in order.
+
+    SB3 writes a JSON header line starting with ``#``, then a CSV header, then one row per
+    finished episode (``r`` return, ``l`` length, ``t`` seconds since that file began).
+    """
     rows: list[dict[str, float]] = []
     for path in sorted(Path(folder).glob("*.monitor.csv")):
         with open(path, encoding="utf-8") as handle:
-            first = handle.readline()
-            if not first.startswith("#"):
-                handle.seek(0)
-            for row in csv.DictReader(handle):
-                try:
-                    rows.append(
-                        {
-                            k: float(v) if v not in ("True", "False") else float(v == "True")
-                            for k, v in row.items()
-                            if v != ""
-                        }
-                    )
-                except ValueError:
-                    continue  # a line cut short by an interrupted run
-        del first
-    rows.sort(key=lambda r: r.get("t", 0.0))
+            lines = [line for line in handle if not line.startswith("#")]
+        for row in csv.DictReader(lines):
+            try:
+                rows.append({k: _number(v) for k, v in row.items() if v})
+            except (TypeError, ValueError):
+                continue  # a line cut short by an interrupted run
     return rows
 
 
