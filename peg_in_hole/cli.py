@@ -95,6 +95,8 @@ def _train_insertion(args: argparse.Namespace) -> int:
 
     if args.resume:
         run = Path(args.resume)
+        if not (run / "config.json").is_file():
+            raise ValueError(f"--resume {run}: no training run there (config.json is missing)")
         cfg = load_train_config(run / "config.json", parse_assignments(args.set or []))
         if args.timesteps is not None:
             cfg = override(cfg, {"timesteps": args.timesteps})
@@ -221,6 +223,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("interrupted: finished results and the last checkpoint are kept", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
