@@ -170,7 +170,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ins.add_argument(
         "--policy",
         default="bundled",
-        help="bundled (the shipped PPO), zero, scripted or a model .zip",
+        help="bundled (the shipped PPO), zero, scripted, impedance or a model .zip",
     )
     ins.add_argument("--algo", default="ppo", choices=ALGORITHMS, help="algorithm of a model")
     ins.add_argument("--groups", type=int, default=5)

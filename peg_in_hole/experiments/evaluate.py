@@ -74,6 +74,9 @@ def trial_seeds(seed: int, count: int) -> list[int]:
 def run_trial(env: InsertionEnv, policy: Policy, seed: int, group: int, index: int) -> Trial:
     """One episode from the start drawn by ``seed``."""
     obs, info = env.reset(seed=seed)
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()  # a stateful policy starts its episode
     offset = info["start_offset_mm"]
     times, positions, wrenches = [], [], []
     done = False

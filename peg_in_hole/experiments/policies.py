@@ -8,12 +8,13 @@ from typing import Any
 
 import numpy as np
 
+from peg_in_hole.control.impedance import AdaptiveImpedance, ImpedanceConfig
 from peg_in_hole.envs.insertion import InsertionEnv
 
 Policy = Callable[[np.ndarray], np.ndarray]
 """Observation (12,) float32 in [−1, 1] → action (6,) in [−1, 1]."""
 
-BUILTIN_POLICIES = ("bundled", "zero", "scripted")
+BUILTIN_POLICIES = ("bundled", "zero", "scripted", "impedance")
 """Policies that need no file; anything else is a path to a trained model."""
 
 BUNDLED = Path(__file__).resolve().parent.parent / "policies" / "insertion_ppo" / "model.zip"
@@ -55,6 +56,30 @@ def scripted_policy(env: InsertionEnv, gain: float = 1.0, hold: float = 0.6) -> 
     return act
 
 
+class ImpedancePolicy:
+    """Adaptive impedance insertion (:mod:`peg_in_hole.control.impedance`) as a policy.
+
+    Stateful across the steps of an episode: the evaluation calls :meth:`reset` after every
+    ``env.reset``.
+    """
+
+    def __init__(self, env: InsertionEnv, config: ImpedanceConfig | None = None) -> None:
+        self.env = env
+        self.controller = AdaptiveImpedance(config)
+        self._t = env.task.max_translation_mm
+        self._r = env.task.max_rotation_deg
+
+    def reset(self) -> None:
+        """Start a new episode."""
+        self.controller.reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        raw = self.env.denormalize(obs)
+        dp, do = self.controller.step(raw[:3], raw[6:])
+        action = np.concatenate((dp / self._t, do / self._r))
+        return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
 def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
     """A trained Stable-Baselines3 model (``.zip``), deterministic actions.
 
@@ -90,11 +115,13 @@ def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
 
 
 def make_policy(name: str, env: InsertionEnv, algo: str = "ppo") -> Policy:
-    """``bundled``, ``zero``, ``scripted`` or a path to a trained model."""
+    """``bundled``, ``zero``, ``scripted``, ``impedance`` or a path to a trained model."""
     if name == "zero":
         return zero_policy(env)
     if name == "scripted":
         return scripted_policy(env)
+    if name == "impedance":
+        return ImpedancePolicy(env)
     if name == "bundled":
         if not BUNDLED.is_file():
             raise ValueError(f"the bundled policy is missing from this install ({BUNDLED})")
