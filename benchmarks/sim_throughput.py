@@ -88,9 +88,8 @@ def measure(changes: dict[str, object], steps: int, repeat: int = 3) -> dict[str
         plain(m, d, n)
         held_walls.append(time.perf_counter() - t0)
         mujoco.mj_setState(m, d, end_state, kind)
-    best = int(np.argmin(env_walls))
-    env_wall = env_walls[best]
-    replay_wall = replay_walls[best]
+    env_wall = min(env_walls)
+    replay_wall = min(replay_walls)
     held_wall = min(held_walls)
     return {
         "env_rtf": sim / env_wall,
@@ -119,7 +118,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=600, help="policy steps timed per case")
     parser.add_argument("--variants", action="store_true", help="also price contact choices")
-    parser.add_argument("--repeat", type=int, default=3, help="timed repeats per case (best kept)")
+    parser.add_argument("--repeat", type=int, default=5, help="timed repeats per case (best kept)")
     args = parser.parse_args()
     cases = VARIANTS if args.variants else VARIANTS[:1]
     print("outside: 1 − (bare mj_step time replaying the env's calls) / (env time)")
