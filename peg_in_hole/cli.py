@@ -141,6 +141,25 @@ def _bundle(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from peg_in_hole.experiments.runner import SPECS, reproduce
+
+    spec = SPECS[args.result](args.quick)
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs") / "reproduce" / (spec.name + ("_quick" if args.quick else ""))
+    )
+    if args.quick:
+        print(
+            "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
+        )
+    reproduce(spec, out, quick=args.quick)
+    print((out / f"{spec.name}.md").read_text())
+    print(f"table and JSON in {out}/ (cells cached under {out}/cells/)")
+    return 0
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peg-in-hole",
@@ -197,6 +216,12 @@ def _build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", help="run folder (default runs/train/ALGO_seedN)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
     tr.set_defaults(func=_train_insertion)
+
+    rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
+    rep.add_argument("result", choices=("table4", "fig15", "table5"))
+    rep.add_argument("--quick", action="store_true", help="shrunk budgets (about 15 minutes)")
+    rep.add_argument("--out", help="folder (default runs/reproduce/RESULT)")
+    rep.set_defaults(func=_reproduce)
 
     bundle = sub.add_parser("bundle", help="evaluate a run's selected model and ship it")
     bundle.add_argument("run", help="a finished training run folder")

@@ -1,0 +1,303 @@
+"""The experiment runner: one spec per paper result, cells cached by the hash of their config.
+
+A cell is one (training, evaluation) pair: train a policy with ``TrainConfig`` (or use a
+non-learning policy), then run the 5×50 protocol on it. Its folder is named by the hash of its
+whole config, so a finished cell is never recomputed, a changed config is a new cell, and a
+killed run picks up where it stopped: finished cells are read back, an unfinished training
+resumes from its last checkpoint.
+
+    runs/reproduce/<spec>/cells/<hash>/{cell.json, train/, eval/, result.json}
+    runs/reproduce/<spec>/<spec>.md, <spec>.json
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from peg_in_hole.agents.training import TrainConfig, train
+from peg_in_hole.config import as_dict, override
+from peg_in_hole.experiments.evaluate import EvalConfig, evaluate
+from peg_in_hole.experiments.paper import TABLE_4
+from peg_in_hole.io import write_json, write_text
+from peg_in_hole.provenance import provenance
+
+EVAL_SEED = 2024
+"""The evaluation seed of every cell (never used in training or model selection)."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One trained-and-evaluated policy of a spec."""
+
+    label: str
+    """Row name in the table, e.g. "PPO"."""
+    train: TrainConfig | None
+    """How to train it; None for a policy that needs no training (``policy`` names it)."""
+    policy: str = ""
+    """For untrained cells: a built-in policy name (``impedance``, ``scripted``, ``zero``)."""
+    groups: int = 5
+    """Evaluation groups."""
+    trials: int = 50
+    """Trials per group."""
+    seed: int = EVAL_SEED
+    """Evaluation seed."""
+
+    @property
+    def key(self) -> str:
+        """Hash of everything that determines the cell's result (not its label)."""
+        data = {k: v for k, v in as_dict(self).items() if k != "label"}
+        blob = json.dumps(data, sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A paper result: its cells and the paper's numbers to set beside them."""
+
+    name: str
+    """Command name, e.g. "table4"."""
+    title: str
+    """What it reproduces."""
+    cells: tuple[Cell, ...]
+    """The cells, in table order; cells with the same label are seeds of one row."""
+    paper: dict[str, float] = field(default_factory=dict)
+    """The paper's average success per row label, 0–1."""
+
+
+def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
+    """The cell's evaluation summary, computed once and cached under ``root/cells/<key>``."""
+    folder = root / "cells" / cell.key
+    done = folder / "result.json"
+    if done.is_file():
+        cached: dict[str, Any] = json.loads(done.read_text())
+        return cached
+    folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
+    if cell.train is None:
+        policy, env = cell.policy, EvalConfig().env
+    else:
+        run = folder / "train"
+        resume = (run / "last" / "model.zip").is_file()
+        train(
+            cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
+        )
+        policy, env = str(run / "best" / "model.zip"), cell.train.env
+        env = replace(env, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
+    summary = evaluate(
+        EvalConfig(policy=policy, groups=cell.groups, trials=cell.trials, seed=cell.seed, env=env),
+        out=folder / "eval",
+        progress=progress,
+    )
+    write_json(done, {"label": cell.label, "key": cell.key, "summary": summary})
+    result: dict[str, Any] = json.loads(done.read_text())  # the same form a cached read gives
+    return result
+
+
+def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for r in results:
+        rows.setdefault(r["label"], []).append(r["summary"])
+    out = []
+    for label, runs in rows.items():
+        success = [s["success_rate"] for s in runs]
+        steps = [s["steps"]["median"] for s in runs if s["steps"]["median"] is not None]
+        times = [s["time_s"]["mean"] for s in runs if s["time_s"]["mean"] is not None]
+        ours = sum(success) / len(success)
+        paper = spec.paper.get(label)
+        out.append(
+            {
+                "label": label,
+                "seeds": len(runs),
+                "success_per_seed": success,
+                "success": ours,
+                "median_steps": sum(steps) / len(steps) if steps else None,
+                "mean_time_s": sum(times) / len(times) if times else None,
+                "p95_peak_force_n": max(s["max_force_n"]["p95"] for s in runs),
+                "paper_success": paper,
+                "difference": None if paper is None else ours - paper,
+            }
+        )
+    return out
+
+
+def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
+    """The spec's Markdown table: ours beside the paper's, with the difference."""
+    head = f"## {spec.title}\n\n"
+    if quick:
+        head += (
+            "**Quick run: budgets shrunk to fit about 15 minutes; not the paper's protocol.**\n\n"
+        )
+    lines = [
+        "| row | seeds | success (each seed) | success | paper | difference | median steps | time s | p95 peak F N |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        each = ", ".join(f"{100 * s:.1f}%" for s in r["success_per_seed"])
+        paper = "–" if r["paper_success"] is None else f"{100 * r['paper_success']:.1f}%"
+        diff = "–" if r["difference"] is None else f"{100 * r['difference']:+.1f} pt"
+        steps = "–" if r["median_steps"] is None else f"{r['median_steps']:g}"
+        time_s = "–" if r["mean_time_s"] is None else f"{r['mean_time_s']:.3f}"
+        lines.append(
+            f"| {r['label']} | {r['seeds']} | {each} | {100 * r['success']:.1f}% | {paper} | {diff} "
+            f"| {steps} | {time_s} | {r['p95_peak_force_n']:.2f} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def reproduce(
+    spec: Spec,
+    out: Path,
+    quick: bool = False,
+    progress: bool = True,
+    on_cell: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Run every cell of ``spec`` (cached), write ``<name>.md`` and ``<name>.json``."""
+    from tqdm import tqdm
+
+    results = []
+    bar = tqdm(spec.cells, desc=f"reproduce {spec.name}", unit="cell", disable=not progress)
+    for k, cell in enumerate(bar):
+        results.append(run_cell(cell, out, progress=progress))
+        if on_cell is not None:
+            on_cell(k + 1, len(spec.cells))
+    rows = _rows(spec, results)
+    table = format_rows(spec, rows, quick)
+    if spec.name == "fig15":
+        figure = normalized_curves(spec, out)
+        table += f"\n![Fig. 15]({figure.name})\n"
+    write_text(out / f"{spec.name}.md", table)
+    report = {
+        "spec": spec.name,
+        "quick": quick,
+        "rows": rows,
+        "cells": [{"label": c.label, "key": c.key} for c in spec.cells],
+        **provenance(),
+    }
+    write_json(out / f"{spec.name}.json", report)
+    return report
+
+
+def normalized_curves(spec: Spec, out: Path) -> Path:
+    """Fig. 15: each row's training reward per episode, min-max normalized to [0, 1], one plot."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from peg_in_hole.experiments.curves import load_monitor
+    from peg_in_hole.io import save_figure
+
+    fig = Figure(figsize=(6.0, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    for cell in spec.cells:
+        if cell.train is None:
+            continue
+        episodes = load_monitor(out / "cells" / cell.key / "train" / "monitor")
+        if not episodes:
+            continue
+        r = np.array([e["r"] for e in episodes])
+        window = max(1, len(r) // 50)
+        smooth = np.convolve(r, np.ones(window) / window, mode="valid")
+        span = smooth.max() - smooth.min()
+        norm = (smooth - smooth.min()) / span if span > 0 else np.zeros_like(smooth)
+        ax.plot(
+            np.arange(len(norm)) + window,
+            norm,
+            lw=1.2,
+            label=f"{cell.label}, seed {cell.train.seed}",
+        )
+    ax.set(xlabel="episode", ylabel="normalized reward", title=spec.title)
+    ax.legend(fontsize=7)
+    return save_figure(fig, out / "fig15.png")
+
+
+# ---------------------------------------------------------------------- specs
+TIMESTEPS = 200_000
+"""Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
+QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
+"""What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
+
+
+def _trained(
+    label: str, algo: str, seed: int, quick: bool, changes: dict[str, Any] | None = None
+) -> Cell:
+    cfg = override(
+        TrainConfig(),
+        {
+            "algo": algo,
+            "seed": seed,
+            "timesteps": TIMESTEPS,
+            **(QUICK if quick else {}),
+            **(changes or {}),
+        },
+    )
+    return Cell(label, cfg, groups=2 if quick else 5, trials=10 if quick else 50)
+
+
+def table4(quick: bool = False) -> Spec:
+    """Paper Table 4: insertion success of PPO, DDPG, SAC, TD3 (two seeds each) and adaptive
+    impedance control, 5×50 each."""
+    cells = [
+        _trained(label, algo, seed, quick)
+        for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"), ("SAC", "sac"), ("TD3", "td3"))
+        for seed in (1, 2)
+    ]
+    cells.append(
+        Cell(
+            "Adaptive impedance control",
+            None,
+            policy="impedance",
+            groups=2 if quick else 5,
+            trials=10 if quick else 50,
+        )
+    )
+    return Spec(
+        "table4",
+        "Paper Table 4: insertion success by algorithm",
+        tuple(cells),
+        {k: v[-1] for k, v in TABLE_4.items()},
+    )
+
+
+def table5(quick: bool = False) -> Spec:
+    """Paper Table 5: PPO with the traditional reward at four (w1, w2) weightings."""
+    paper = {
+        "w1=0.2, w2=0.8": 0.902,
+        "w1=0.15, w2=0.85": 0.708,
+        "w1=0.4, w2=0.6": 0.874,
+        "w1=0.3, w2=0.7": 0.990,
+    }
+    cells = []
+    for label in paper:
+        w1, w2 = (float(part.split("=")[1]) for part in label.split(", "))
+        changes = {
+            "env.reward.quality": "traditional",
+            "env.reward.traditional.w1": w1,
+            "env.reward.traditional.w2": w2,
+        }
+        cells.append(_trained(label, "ppo", 1, quick, changes))
+    return Spec(
+        "table5", "Paper Table 5: traditional reward, weight sensitivity", tuple(cells), paper
+    )
+
+
+def fig15(quick: bool = False) -> Spec:
+    """Paper Fig. 15: PPO with the fuzzy reward against PPO with the traditional reward."""
+    cells = [_trained("fuzzy reward", "ppo", seed, quick) for seed in (1, 2)] + [
+        _trained("traditional reward", "ppo", seed, quick, {"env.reward.quality": "traditional"})
+        for seed in (1, 2)
+    ]
+    # The success rates the paper reports for this ablation are in its Table 11.
+    return Spec(
+        "fig15",
+        "Paper Fig. 15 / Table 11: fuzzy vs traditional reward (PPO)",
+        tuple(cells),
+        {"fuzzy reward": 0.938, "traditional reward": 0.86},
+    )
+
+
+SPECS: dict[str, Callable[[bool], Spec]] = {"table4": table4, "table5": table5, "fig15": fig15}
+"""The paper results ``peg-in-hole reproduce`` knows."""
