@@ -76,15 +76,26 @@ class TrainConfig:
     """First start seed of model selection; never used by the final evaluation."""
     checkpoint_every: int = 20_000
     """Environment steps between checkpoints."""
+    torch_threads: int = 0
+    """Threads of torch in the learner; 0 keeps torch's default (the shipped policy's setting).
+    One is faster for the off-policy agents' many small updates beside env subprocesses."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
-        for name in ("timesteps", "n_envs", "eval_every", "eval_episodes", "checkpoint_every"):
+        for name in (
+            "timesteps",
+            "n_envs",
+            "eval_every",
+            "eval_episodes",
+            "checkpoint_every",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.torch_threads, int) or self.torch_threads < 0:
+            raise ValueError(f"torch_threads must be an integer >= 0, got {self.torch_threads!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
 
@@ -281,6 +292,10 @@ def train(
                 **provenance(),
             },
         )
+    import torch
+
+    if cfg.torch_threads > 0:
+        torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg, out / "monitor")
     if resume:
         with open(last / "vecnormalize.pkl", "rb") as handle:

@@ -230,6 +230,7 @@ def _trained(
             "algo": algo,
             "seed": seed,
             "timesteps": TIMESTEPS,
+            "torch_threads": 1,
             **(QUICK if quick else {}),
             **(changes or {}),
         },
