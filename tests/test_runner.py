@@ -23,8 +23,9 @@ TINY = {
 }
 
 
-def tiny_cell(label: str = "PPO", seed: int = 0) -> Cell:
-    return Cell(label, override(TrainConfig(), {**TINY, "seed": seed}), groups=1, trials=2)
+def tiny_cell(label: str = "PPO", seed: int = 0, algo: str = "ppo") -> Cell:
+    changes = {**TINY, "seed": seed, "algo": algo, "off_policy.learning_starts": 64}
+    return Cell(label, override(TrainConfig(), changes), groups=1, trials=2)
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))

@@ -78,9 +78,11 @@ def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
         return cached
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
+    algo = "ppo"
     if cell.train is None:
         policy, env = cell.policy, EvalConfig().env
     else:
+        algo = cell.train.algo
         run = folder / "train"
         resume = (run / "last" / "model.zip").is_file()
         train(
@@ -89,7 +91,14 @@ def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
         policy, env = str(run / "best" / "model.zip"), cell.train.env
         env = replace(env, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
     summary = evaluate(
-        EvalConfig(policy=policy, groups=cell.groups, trials=cell.trials, seed=cell.seed, env=env),
+        EvalConfig(
+            policy=policy,
+            algo=algo,
+            groups=cell.groups,
+            trials=cell.trials,
+            seed=cell.seed,
+            env=env,
+        ),
         out=folder / "eval",
         progress=progress,
     )
