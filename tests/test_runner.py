@@ -59,10 +59,11 @@ def test_cache_key_follows_the_config_and_nothing_else() -> None:
     assert replace(cell, train=changed).key != cell.key
 
 
+@pytest.mark.parametrize("algo", ["ppo", "td3"])
 def test_a_cell_runs_end_to_end_and_is_cached(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    algo: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    cell = tiny_cell()
+    cell = tiny_cell(algo=algo)
     result = run_cell(cell, tmp_path, progress=False)
     assert 0.0 <= result["summary"]["success_rate"] <= 1.0
     assert (tmp_path / "cells" / cell.key / "result.json").is_file()
