@@ -82,7 +82,11 @@ def force_over_time(trial: Trial, path: Path, label: str) -> Path:
 
 def write_figures(trials: list[Trial], out: Path, label: str) -> list[Path]:
     """All three figures of a run under ``out``; Fig. 18 shows the trial with the largest force."""
-    label = Path(label).stem if label not in ("zero", "scripted") else label
+    if label.endswith(".zip"):  # a model file: name it by its run folder, e.g. "ppo_s1/best"
+        path = Path(label)
+        label = (
+            f"{path.parent.parent.name}/{path.parent.name}" if path.stem == "model" else path.stem
+        )
     shown = max(trials, key=lambda t: t.max_force_n)
     return [
         steps_and_peaks(trials, out / "fig13_steps_force.png", label),
