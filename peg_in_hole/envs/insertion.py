@@ -200,10 +200,10 @@ class InsertionEnv(MujocoTaskEnv):
         q = self.home(start, seed=self._q_home)
         self.controller.reset(q, start)
         self._step = 0
-        self._depth_mm = 0.0
         self.last_log = None
         raw = self._raw_obs(start, np.zeros(3), self.controller.sensor.wrench)
-        return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": 0.0}
+        self._depth_mm = float(-raw[2])  # the first step's progress counts from the start height
+        return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
