@@ -11,7 +11,6 @@ the end-to-end cycle (normalize, infer, execute). Target (issue 4): inference <=
 from __future__ import annotations
 
 import argparse
-import pickle
 import timeit
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +20,7 @@ import torch
 from stable_baselines3 import PPO
 
 from peg_in_hole.agents.export import NumpyPolicy
+from peg_in_hole.agents.training import load_normalizer
 from peg_in_hole.envs import InsertionEnv
 from peg_in_hole.experiments.paper import LATENCY_MS
 from peg_in_hole.experiments.policies import BUNDLED
@@ -41,8 +41,9 @@ def main() -> None:
     torch.set_num_threads(1)
     path = Path(args.policy)
     model = PPO.load(path, device="cpu")
-    with open(path.with_name("vecnormalize.pkl"), "rb") as handle:
-        normalizer = pickle.load(handle)
+    normalizer = load_normalizer(path)
+    if normalizer is None:
+        raise SystemExit(f"{path}: no vecnormalize.pkl beside the model")
     exported = NumpyPolicy(model, normalizer)
     env = InsertionEnv()
     obs, _ = env.reset(seed=0)

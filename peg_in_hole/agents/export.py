@@ -7,7 +7,6 @@ same two-layer MLP in NumPy runs in about 10 µs (benchmarks/latency.py), which 
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 from typing import Any
 
@@ -81,11 +80,7 @@ def load_numpy_policy(model_path: str | Path) -> NumpyPolicy:
     """A :class:`NumpyPolicy` from a PPO ``model.zip`` with ``vecnormalize.pkl`` beside it."""
     from stable_baselines3 import PPO
 
-    path = Path(model_path)
-    model = PPO.load(path, device="cpu")
-    stats = path.with_name("vecnormalize.pkl")
-    normalizer = None
-    if stats.is_file():
-        with open(stats, "rb") as handle:
-            normalizer = pickle.load(handle)
-    return NumpyPolicy(model, normalizer)
+    from peg_in_hole.agents.training import load_normalizer
+
+    model = PPO.load(Path(model_path), device="cpu")
+    return NumpyPolicy(model, load_normalizer(model_path))

@@ -148,6 +148,20 @@ def save_policy(
         write_json(folder / "state.json", extra)
 
 
+def load_normalizer(model_path: str | Path) -> Any | None:
+    """The frozen observation normalizer saved beside ``model_path`` by :func:`save_policy`.
+
+    None when the model has none (trained without normalization).
+    """
+    stats = Path(model_path).with_name("vecnormalize.pkl")
+    if not stats.is_file():
+        return None
+    with open(stats, "rb") as handle:
+        normalizer = pickle.load(handle)
+    normalizer.training = False
+    return normalizer
+
+
 def selection_episodes(
     model: Any, normalizer: Any, env: InsertionEnv, seeds: list[int]
 ) -> dict[str, float]:
@@ -298,8 +312,9 @@ def train(
         torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg, out / "monitor")
     if resume:
-        with open(last / "vecnormalize.pkl", "rb") as handle:
-            stats = pickle.load(handle)
+        stats = load_normalizer(last / "model.zip")
+        if stats is None:
+            raise ValueError(f"--resume {out}: {last}/vecnormalize.pkl is missing")
         venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
         model = model_class(cfg.algo).load(
             last / "model.zip", env=venv, device="cpu", tensorboard_log=str(out / "tb")

@@ -86,9 +86,9 @@ def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
     Observation normalization statistics saved beside the model (``vecnormalize.pkl``) are
     loaded frozen and applied first.
     """
-    import pickle
-
     from stable_baselines3 import DDPG, PPO, SAC, TD3
+
+    from peg_in_hole.agents.training import load_normalizer
 
     classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3, "ddpg": DDPG}
     if algo not in classes:
@@ -99,12 +99,7 @@ def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
             f"policy must be one of {BUILTIN_POLICIES} or a model file; {path} is not a file"
         )
     model = classes[algo].load(path, device="cpu")
-    stats = path.with_name("vecnormalize.pkl")
-    normalizer = None
-    if stats.is_file():
-        with open(stats, "rb") as handle:
-            normalizer = pickle.load(handle)
-        normalizer.training = False
+    normalizer = load_normalizer(path)
 
     def act(obs: np.ndarray) -> np.ndarray:
         x = normalizer.normalize_obs(obs) if normalizer is not None else obs
