@@ -154,9 +154,10 @@ def _reproduce(args: argparse.Namespace) -> int:
         print(
             "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
         )
-    reproduce(spec, out, quick=args.quick)
+    cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
+    reproduce(spec, out, quick=args.quick, cells_root=cells)
     print((out / f"{spec.name}.md").read_text())
-    print(f"table and JSON in {out}/ (cells cached under {out}/cells/)")
+    print(f"table and JSON in {out}/ (cells cached under {cells}/cells/)")
     return 0
 
 
@@ -220,7 +221,14 @@ def _build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
     rep.add_argument("result", choices=("table4", "fig15", "table5"))
     rep.add_argument("--quick", action="store_true", help="shrunk budgets (about 15 minutes)")
-    rep.add_argument("--out", help="folder (default runs/reproduce/RESULT)")
+    rep.add_argument(
+        "--out", help="folder for the table and figures (default runs/reproduce/RESULT)"
+    )
+    rep.add_argument(
+        "--cells",
+        help="folder whose cells/ caches trained cells, shared by every result and by parallel runs "
+        "(default runs/reproduce)",
+    )
     rep.set_defaults(func=_reproduce)
 
     bundle = sub.add_parser("bundle", help="evaluate a run's selected model and ship it")

@@ -102,3 +102,58 @@ def test_a_killed_run_resumes_without_redoing_finished_cells(
     assert [r["label"] for r in report["rows"]] == ["A", "B"]
     table = (tmp_path / "demo.md").read_text()
     assert "| A | 1 |" in table and "50.0%" in table
+
+
+def test_a_cell_locked_by_a_live_process_is_left_to_it_and_a_dead_ones_lock_is_taken_over(
+    tmp_path: Path,
+) -> None:
+    import socket
+    import subprocess
+
+    cell = Cell("B", None, policy="scripted", groups=1, trials=2)
+    folder = tmp_path / "cells" / cell.key
+    folder.mkdir(parents=True)
+    holder = subprocess.Popen(["sleep", "30"])
+    try:
+        (folder / "lock").write_text(f"{socket.gethostname()} {holder.pid}")
+        with pytest.raises(runner.CellBusyError, match=str(holder.pid)):
+            run_cell(cell, tmp_path, progress=False)
+    finally:
+        holder.kill()
+        holder.wait()
+    result = run_cell(cell, tmp_path, progress=False)  # its holder is gone: the lock is stale
+    assert result["label"] == "B"
+    assert not (folder / "lock").exists()
+
+
+def test_two_reproduce_runs_share_cells_and_the_second_waits_for_the_first(
+    tmp_path: Path,
+) -> None:
+    import socket
+    import subprocess
+    import threading
+
+    cells = (
+        Cell("A", None, policy="zero", groups=1, trials=2),
+        Cell("B", None, policy="scripted", groups=1, trials=2),
+    )
+    spec = Spec("demo", "two cells", cells)
+    first = tmp_path / "cells" / cells[0].key
+    first.mkdir(parents=True)
+    holder = subprocess.Popen(["sleep", "30"])
+    (first / "lock").write_text(f"{socket.gethostname()} {holder.pid}")
+
+    def other_process_finishes() -> None:  # what the lock's holder would do
+        run_cell(cells[0], tmp_path / "elsewhere", progress=False)
+        (first / "result.json").write_text(
+            (tmp_path / "elsewhere" / "cells" / cells[0].key / "result.json").read_text()
+        )
+        holder.kill()
+        holder.wait()
+
+    worker = threading.Timer(0.5, other_process_finishes)
+    worker.start()
+    report = reproduce(spec, tmp_path / "out", progress=False, cells_root=tmp_path, poll_s=0.2)
+    worker.join()
+    assert [r["label"] for r in report["rows"]] == ["A", "B"]
+    assert (tmp_path / "cells" / cells[1].key / "result.json").is_file()

@@ -6,14 +6,22 @@ whole config, so a finished cell is never recomputed, a changed config is a new 
 killed run picks up where it stopped: finished cells are read back, an unfinished training
 resumes from its last checkpoint.
 
-    runs/reproduce/<spec>/cells/<hash>/{cell.json, train/, eval/, result.json}
-    runs/reproduce/<spec>/<spec>.md, <spec>.json
+    runs/reproduce/cells/<hash>/{cell.json, train/, eval/, result.json}
+    runs/reproduce/<spec>/<spec>.md, <spec>.json, figures
+
+The cells folder is shared by every spec, so a cell two specs have in common (PPO with the
+fuzzy reward is in Table 4 and in Fig. 15) is trained once. Several ``reproduce`` processes may
+run at once on the same cells folder: a cell being computed holds a lock file naming its
+process, the others pass over it and come back for its result when they have nothing else to do.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -69,14 +77,67 @@ class Spec:
     """The paper's average success per row label, 0–1."""
 
 
+class CellBusyError(RuntimeError):
+    """Another live process is computing this cell."""
+
+
+def _lock(folder: Path) -> Path:
+    """Take the cell's lock file, or raise CellBusyError if a live process on this host holds it.
+
+    A lock left by a process that died (killed run) is taken over.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / "lock"
+    me = f"{socket.gethostname()} {os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            host, _, pid = lock.read_text().partition(" ")
+            if host == socket.gethostname() and pid.strip().isdigit() and _alive(int(pid)):
+                raise CellBusyError(
+                    f"cell {folder.name} is being computed by process {pid.strip()}"
+                ) from None
+            lock.unlink(missing_ok=True)  # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as handle:
+            handle.write(me)
+        return lock
+    raise CellBusyError(f"cell {folder.name}: could not take its lock")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
-    """The cell's evaluation summary, computed once and cached under ``root/cells/<key>``."""
+    """The cell's evaluation summary, computed once and cached under ``root/cells/<key>``.
+
+    Raises CellBusyError when another live process is computing the same cell.
+    """
     folder = root / "cells" / cell.key
     done = folder / "result.json"
     if done.is_file():
         cached: dict[str, Any] = json.loads(done.read_text())
         return cached
-    folder.mkdir(parents=True, exist_ok=True)
+    lock = _lock(folder)
+    try:
+        if done.is_file():  # finished by another process between the check and the lock
+            again: dict[str, Any] = json.loads(done.read_text())
+            return again
+        return _compute(cell, folder, progress)
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
+    done = folder / "result.json"
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
     algo = "ppo"
     if cell.train is None:
@@ -164,20 +225,43 @@ def reproduce(
     quick: bool = False,
     progress: bool = True,
     on_cell: Callable[[int, int], None] | None = None,
+    cells_root: Path | None = None,
+    poll_s: float = 30.0,
 ) -> dict[str, Any]:
-    """Run every cell of ``spec`` (cached), write ``<name>.md`` and ``<name>.json``."""
+    """Run every cell of ``spec`` (cached), write ``<name>.md``, ``<name>.json`` and figures.
+
+    Cells live under ``cells_root/cells`` (default ``out/cells``). A cell another process is
+    computing is passed over and its result awaited (polling every ``poll_s``) at the end.
+    """
     from tqdm import tqdm
 
-    results = []
-    bar = tqdm(spec.cells, desc=f"reproduce {spec.name}", unit="cell", disable=not progress)
-    for k, cell in enumerate(bar):
-        results.append(run_cell(cell, out, progress=progress))
-        if on_cell is not None:
-            on_cell(k + 1, len(spec.cells))
-    rows = _rows(spec, results)
+    root = out if cells_root is None else cells_root
+    results: dict[int, dict[str, Any]] = {}
+    bar = tqdm(
+        total=len(spec.cells), desc=f"reproduce {spec.name}", unit="cell", disable=not progress
+    )
+    pending = list(range(len(spec.cells)))
+    while pending:
+        busy = []
+        for k in pending:
+            try:
+                results[k] = run_cell(spec.cells[k], root, progress=progress)
+            except CellBusyError as why:
+                busy.append(k)
+                bar.write(f"{why}; coming back to it")
+                continue
+            bar.update()
+            if on_cell is not None:
+                on_cell(len(results), len(spec.cells))
+        if busy and busy == pending:
+            time.sleep(poll_s)
+        pending = busy
+    bar.close()
+    ordered = [results[k] for k in range(len(spec.cells))]
+    rows = _rows(spec, ordered)
     table = format_rows(spec, rows, quick)
     if spec.name == "fig15":
-        figure = normalized_curves(spec, out)
+        figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
     write_text(out / f"{spec.name}.md", table)
     report = {
@@ -191,7 +275,7 @@ def reproduce(
     return report
 
 
-def normalized_curves(spec: Spec, out: Path) -> Path:
+def normalized_curves(spec: Spec, root: Path, out: Path) -> Path:
     """Fig. 15: each row's training reward per episode, min-max normalized to [0, 1], one plot."""
     import numpy as np
     from matplotlib.figure import Figure
@@ -204,7 +288,7 @@ def normalized_curves(spec: Spec, out: Path) -> Path:
     for cell in spec.cells:
         if cell.train is None:
             continue
-        episodes = load_monitor(out / "cells" / cell.key / "train" / "monitor")
+        episodes = load_monitor(root / "cells" / cell.key / "train" / "monitor")
         if not episodes:
             continue
         r = np.array([e["r"] for e in episodes])
