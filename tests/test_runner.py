@@ -157,3 +157,26 @@ def test_two_reproduce_runs_share_cells_and_the_second_waits_for_the_first(
     worker.join()
     assert [r["label"] for r in report["rows"]] == ["A", "B"]
     assert (tmp_path / "cells" / cells[1].key / "result.json").is_file()
+
+
+def test_saved_trials_read_back_equal(tmp_path: Path) -> None:
+    import numpy as np
+
+    from peg_in_hole.experiments.evaluate import EvalConfig, load_trials, run_trials, save_trials
+
+    trials = run_trials(EvalConfig(policy="scripted", groups=2, trials=2, seed=5), progress=False)
+    back = load_trials(save_trials(trials, tmp_path / "trials.npz"))
+    assert len(back) == len(trials) == 4
+    for a, b in zip(trials, back, strict=True):
+        for name in (
+            "group",
+            "index",
+            "seed",
+            "success",
+            "steps",
+            "max_force_n",
+            "start_offset_mm",
+        ):
+            assert getattr(a, name) == getattr(b, name)
+        for name in ("time", "position_mm", "wrench"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))

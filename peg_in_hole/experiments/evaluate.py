@@ -188,6 +188,71 @@ def format_table(rows: list[tuple[str, dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+_SCALARS = (
+    "group",
+    "index",
+    "seed",
+    "success",
+    "steps",
+    "time_s",
+    "max_force_n",
+    "max_torque_nm",
+    "force_limit",
+    "sim_unstable",
+)
+
+
+def save_trials(trials: list[Trial], path: str | Path) -> Path:
+    """Every trial's outcome and tick-level record in one ``.npz`` (read back by load_trials).
+
+    Scalars are one array per field; the tick records are concatenated with their lengths.
+    """
+    from peg_in_hole.io import atomic_path
+
+    data: dict[str, np.ndarray] = {k: np.array([getattr(t, k) for t in trials]) for k in _SCALARS}
+    data["start_offset_mm"] = np.array([t.start_offset_mm for t in trials], dtype=float).reshape(
+        -1, 2
+    )
+    data["ticks"] = np.array([len(t.time) for t in trials], dtype=np.int64)
+    for name in ("time", "position_mm", "wrench"):
+        data[name] = np.concatenate([getattr(t, name) for t in trials]) if trials else np.empty(0)
+    with atomic_path(path) as tmp, open(tmp, "wb") as handle:
+        np.savez_compressed(handle, **data)  # type: ignore[arg-type]
+    return Path(path)
+
+
+def load_trials(path: str | Path) -> list[Trial]:
+    """The trials written by save_trials, in their order."""
+    with np.load(path) as z:
+        d = {k: z[k] for k in z.files}
+    bounds = np.concatenate([[0], np.cumsum(d["ticks"])])
+    out = []
+    for i in range(len(d["ticks"])):
+        lo, hi = bounds[i], bounds[i + 1]
+        out.append(
+            Trial(
+                group=int(d["group"][i]),
+                index=int(d["index"][i]),
+                seed=int(d["seed"][i]),
+                start_offset_mm=(
+                    float(d["start_offset_mm"][i, 0]),
+                    float(d["start_offset_mm"][i, 1]),
+                ),
+                success=bool(d["success"][i]),
+                steps=int(d["steps"][i]),
+                time_s=float(d["time_s"][i]),
+                max_force_n=float(d["max_force_n"][i]),
+                max_torque_nm=float(d["max_torque_nm"][i]),
+                force_limit=bool(d["force_limit"][i]),
+                sim_unstable=bool(d["sim_unstable"][i]),
+                time=d["time"][lo:hi],
+                position_mm=d["position_mm"][lo:hi],
+                wrench=d["wrench"][lo:hi],
+            )
+        )
+    return out
+
+
 def evaluate(
     cfg: EvalConfig,
     out: str | Path | None = None,
@@ -201,6 +266,7 @@ def evaluate(
         from peg_in_hole.experiments.figures import write_figures
 
         summary["figures"] = [str(p) for p in write_figures(trials, Path(out), cfg.policy)]
+        summary["trials_file"] = str(save_trials(trials, Path(out) / "trials.npz"))
         write_json(Path(out) / "summary.json", summary)
     if json_path is not None:
         write_json(json_path, summary)
