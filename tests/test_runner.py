@@ -180,3 +180,14 @@ def test_saved_trials_read_back_equal(tmp_path: Path) -> None:
             assert getattr(a, name) == getattr(b, name)
         for name in ("time", "position_mm", "wrench"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_a_cell_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) -> None:
+    cell = tiny_cell()
+    partial = tmp_path / "cells" / cell.key / "train"
+    partial.mkdir(parents=True)
+    (partial / "config.json").write_text("{}")  # what a run killed in its first minutes leaves
+    (partial / "stale.txt").write_text("")
+    result = run_cell(cell, tmp_path, progress=False)
+    assert 0.0 <= result["summary"]["success_rate"] <= 1.0
+    assert not (partial / "stale.txt").exists()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import socket
 import time
 from collections.abc import Callable
@@ -146,6 +147,8 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         algo = cell.train.algo
         run = folder / "train"
         resume = (run / "last" / "model.zip").is_file()
+        if not resume and run.exists():
+            shutil.rmtree(run)  # killed before its first checkpoint: nothing to resume from
         train(
             cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
         )
