@@ -191,3 +191,23 @@ def test_a_cell_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) -
     result = run_cell(cell, tmp_path, progress=False)
     assert 0.0 <= result["summary"]["success_rate"] <= 1.0
     assert not (partial / "stale.txt").exists()
+
+
+def test_comparison_figures_come_from_the_cells_records(tmp_path: Path) -> None:
+    from peg_in_hole.experiments.comparison import trials_by_row, write_comparison
+
+    spec = Spec(
+        "demo",
+        "two rows",
+        (tiny_cell("A", 0), Cell("B", None, policy="scripted", groups=1, trials=2)),
+    )
+    reproduce(spec, tmp_path, progress=False)
+    rows = trials_by_row(spec, tmp_path)
+    assert [len(rows[k]) for k in ("A", "B")] == [2, 2]
+    written = write_comparison(spec, tmp_path, tmp_path / "figs", curves=("A",))
+    assert [p.name for p in written] == [
+        "demo_fig13_steps_force.png",
+        "demo_fig14_trajectories.png",
+        "demo_fig12_curves.png",
+    ]
+    assert all(p.stat().st_size > 10_000 for p in written)

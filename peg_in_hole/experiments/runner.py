@@ -266,6 +266,11 @@ def reproduce(
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
+    from peg_in_hole.experiments.comparison import write_comparison
+
+    curves = ("PPO", "DDPG") if spec.name == "table4" else ()
+    for figure in write_comparison(spec, root, out, curves):
+        table += f"\n![{figure.stem}]({figure.name})\n"
     write_text(out / f"{spec.name}.md", table)
     report = {
         "spec": spec.name,
