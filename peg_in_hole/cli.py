@@ -161,6 +161,46 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vision_dataset(args: argparse.Namespace) -> int:
+    from peg_in_hole.vision.dataset import make_dataset
+
+    folder = make_dataset(
+        args.n, args.out, seed=args.seed, env_overrides=parse_assignments(args.set or [])
+    )
+    print(f"{args.n} samples (2 views each, RGB + labels) in {folder}/data.npz, manifest.json")
+    return 0
+
+
+def _vision_train(args: argparse.Namespace) -> int:
+    from peg_in_hole.vision.training import VisionTrainConfig, format_scores, train_unet
+
+    cfg = override(VisionTrainConfig(), parse_assignments(args.set or []))
+    if args.epochs is not None:
+        cfg = replace(cfg, epochs=args.epochs)
+    result = train_unet(args.data, args.out, cfg)
+    print(
+        f"trained on {result['train_samples']} samples in {result['wall_time_s']:.0f} s; "
+        f"held-out split ({result['val_samples']} samples):"
+    )
+    print(format_scores(result["validation"]))
+    print(f"weights: {args.out}")
+    return 0
+
+
+def _vision_evaluate(args: argparse.Namespace) -> int:
+    from peg_in_hole.io import write_json
+    from peg_in_hole.vision.training import evaluate_unet, format_scores
+
+    result = evaluate_unet(args.weights, args.data)
+    print(
+        f"{result['samples']} samples ({result['frames']} frames) of {args.data}, % (mean of peg and hole):"
+    )
+    print(format_scores(result))
+    if args.json:
+        write_json(args.json, {"weights": args.weights or "shipped", "data": args.data, **result})
+    return 0
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="peg-in-hole",
@@ -230,6 +270,26 @@ def _build_parser() -> argparse.ArgumentParser:
         "(default runs/reproduce)",
     )
     rep.set_defaults(func=_reproduce)
+
+    vision = sub.add_parser("vision", help="the segmentation network of the search stage")
+    vsub = vision.add_subparsers(dest="vision_command", required=True)
+    vd = vsub.add_parser("dataset", help="render auto-labelled search states")
+    vd.add_argument("--n", type=int, required=True, help="samples (each: both camera views)")
+    vd.add_argument("--out", required=True, help="dataset folder")
+    vd.add_argument("--seed", type=int, default=0)
+    vd.add_argument("--set", action="append", metavar="KEY=VALUE", help="any search env config key")
+    vd.set_defaults(func=_vision_dataset)
+    vt = vsub.add_parser("train", help="train the U-Net on a dataset folder")
+    vt.add_argument("--data", required=True, help="dataset folder")
+    vt.add_argument("--out", default="runs/vision/unet.pt", help="weights file")
+    vt.add_argument("--epochs", type=int)
+    vt.add_argument("--set", action="append", metavar="KEY=VALUE", help="any training config key")
+    vt.set_defaults(func=_vision_train)
+    ve = vsub.add_parser("evaluate", help="score U-Net weights on a (held-out) dataset folder")
+    ve.add_argument("--data", required=True, help="dataset folder")
+    ve.add_argument("--weights", help="weights file (default: the shipped weights)")
+    ve.add_argument("--json", help="also write the scores here")
+    ve.set_defaults(func=_vision_evaluate)
 
     bundle = sub.add_parser("bundle", help="evaluate a run's selected model and ship it")
     bundle.add_argument("run", help="a finished training run folder")

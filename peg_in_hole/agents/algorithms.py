@@ -82,9 +82,12 @@ def make_model(
         "device": "cpu",
         "verbose": 0,
     }
+    from peg_in_hole.agents.extractors import policy_for
+
+    policy, extra = policy_for(env.observation_space)
     if algo == "ppo":
         return PPO(
-            "MlpPolicy",
+            policy,
             env,
             learning_rate=ppo.learning_rate,
             n_steps=ppo.n_steps,
@@ -94,7 +97,7 @@ def make_model(
             gae_lambda=ppo.gae_lambda,
             clip_range=ppo.clip_range,
             ent_coef=ppo.ent_coef,
-            policy_kwargs={"net_arch": list(ppo.net_arch)},
+            policy_kwargs={"net_arch": list(ppo.net_arch), **extra},
             **common,
         )
     o = off_policy
@@ -107,7 +110,7 @@ def make_model(
         "gamma": o.gamma,
         "train_freq": o.train_freq,
         "gradient_steps": o.gradient_steps,
-        "policy_kwargs": {"net_arch": list(o.net_arch)},
+        "policy_kwargs": {"net_arch": list(o.net_arch), **extra},
     }
     n_actions = int(np.prod(env.action_space.shape))
     if algo in ("ddpg", "td3") and o.action_noise_std > 0:
@@ -115,7 +118,7 @@ def make_model(
             np.zeros(n_actions), o.action_noise_std * np.ones(n_actions)
         )
     cls = {"sac": SAC, "td3": TD3, "ddpg": DDPG}[algo]
-    return cls("MlpPolicy", env, **kwargs, **common)
+    return cls(policy, env, **kwargs, **common)
 
 
 def model_class(algo: str) -> Any:

@@ -36,6 +36,7 @@ from peg_in_hole.agents.algorithms import (
 )
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.envs.search import SearchEnvConfig
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.provenance import provenance
 from peg_in_hole.rewards import InsertionRewardConfig
@@ -58,8 +59,8 @@ class TrainConfig:
     """Environment steps to train for (all environments together)."""
     n_envs: int = 2
     """Parallel environments, one subprocess each (1: in this process)."""
-    env: InsertionEnvConfig = field(default_factory=_training_env_default)
-    """The training environment."""
+    env: InsertionEnvConfig | SearchEnvConfig = field(default_factory=_training_env_default)
+    """The training environment (its config's type picks the task)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
@@ -100,9 +101,24 @@ class TrainConfig:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
 
 
-def _make_env(cfg: InsertionEnvConfig) -> Any:
-    def build() -> InsertionEnv:
-        return InsertionEnv(cfg)
+def env_class(cfg: Any) -> Any:
+    """The env a config builds: InsertionEnv for InsertionEnvConfig, SearchEnv for SearchEnvConfig."""
+    from peg_in_hole.envs.search import SearchEnv
+
+    if isinstance(cfg, SearchEnvConfig):
+        return SearchEnv
+    if isinstance(cfg, InsertionEnvConfig):
+        return InsertionEnv
+    raise ValueError(
+        f"env must be an InsertionEnvConfig or a SearchEnvConfig, got {type(cfg).__name__}"
+    )
+
+
+def _make_env(cfg: Any) -> Any:
+    cls = env_class(cfg)
+
+    def build() -> Any:
+        return cls(cfg)
 
     return build
 
@@ -126,8 +142,16 @@ def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
         earlier = len(list(monitor_dir.glob("*.monitor.csv")))
         filename = str(monitor_dir / ("train" if earlier == 0 else f"train_r{earlier:03d}"))
     venv = VecMonitor(venv, filename=filename, info_keywords=("is_success", "max_force_n"))
+    from gymnasium import spaces
+
+    # Dict observations (the search's masks + features): normalize the features, not the masks.
+    keys = ["features"] if isinstance(venv.observation_space, spaces.Dict) else None
     return VecNormalize(
-        venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=_gamma(cfg)
+        venv,
+        norm_obs=cfg.normalize_obs,
+        norm_reward=cfg.normalize_reward,
+        gamma=_gamma(cfg),
+        norm_obs_keys=keys,
     )
 
 
@@ -162,9 +186,7 @@ def load_normalizer(model_path: str | Path) -> Any | None:
     return normalizer
 
 
-def selection_episodes(
-    model: Any, normalizer: Any, env: InsertionEnv, seeds: list[int]
-) -> dict[str, float]:
+def selection_episodes(model: Any, normalizer: Any, env: Any, seeds: list[int]) -> dict[str, float]:
     """Deterministic episodes from fixed seeds: success rate, mean steps, p95 peak force."""
     successes, steps, forces, returns = [], [], [], []
     for seed in seeds:
@@ -198,7 +220,7 @@ def _score(result: dict[str, float]) -> tuple[float, float, float]:
 def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    eval_env = InsertionEnv(cfg.env)
+    eval_env = env_class(cfg.env)(cfg.env)
     seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None

@@ -30,6 +30,7 @@ from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig, train
 from peg_in_hole.config import as_dict, override
+from peg_in_hole.envs.insertion import InsertionEnvConfig
 from peg_in_hole.experiments.evaluate import EvalConfig, evaluate
 from peg_in_hole.experiments.paper import TABLE_4
 from peg_in_hole.io import write_json, write_text
@@ -152,8 +153,11 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         train(
             cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
         )
-        policy, env = str(run / "best" / "model.zip"), cell.train.env
-        env = replace(env, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
+        trained = cell.train.env
+        if not isinstance(trained, InsertionEnvConfig):
+            raise ValueError("the runner evaluates insertion cells only")
+        policy = str(run / "best" / "model.zip")
+        env = replace(trained, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
     summary = evaluate(
         EvalConfig(
             policy=policy,

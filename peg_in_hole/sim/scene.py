@@ -371,6 +371,28 @@ def build_mjcf(cfg: SceneConfig | None = None) -> str:
 """
 
 
+def with_tool_float(mjcf: str, stiffness: float, damping_ratio: float, mass_kg: float) -> str:
+    """The scene with a passive spring along the tool axis between the F/T sensor and the peg.
+
+    A float unit of this kind (the vertical compliance of a search end-effector) lets the peg
+    ride over the face while the arm stays stiff. The sensor measures the spring's force.
+    ``stiffness`` N/m; damping from ``damping_ratio`` at the peg's mass.
+    """
+    if not (math.isfinite(stiffness) and stiffness > 0):
+        raise ValueError(f"tool.stiffness_n_per_m must be a finite number > 0, got {stiffness!r}")
+    if not (math.isfinite(damping_ratio) and damping_ratio >= 0):
+        raise ValueError(f"tool.damping_ratio must be a finite number >= 0, got {damping_ratio!r}")
+    damping = 2 * damping_ratio * math.sqrt(stiffness * mass_kg)
+    anchor = f'<body name="{names.PEG_BODY}" gravcomp="1">'
+    if mjcf.count(anchor) != 1:
+        raise ValueError("the scene has no peg body to float")
+    joint = (
+        f'<joint name="{names.TOOL_FLOAT_JOINT}" type="slide" axis="0 0 1" '
+        f'stiffness="{stiffness:.6g}" damping="{damping:.6g}" range="-0.01 0.01"/>'
+    )
+    return mjcf.replace(anchor, anchor + joint)
+
+
 def build_model(cfg: SceneConfig | None = None) -> mujoco.MjModel:
     """Compile the scene into a MuJoCo model."""
     return mujoco.MjModel.from_xml_string(build_mjcf(cfg))

@@ -1,0 +1,67 @@
+"""Contact-state recognition of the search stage: has the peg dropped into the mouth?
+
+The paper ends the search "when the contact force and relative position between the peg and
+hole appear to change by leaps and bounds" (§4.1). Pressed onto the hole's top face with the
+desired force, the peg is held up by the face; once its end face is over the mouth, the face no
+longer carries it: the normal force collapses within a few ticks and the tip falls below the
+height at which it was resting (first by the arm's servo deflection, then by the force law
+driving it down). Sliding across the face does neither. The detector uses only what a real cell
+measures: the F/T readings of the step and the tip height from the joint encoders (forward
+kinematics), against the resting height recorded when the peg was pressed on at the start.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ContactStateConfig:
+    """Thresholds of the drop detector."""
+
+    drop_mm: float = 0.4
+    """Fall of the tip below its resting height that counts as a position jump, mm."""
+    force_fraction: float = 0.5
+    """The step's smallest normal force must fall below this fraction of the desired force."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if not (math.isfinite(self.drop_mm) and self.drop_mm > 0):
+            raise ValueError(f"detector.drop_mm must be a finite number > 0, got {self.drop_mm!r}")
+        if not (0 < self.force_fraction < 1):
+            raise ValueError(
+                f"detector.force_fraction must be in (0, 1), got {self.force_fraction!r}"
+            )
+
+
+class DropDetector:
+    """Fires once both signals jumped: the force collapsed at some tick of the step and the tip
+    ended the step at least ``drop_mm`` below its resting height."""
+
+    def __init__(self, config: ContactStateConfig, desired_force_n: float) -> None:
+        config.validate()
+        if not desired_force_n > 0:
+            raise ValueError(f"the desired normal force must be > 0, got {desired_force_n!r}")
+        self.config = config
+        self.threshold_n = config.force_fraction * desired_force_n
+        self.rest_mm = 0.0
+        self.force_dropped = False
+
+    def reset(self, rest_height_mm: float) -> None:
+        """Start a search from the resting tip height (hole frame, mm)."""
+        self.rest_mm = float(rest_height_mm)
+        self.force_dropped = False
+
+    def update(self, normal_force_n: np.ndarray, height_mm: float) -> bool:
+        """One policy step: the normal force of every tick (n,) N and the final tip height, mm.
+
+        The force collapse is remembered across steps: the tip may need a further step of the
+        force law to fall the full ``drop_mm`` after the face gave way.
+        """
+        if normal_force_n.size and float(np.min(normal_force_n)) < self.threshold_n:
+            self.force_dropped = True
+        fell = self.rest_mm - height_mm >= self.config.drop_mm
+        return bool(self.force_dropped and fell)

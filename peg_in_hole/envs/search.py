@@ -1,0 +1,373 @@
+"""``PegInHole-Search-v0``: the search stage of the paper (§3.2.2, §4.1, Eq. 4–10, 22)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from peg_in_hole.control import ControlConfig, StepLog
+from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
+from peg_in_hole.envs.base import MujocoTaskEnv
+from peg_in_hole.rewards import SearchReward, SearchRewardConfig
+from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
+
+OBS_MODES = ("tri-modal", "force-position", "position", "force")
+"""Observation modes: images + force + position (the method), and the ablations of Table 11."""
+MASK_SOURCES = ("ground-truth", "unet")
+"""Where the tri-modal masks come from: the simulator's segmentation render, or the U-Net on
+the rendered RGB frames (what a real cell would have)."""
+FEATURE_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
+"""The 12 pose and F/T features (Eq. 22), in order."""
+_MODE_FEATURES = {
+    "tri-modal": slice(0, 12),
+    "force-position": slice(0, 12),
+    "position": slice(0, 6),
+    "force": slice(6, 12),
+}
+
+
+@dataclass(frozen=True)
+class SearchTaskConfig:
+    """The search MDP: start, end, action scale, observation."""
+
+    offset_x_mm: float = 20.0
+    """Start offset of the peg from the hole on x, uniform in (−offset, +offset), mm (Table 1)."""
+    offset_y_mm: float = 5.0
+    """Start offset on y, mm (Table 1)."""
+    range_x_mm: float = 25.0
+    """Search range on x: |d_x| beyond it ends the episode as a failure, mm."""
+    range_y_mm: float = 10.0
+    """Search range on y, mm."""
+    max_steps: int = 20
+    """Step limit k_se^m; the registered id truncates there."""
+    max_translation_mm: float = 10.0
+    """Largest translation of one action on x and on y, mm."""
+    start_gap_mm: float = 0.3
+    """Height of the tip above the top face before it is pressed on, mm."""
+    settle_steps: int = 3
+    """Policy steps of pressing on (zero action) before the episode starts."""
+    observation: str = "tri-modal"
+    """One of OBS_MODES."""
+    masks: str = "ground-truth"
+    """One of MASK_SOURCES."""
+    unet_weights: str = ""
+    """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
+    in_mouth_mm: float = 0.2
+    """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
+    detector; never used by the episode's end)."""
+    obs_low: tuple[float, ...] = (
+        -30.0,
+        -15.0,
+        -5.0,
+        -5.0,
+        -5.0,
+        -5.0,
+        -50.0,
+        -50.0,
+        -20.0,
+        -2.0,
+        -2.0,
+        -2.0,
+    )
+    """Lower normalization bounds of the 12 features (Eq. 25): mm, deg, N, N·m."""
+    obs_high: tuple[float, ...] = (30.0, 15.0, 5.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
+    """Upper normalization bounds of the 12 features."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("offset_x_mm", "offset_y_mm", "start_gap_mm", "in_mouth_mm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
+        for name in ("range_x_mm", "range_y_mm", "max_translation_mm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"task.{name} must be a finite number > 0, got {value!r}")
+        if self.offset_x_mm >= self.range_x_mm or self.offset_y_mm >= self.range_y_mm:
+            raise ValueError("task.offset_x_mm and offset_y_mm must be inside the search range")
+        for name in ("max_steps", "settle_steps"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < (1 if name == "max_steps" else 0):
+                raise ValueError(f"task.{name} must be an integer >= 1, got {value!r}")
+        if self.observation not in OBS_MODES:
+            raise ValueError(
+                f"task.observation must be one of {OBS_MODES}, got {self.observation!r}"
+            )
+        if self.masks not in MASK_SOURCES:
+            raise ValueError(f"task.masks must be one of {MASK_SOURCES}, got {self.masks!r}")
+        if len(self.obs_low) != 12 or len(self.obs_high) != 12:
+            raise ValueError("task.obs_low and task.obs_high must have 12 values each")
+        if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
+            raise ValueError("task.obs_high must exceed task.obs_low on every entry")
+
+
+@dataclass(frozen=True)
+class ToolFloatConfig:
+    """The search tool's vertical float: a passive spring between the F/T sensor and the peg.
+
+    MuJoCo's convex contact model separates sliding surfaces at a rate of μ × the sliding
+    speed; a peg held rigidly by a stiff position-servoed arm cannot follow that and the face
+    contact chatters (peaks of 77–244 N at 25 N desired, benchmarks/search_contact.py). A
+    float lets the peg ride it out, as the float unit of a real search tool does.
+    """
+
+    stiffness_n_per_m: float = 20_000.0
+    """Spring rate along the tool axis, N/m (25 N compresses it 1.25 mm); 0: a rigid tool."""
+    damping_ratio: float = 1.0
+    """Damping as a ratio of critical at the peg's mass."""
+
+
+def _search_scene() -> SceneConfig:
+    # A 1 mm chamfer, as on a real fixture's mouth, and the cameras zoomed on the mouth at the
+    # resolution that keeps perception within the step budget (README, benchmarks/search_step.py).
+    return SceneConfig(
+        hole=HoleConfig(chamfer_mm=1.0),
+        camera=CameraConfig(fovy_deg=18.0, width=64, height=64),
+    )
+
+
+@dataclass(frozen=True)
+class SearchEnvConfig:
+    """Everything ``PegInHole-Search-v0`` is built from."""
+
+    scene: SceneConfig = field(default_factory=_search_scene)
+    """Robot, peg, hole, cameras, contact model."""
+    control: ControlConfig = field(default_factory=ControlConfig)
+    """Force law, interpolation, sensor, safety."""
+    reward: SearchRewardConfig = field(default_factory=SearchRewardConfig)
+    """The reward; its step limit follows the task."""
+    task: SearchTaskConfig = field(default_factory=SearchTaskConfig)
+    """Start, end, action and observation of the MDP."""
+    detector: ContactStateConfig = field(default_factory=ContactStateConfig)
+    """The drop detector that decides success."""
+    tool: ToolFloatConfig = field(default_factory=ToolFloatConfig)
+    """The tool's vertical float."""
+
+
+class SearchEnv(MujocoTaskEnv):
+    """Find the hole: slide the peg, pressed onto the top face, until it drops into the mouth.
+
+    **Description.** The hole's position is known only roughly: the arm has brought the peg to
+    the estimated hole position, which is off by (d_x, d_y) from the true one (Table 1's domains,
+    |d_x| ≤ 20 mm, |d_y| ≤ 5 mm). The PI force law presses the peg onto the top face with the
+    desired force (0, 0, 25 N); each action moves it in the plane, spread over 25 ticks of 5 ms.
+    Two cameras, front and side, 90° apart in the xoy plane, watch the mouth.
+
+    **Action space.** ``Box(-1, 1, (2,))``: (Δp_x, Δp_y) in the hole frame, scaled to
+    ±``max_translation_mm``. The force law keeps the contact along z and in rotation.
+
+    **Observation space.** By ``task.observation``:
+
+    - ``tri-modal`` (default): ``Dict(masks=Box(0, 2, (2, H, W), uint8), features=Box(-1, 1,
+      (12,), float32))``: the per-pixel class (0 background, 1 peg, 2 hole) of each camera,
+      from the segmentation render (``masks="ground-truth"``) or from the U-Net on the RGB
+      frames (``masks="unet"``), and the 12 features of Eq. 22.
+    - ``force-position``: the 12 features alone, ``Box(-1, 1, (12,))``.
+    - ``position``: the pose features (p, o), ``Box(-1, 1, (6,))``.
+    - ``force``: the F/T features (F, M), ``Box(-1, 1, (6,))``.
+
+    The features, normalized by Eq. 25: the tip's displacement from where the search started
+    (x, y; the estimated hole position) and its height relative to the resting height on the
+    face (z), mm, hole frame; its rotation from tool-down, deg; contact force, N, and torque,
+    N·m, tared. The position features say where the peg has gone, not where the hole is:
+    only the images see the hole.
+
+    **Rewards.** ``peg_in_hole.rewards.SearchReward`` (Eq. 4–10) on the post-step state: step
+    count, the fuzzy quality of the true offset (d_x, d_y) (Table 1 and 2; training signal
+    only, never observed), +1 on success, −2 on failure. The terms go into ``info``.
+
+    **Starting state.** Tip ``start_gap_mm`` above the top face at the offset, tool down, then
+    ``settle_steps`` steps of the force law pressing it on; the resting height is recorded.
+
+    **Episode end.** Terminated on success, decided by the drop detector from the sensor signals
+    (:class:`~peg_in_hole.control.contact_state.DropDetector`: the normal force collapsed and
+    the tip fell ``detector.drop_mm`` below its resting height); on leaving the search range
+    (|d_x| > ``range_x_mm`` or |d_y| > ``range_y_mm``, a failure); on the force/torque limit;
+    on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
+
+    **Info.** Every reward term; ``offset_mm`` (true d_x, d_y, d_z of the tip from the mouth:
+    ground truth for scoring the detector), ``in_mouth`` (ground truth: tip ``in_mouth_mm``
+    below the mouth plane), ``is_success`` (the detector), ``out_of_range``, ``max_force_n``,
+    ``max_torque_nm``, ``force_limit``, ``sim_unstable``, ``steps``, ``time_s``.
+
+    **Arguments.** ``config``: a :class:`SearchEnvConfig`; ``render_mode``: None or
+    "rgb_array"; any further keyword is a dotted config key (``task.observation="force"``).
+    """
+
+    def __init__(
+        self,
+        config: SearchEnvConfig | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        from peg_in_hole.config import override
+
+        config = SearchEnvConfig() if config is None else config
+        if overrides:
+            config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
+        task = config.task
+        task.validate()
+        reward = replace(config.reward, max_steps=task.max_steps)
+        self.config = replace(config, reward=reward)
+        tool, peg_mass = config.tool, config.scene.peg.mass_kg
+        edit = None
+        if tool.stiffness_n_per_m:
+            from peg_in_hole.sim.scene import with_tool_float
+
+            def edit(mjcf: str) -> str:
+                return with_tool_float(mjcf, tool.stiffness_n_per_m, tool.damping_ratio, peg_mass)
+
+        super().__init__(config.scene, config.control, render_mode, mjcf_edit=edit)
+        self.task = task
+        self.reward_fn = SearchReward(reward)
+        self.detector = DropDetector(config.detector, config.control.force.desired_wrench[2])
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self._features = _MODE_FEATURES[task.observation]
+        n = self._features.stop - self._features.start
+        feature_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self._cameras: Any = None
+        self._segmenter: Any = None
+        if task.observation == "tri-modal":
+            from peg_in_hole.vision.render import SegmentedCameras
+
+            self._cameras = SegmentedCameras(self.model)
+            h, w = self._cameras.shape
+            masks = spaces.Box(0, 2, (len(self._cameras.cameras), h, w), np.uint8)
+            self.observation_space: spaces.Space[Any] = spaces.Dict(
+                {"masks": masks, "features": feature_space}
+            )
+            if task.masks == "unet":
+                from peg_in_hole.vision.unet import Segmenter
+
+                self._segmenter = Segmenter.load(task.unet_weights or None)
+        else:
+            self.observation_space = feature_space
+        self._obs_low = np.array(task.obs_low)
+        span = np.array(task.obs_high) - self._obs_low
+        self._obs_scale = 2.0 / span
+        self._obs_shift = -1.0 - self._obs_low * self._obs_scale
+        self._step_m = task.max_translation_mm * 1e-3
+        self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
+        self._start = np.zeros(3)  # hole frame, m: where the search began
+        self._rest_mm = 0.0
+        self._step = 0
+        self.last_log: StepLog | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _features_raw(
+        self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray
+    ) -> np.ndarray:
+        tip = self.to_hole(tip_world)
+        raw = np.empty(12)
+        raw[:2] = (tip[:2] - self._start[:2]) * 1e3
+        raw[2] = tip[2] * 1e3 - self._rest_mm
+        raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
+        raw[6:] = wrench
+        return raw
+
+    def _observe(self, raw: np.ndarray) -> Any:
+        out = raw * self._obs_scale + self._obs_shift
+        out = np.nan_to_num(np.clip(out, -1.0, 1.0), nan=0.0).astype(np.float32)
+        features = out[self._features].copy()
+        if self._cameras is None:
+            return features
+        return {"masks": self.masks(), "features": features}
+
+    def masks(self) -> np.ndarray:
+        """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
+        if self._segmenter is not None:
+            labels: np.ndarray = self._segmenter.predict(self._cameras.rgb(self.data))
+            return labels
+        truth: np.ndarray = self._cameras.labels(self.data)
+        return truth
+
+    def offset_mm(self) -> np.ndarray:
+        """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
+        pos, _ = self.controller.tcp_pose()
+        out: np.ndarray = self.to_hole(pos) * 1e3
+        return out
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.seed_controller(int(self.np_random.integers(2**31)))
+        t = self.task
+        if options and "offset_mm" in options:
+            dx, dy = (float(v) for v in options["offset_mm"])
+        else:
+            dx = float(self.np_random.uniform(-t.offset_x_mm, t.offset_x_mm))
+            dy = float(self.np_random.uniform(-t.offset_y_mm, t.offset_y_mm))
+        start_hole = np.array([dx, dy, t.start_gap_mm]) * 1e-3
+        start = self.mouth + self.hole_rot @ start_hole
+        q = self.home(start, seed=self._q_home)
+        mujoco.mj_resetData(self.model, self.data)  # the tool float at rest, time at zero
+        self.controller.reset(q, start)
+        for _ in range(t.settle_steps):
+            self.controller.step(np.zeros(6))
+        pos, rotvec = self.controller.tcp_pose()
+        tip = self.to_hole(pos)
+        self._start = np.array([dx, dy, 0.0]) * 1e-3
+        self._rest_mm = float(tip[2] * 1e3)
+        self.detector.reset(self._rest_mm)
+        self._step = 0
+        self.last_log = None
+        raw = self._features_raw(pos, rotvec, self.controller.sensor.wrench)
+        info = {"start_offset_mm": (dx, dy), "offset_mm": tuple(float(v) for v in tip * 1e3)}
+        return self._observe(raw), info
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
+        delta = np.zeros(6)
+        delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
+        log = self.controller.step(delta)
+        self.last_log = log
+        self._step += 1
+        tip_world = log.final_pos
+        raw = self._features_raw(tip_world, log.final_rotvec, log.wrench[-1])
+        unstable = bool(log.unstable or not np.isfinite(raw).all())
+        truth = self.to_hole(tip_world) * 1e3 if not unstable else np.zeros(3)
+        normal = log.wrench[:, :3] @ self.hole_rot[:, 2]  # force along the hole axis, N (n,)
+        success = (
+            not unstable
+            and not log.safety_tripped
+            and self.detector.update(normal, raw[2] + self._rest_mm)  # encoder height, mm
+        )
+        out_of_range = bool(
+            abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
+        )
+        failure = out_of_range and not success
+        peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
+        terms = self.reward_fn(
+            float(truth[0]), float(truth[1]), self._step, success=success, failure=failure
+        )
+        terminated = bool(success or failure or log.safety_tripped or unstable)
+        truncated = not terminated and self._step >= self.task.max_steps
+        info: dict[str, Any] = {
+            **terms.as_info(),
+            "offset_mm": tuple(float(v) for v in truth),
+            "in_mouth": bool(truth[2] <= -self.task.in_mouth_mm),
+            "is_success": bool(success),
+            "out_of_range": out_of_range,
+            "max_force_n": float(peak[:3].max()),
+            "max_torque_nm": float(peak[3:].max()),
+            "force_limit": bool(log.safety_tripped),
+            "sim_unstable": unstable,
+            "steps": self._step,
+            "time_s": self._step
+            * self.controller.config.ticks_per_step
+            * self.controller.config.tick_s,
+        }
+        reward = float(terms.total) if not unstable else 0.0
+        return self._observe(raw), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        if self._cameras is not None:
+            self._cameras.close()
+        super().close()
