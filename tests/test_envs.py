@@ -1,6 +1,11 @@
-"""Invariants of every registered environment (Gymnasium's and dm_control's env tests)."""
+"""Invariants of every registered environment (Gymnasium's and dm_control's env tests).
+
+Each search observation mode is a case of its own: the ablations train on them.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -9,67 +14,93 @@ from gymnasium.utils.env_checker import check_env
 
 import peg_in_hole
 from peg_in_hole.envs import InsertionEnv
+from peg_in_hole.envs.search import OBS_MODES
 
-IDS = peg_in_hole.ENV_IDS
+CASES = [("PegInHole-Insertion-v0", {})] + [
+    ("PegInHole-Search-v0", {"task.observation": mode}) for mode in OBS_MODES
+]
+NAMES = ["insertion"] + [f"search-{mode}" for mode in OBS_MODES]
 
 
-def rollout(env: gym.Env, seed: int, steps: int) -> list[tuple[np.ndarray, float, bool, bool]]:
+def make(case: tuple[str, dict[str, Any]]) -> gym.Env:
+    env_id, kwargs = case
+    return gym.make(env_id, **kwargs)
+
+
+def arrays(obs: Any) -> list[np.ndarray]:
+    return [obs[k] for k in sorted(obs)] if isinstance(obs, dict) else [obs]
+
+
+def as_bytes(obs: Any) -> bytes:
+    return b"".join(a.tobytes() for a in arrays(obs))
+
+
+def rollout(env: gym.Env, seed: int, steps: int) -> list[tuple[Any, float, bool, bool]]:
     rng = np.random.default_rng(seed)
+    shape = env.action_space.shape
     obs, _ = env.reset(seed=seed)
     out = [(obs, 0.0, False, False)]
     for _ in range(steps):
-        obs, reward, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+        obs, reward, terminated, truncated, _ = env.step(
+            rng.uniform(-1, 1, shape).astype(np.float32)
+        )
         out.append((obs, reward, terminated, truncated))
         if terminated or truncated:
             obs, _ = env.reset()
     return out
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_gymnasium_check_env(env_id: str) -> None:
-    env = gym.make(env_id)
-    check_env(env.unwrapped, skip_render_check=True)
+def test_every_registered_id_is_covered() -> None:
+    assert {c[0] for c in CASES} == set(peg_in_hole.ENV_IDS)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_sb3_check_env(env_id: str) -> None:
+@pytest.mark.parametrize("case", CASES, ids=NAMES)
+def test_gymnasium_check_env(case: tuple[str, dict[str, Any]]) -> None:
+    check_env(make(case).unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("case", CASES, ids=NAMES)
+def test_sb3_check_env(case: tuple[str, dict[str, Any]]) -> None:
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    sb3_check(gym.make(env_id).unwrapped, warn=True)
+    sb3_check(make(case).unwrapped, warn=True)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_same_seed_rollouts_are_bit_identical(env_id: str) -> None:
-    a = rollout(gym.make(env_id), seed=7, steps=40)
-    b = rollout(gym.make(env_id), seed=7, steps=40)
+@pytest.mark.parametrize("case", CASES, ids=NAMES)
+def test_same_seed_rollouts_are_bit_identical(case: tuple[str, dict[str, Any]]) -> None:
+    steps = 40 if case[0].endswith("Insertion-v0") else 12
+    a = rollout(make(case), seed=7, steps=steps)
+    b = rollout(make(case), seed=7, steps=steps)
     for (oa, ra, ta, ua), (ob, rb, tb, ub) in zip(a, b, strict=True):
-        assert oa.tobytes() == ob.tobytes()
+        assert as_bytes(oa) == as_bytes(ob)
         assert (ra, ta, ua) == (rb, tb, ub)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_reset_state_equal_across_same_seed_resets(env_id: str) -> None:
-    env = gym.make(env_id)
+@pytest.mark.parametrize("case", CASES, ids=NAMES)
+def test_reset_state_equal_across_same_seed_resets(case: tuple[str, dict[str, Any]]) -> None:
+    env = make(case)
     first, _ = env.reset(seed=3)
     qpos = env.unwrapped.data.qpos.copy()
     env.step(env.action_space.sample())
     second, _ = env.reset(seed=3)
-    assert first.tobytes() == second.tobytes()
+    assert as_bytes(first) == as_bytes(second)
     assert np.array_equal(qpos, env.unwrapped.data.qpos)
     third, _ = env.reset(seed=4)
-    assert third.tobytes() != first.tobytes()
+    assert as_bytes(third) != as_bytes(first)
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_observations_inside_space_and_not_shared(env_id: str) -> None:
-    env = gym.make(env_id)
+@pytest.mark.parametrize("case", CASES, ids=NAMES)
+def test_observations_inside_space_and_not_shared(case: tuple[str, dict[str, Any]]) -> None:
+    env = make(case)
     obs0, _ = env.reset(seed=0)
     obs1, *_ = env.step(env.action_space.sample())
     assert env.observation_space.contains(obs0) and env.observation_space.contains(obs1)
-    assert not np.shares_memory(obs0, obs1)
-    kept = obs1.copy()
+    for a0, a1 in zip(arrays(obs0), arrays(obs1), strict=True):
+        assert not np.shares_memory(a0, a1)
+    kept = [a.copy() for a in arrays(obs1)]
     env.step(env.action_space.sample())
-    assert np.array_equal(kept, obs1)  # a later step does not write into an earlier observation
+    for k, a in zip(kept, arrays(obs1), strict=True):
+        assert np.array_equal(k, a)  # a later step does not write into an earlier observation
 
 
 def test_registered_time_limit_truncates_not_terminates() -> None:

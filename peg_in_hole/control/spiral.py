@@ -23,17 +23,24 @@ class SpiralConfig:
     """Distance between successive turns, mm."""
     step_mm: float = 3.0
     """Arc length advanced per policy step, mm."""
+    aspect: float = 0.25
+    """y scale of the spiral relative to x: an elliptical spiral that fills a search domain
+    of that shape (Table 1: ±5 mm by ±20 mm); 1 is the circular spiral."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("pitch_mm", "step_mm"):
+        for name in ("pitch_mm", "step_mm", "aspect"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"spiral.{name} must be a finite number > 0, got {value!r}")
 
 
 class ArchimedesSpiral:
-    """The spiral's waypoints, one per policy step, relative to the start (mm)."""
+    """The spiral's waypoints, one per policy step, relative to the start (mm).
+
+    Waypoints are spaced by arc length on the circular spiral, then y is scaled by ``aspect``
+    (the pitch is ``pitch_mm`` along x and ``aspect·pitch_mm`` along y).
+    """
 
     def __init__(self, config: SpiralConfig | None = None) -> None:
         self.config = SpiralConfig() if config is None else config
@@ -60,7 +67,7 @@ class ArchimedesSpiral:
             if abs(step) < 1e-12:
                 break
         r = b * theta
-        return np.array([r * math.cos(theta), r * math.sin(theta)])
+        return np.array([r * math.cos(theta), self.config.aspect * r * math.sin(theta)])
 
     def next(self) -> np.ndarray:
         """The next waypoint, mm (2,)."""

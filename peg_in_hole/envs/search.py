@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from peg_in_hole.control import ControlConfig, StepLog
+from peg_in_hole.control import ControlConfig, ForceControlConfig, StepLog
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
@@ -57,7 +57,7 @@ class SearchTaskConfig:
     """One of MASK_SOURCES."""
     unet_weights: str = ""
     """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
-    in_mouth_mm: float = 0.2
+    in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
     obs_low: tuple[float, ...] = (
@@ -131,13 +131,20 @@ def _search_scene() -> SceneConfig:
     )
 
 
+def _search_control() -> ControlConfig:
+    # In the plane the policy commands position: with the force law's lateral gains the peg
+    # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting). The law
+    # acts along the tool axis (the pressing force) and in rotation.
+    return ControlConfig(force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.02, 0.02, 0.02)))
+
+
 @dataclass(frozen=True)
 class SearchEnvConfig:
     """Everything ``PegInHole-Search-v0`` is built from."""
 
     scene: SceneConfig = field(default_factory=_search_scene)
     """Robot, peg, hole, cameras, contact model."""
-    control: ControlConfig = field(default_factory=ControlConfig)
+    control: ControlConfig = field(default_factory=_search_control)
     """Force law, interpolation, sensor, safety."""
     reward: SearchRewardConfig = field(default_factory=SearchRewardConfig)
     """The reward; its step limit follows the task."""
@@ -313,7 +320,7 @@ class SearchEnv(MujocoTaskEnv):
             self.controller.step(np.zeros(6))
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
-        self._start = np.array([dx, dy, 0.0]) * 1e-3
+        self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured
         self._rest_mm = float(tip[2] * 1e3)
         self.detector.reset(self._rest_mm)
         self._step = 0

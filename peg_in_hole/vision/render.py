@@ -94,3 +94,22 @@ class SegmentedCameras:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def project(
+    model: mujoco.MjModel, data: mujoco.MjData, camera: str, points: np.ndarray
+) -> np.ndarray:
+    """Pixel (row, column) of world points (n, 3) in ``camera``'s image, float (n, 2).
+
+    A pinhole model of MuJoCo's camera: looking along −z of the camera frame, vertical field
+    of view ``fovy``, image size from the offscreen buffer.
+    """
+    cam = model.camera(camera).id
+    h, w = int(model.vis.global_.offheight), int(model.vis.global_.offwidth)
+    pos, mat = data.cam_xpos[cam], data.cam_xmat[cam].reshape(3, 3)
+    local = (np.atleast_2d(points) - pos) @ mat  # camera frame: x right, y up, z backwards
+    f = 0.5 * h / np.tan(np.radians(model.cam_fovy[cam]) / 2)
+    col = w / 2 + f * local[:, 0] / -local[:, 2]
+    row = h / 2 - f * local[:, 1] / -local[:, 2]
+    out: np.ndarray = np.stack((row, col), axis=1)
+    return out
