@@ -10,6 +10,7 @@ from pathlib import Path
 
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.insertion import InsertionEnvConfig
+from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES
 from peg_in_hole.experiments.policies import ALGORITHMS
 from peg_in_hole.rewards import (
     T_NORMS,
@@ -74,6 +75,44 @@ def _evaluate_insertion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate_search(args: argparse.Namespace) -> int:
+    from peg_in_hole.envs.search import SearchEnvConfig
+    from peg_in_hole.experiments.evaluate import format_table
+    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
+
+    changes: dict[str, object] = {}
+    for key, name in (
+        ("task.observation", "observation"),
+        ("task.masks", "masks"),
+        ("task.offset_x_mm", "offset_x"),
+        ("task.offset_y_mm", "offset_y"),
+        ("task.max_steps", "max_steps"),
+    ):
+        value = getattr(args, name)
+        if value is not None:
+            changes[key] = value
+    changes.update(parse_assignments(args.set or []))
+    cfg = SearchEvalConfig(
+        policy=args.policy,
+        groups=args.groups,
+        trials=args.trials,
+        seed=args.seed,
+        env=override(SearchEnvConfig(), changes),
+    )
+    cfg.validate()
+    summary = evaluate_search(cfg, out=Path(args.out), json_path=args.json)
+    print(
+        format_table([(f"search {Path(args.policy).stem} ({cfg.env.task.observation})", summary)])
+    )
+    det = summary["detector"]
+    print(
+        f"range violations {summary['range_violations']}; detector: {det['fired']} fired, "
+        f"precision {det['precision']}, recall {det['recall']} over {det['episodes']} episodes"
+    )
+    print(f"figures and summary.json in {args.out}")
+    return 0
+
+
 def _demo(args: argparse.Namespace) -> int:
     from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
     from peg_in_hole.experiments.paper import TABLE_4, paper_row
@@ -90,7 +129,7 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _train_insertion(args: argparse.Namespace) -> int:
+def _train(args: argparse.Namespace) -> int:
     from peg_in_hole.agents.training import load_train_config, train
 
     if args.resume:
@@ -107,9 +146,18 @@ def _train_insertion(args: argparse.Namespace) -> int:
             value = getattr(args, key)
             if value is not None:
                 changes[key] = value
+        for key, name in (("env.task.observation", "observation"), ("env.task.masks", "masks")):
+            value = getattr(args, name, None)
+            if value is not None:
+                changes[key] = value
         changes.update(parse_assignments(args.set or []))
-        cfg = load_train_config(args.config, changes)
-        out = Path(args.out) if args.out else Path("runs") / "train" / f"{cfg.algo}_seed{cfg.seed}"
+        cfg = load_train_config(args.config, changes, task=args.task)
+        name = (
+            f"{cfg.algo}_seed{cfg.seed}"
+            if args.task == "insertion"
+            else f"search_{cfg.algo}_seed{cfg.seed}"
+        )
+        out = Path(args.out) if args.out else Path("runs") / "train" / name
     command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
     result = train(cfg, out, resume=bool(args.resume), command=command)
     best = result["best_selection"]
@@ -244,6 +292,20 @@ def _build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--json", help="also write the summary JSON here")
     ins.add_argument("--out", default="runs/evaluate", help="folder for figures and summary")
     ins.set_defaults(func=_evaluate_insertion)
+    se = esub.add_parser("search", help="PegInHole-Search-v0")
+    se.add_argument("--policy", default="bundled", help="bundled, spiral, zero or a model .zip")
+    se.add_argument("--groups", type=int, default=5)
+    se.add_argument("--trials", type=int, default=50)
+    se.add_argument("--seed", type=int, default=2024)
+    se.add_argument("--observation", choices=OBS_MODES, help="observation mode of the env")
+    se.add_argument("--masks", choices=MASK_SOURCES, help="where the masks come from")
+    se.add_argument("--offset-x", type=float, dest="offset_x", help="start offset range on x, mm")
+    se.add_argument("--offset-y", type=float, dest="offset_y", help="start offset range on y, mm")
+    se.add_argument("--max-steps", type=int, dest="max_steps", help="step limit")
+    se.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    se.add_argument("--json", help="also write the summary JSON here")
+    se.add_argument("--out", default="runs/evaluate_search", help="folder for figures and summary")
+    se.set_defaults(func=_evaluate_search)
 
     train = sub.add_parser("train", help="train a policy with Stable-Baselines3")
     tsub = train.add_subparsers(dest="task", required=True)
@@ -256,7 +318,19 @@ def _build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
     tr.add_argument("--out", help="run folder (default runs/train/ALGO_seedN)")
     tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
-    tr.set_defaults(func=_train_insertion)
+    tr.set_defaults(func=_train)
+    ts = tsub.add_parser("search", help="PegInHole-Search-v0")
+    ts.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
+    ts.add_argument("--seed", type=int, help="default 0")
+    ts.add_argument("--timesteps", type=int, help="environment steps, all envs together")
+    ts.add_argument("--n-envs", type=int, dest="n_envs", help="parallel subprocess envs")
+    ts.add_argument("--observation", choices=OBS_MODES, help="default tri-modal")
+    ts.add_argument("--masks", choices=MASK_SOURCES, help="default ground-truth")
+    ts.add_argument("--config", help="JSON file of config keys")
+    ts.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    ts.add_argument("--out", help="run folder (default runs/train/search_ALGO_seedN)")
+    ts.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
+    ts.set_defaults(func=_train)
 
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
     rep.add_argument("result", choices=("table4", "fig15", "table5"))

@@ -112,3 +112,25 @@ def test_bundled_policy_passes_a_short_evaluation() -> None:
     trials = run_trials(EvalConfig(policy="bundled", groups=1, trials=20, seed=77), progress=False)
     assert all(t.success for t in trials)
     assert all(t.max_force_n < 150 for t in trials)
+
+
+@pytest.mark.parametrize("observation", ["tri-modal", "force"])
+def test_tiny_search_training_and_its_model_runs_the_search_protocol(
+    observation: str, tmp_path: Path
+) -> None:
+    from peg_in_hole.agents.training import load_train_config, search_train_config
+    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
+
+    cfg = override(search_train_config(), {**TINY, "env.task.observation": observation})
+    result = train(cfg, tmp_path, progress=False)
+    assert result["num_timesteps"] >= 256
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["task"] == "search"
+    assert load_train_config(tmp_path / "config.json", {}) == cfg  # the run folder rebuilds it
+    summary = evaluate_search(
+        SearchEvalConfig(
+            policy=str(tmp_path / "best" / "model.zip"), groups=1, trials=2, env=cfg.env
+        ),
+        progress=False,
+    )
+    assert summary["n_trials"] == 2

@@ -323,6 +323,7 @@ def train(
         write_json(
             out / "config.json",
             {
+                "task": task_of(cfg),
                 "config": as_dict(cfg),
                 "command": command or " ".join(sys.argv),
                 **provenance(),
@@ -384,15 +385,44 @@ def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def load_train_config(path: str | Path | None, changes: dict[str, Any]) -> TrainConfig:
+TASKS = ("insertion", "search")
+"""The tasks ``train`` knows."""
+
+
+def search_train_config() -> TrainConfig:
+    """The search stage's training defaults: the search env, PPO with shorter rollouts (search
+    episodes last a few steps), model selection on 40 episodes every 5,000 steps."""
+    return TrainConfig(
+        env=SearchEnvConfig(),
+        timesteps=100_000,
+        ppo=PPOConfig(n_steps=512, batch_size=64, n_epochs=10, net_arch=(64, 64)),
+        eval_every=5_000,
+        checkpoint_every=5_000,
+    )
+
+
+def task_of(cfg: TrainConfig) -> str:
+    """``search`` or ``insertion``, from the env config's type."""
+    return "search" if isinstance(cfg.env, SearchEnvConfig) else "insertion"
+
+
+def load_train_config(
+    path: str | Path | None, changes: dict[str, Any], task: str = "insertion"
+) -> TrainConfig:
     """A TrainConfig from an optional JSON file, then ``changes`` (dotted keys) on top.
 
-    The file holds dotted keys or nested objects, or is a run's ``config.json``.
+    The file holds dotted keys or nested objects, or is a run's ``config.json`` (whose
+    ``task`` entry then decides the task).
     """
-    cfg = TrainConfig()
+    data: dict[str, Any] = {}
     if path is not None:
         data = json.loads(Path(path).read_text())
+        task = str(data.get("task", task))
         if "config" in data and isinstance(data["config"], dict):
             data = data["config"]
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+    cfg = search_train_config() if task == "search" else TrainConfig()
+    if data:
         cfg = override(cfg, _flatten(data))
     return override(cfg, changes)
