@@ -16,7 +16,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from peg_in_hole.envs.search import SearchEnv
+from peg_in_hole.config import override
+from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 
 STARTS = ((-15.0, 4.0), (12.0, -4.0), (-8.0, -3.0), (16.0, 3.0))
 """Start offsets (mm) clear of the mouth; each slide moves away from the hole along x."""
@@ -77,13 +78,12 @@ def main() -> None:
         ("float 20 kN/m (default)", 20_000.0),
         ("float 5 kN/m", 5_000.0),
     ):
-        env = SearchEnv(
-            **{
-                "task.observation": "force-position",
-                "tool.stiffness_n_per_m": stiffness,
-                "task.settle_steps": 3 if stiffness != 5000.0 else 10,
-            }
-        )
+        changes = {
+            "task.observation": "force-position",
+            "tool.stiffness_n_per_m": stiffness,
+            "task.settle_steps": 10 if stiffness == 5000.0 else 3,  # a softer float loads slower
+        }
+        env = SearchEnv(override(SearchEnvConfig(), changes))
         for speed in (1.0, 3.0, 5.0):
             peak, spread, tripped = slide(env, speed)
             print(

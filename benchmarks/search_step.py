@@ -18,7 +18,8 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from peg_in_hole.envs.search import SearchEnv
+from peg_in_hole.config import override
+from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.vision.render import SegmentedCameras
 from peg_in_hole.vision.unet import Segmenter
 
@@ -52,9 +53,8 @@ def main() -> None:
         device="cpu",
         policy_kwargs={"features_extractor_class": SearchExtractor, "net_arch": [64, 64]},
     )
-    physics_env = SearchEnv(**{"task.observation": "force-position"})
+    physics_env = SearchEnv(override(SearchEnvConfig(), {"task.observation": "force-position"}))
     physics_env.reset(seed=0)
-    zero = np.zeros(2, dtype=np.float32)
 
     def physics() -> object:
         return physics_env.controller.step(np.zeros(6))
@@ -77,7 +77,6 @@ def main() -> None:
     print(f"{'perception (RGB render + U-Net)':<40}{perception:>9.3f} ms   target <= 5 ms")
     total = perception + parts[3][1] + parts[4][1]
     print(f"{'whole step (U-Net masks)':<40}{total:>9.3f} ms   ({125 / total:.0f}x real time)")
-    del zero
 
 
 if __name__ == "__main__":

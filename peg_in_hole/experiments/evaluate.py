@@ -3,6 +3,7 @@ steps, simulated assembly time, peak force and torque; tables, JSON and figures.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ import numpy as np
 
 from peg_in_hole.config import as_dict
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
-from peg_in_hole.experiments.policies import Policy, make_policy
+from peg_in_hole.experiments.policies import make_policy
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
 
@@ -71,8 +72,18 @@ def trial_seeds(seed: int, count: int) -> list[int]:
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(count)]
 
 
-def run_trial(env: InsertionEnv, policy: Policy, seed: int, group: int, index: int) -> Trial:
-    """One episode from the start drawn by ``seed``."""
+def run_trial(
+    env: Any,
+    policy: Any,
+    seed: int,
+    group: int,
+    index: int,
+    on_step: Callable[[dict[str, Any]], None] | None = None,
+) -> Trial:
+    """One episode from the start drawn by ``seed``; ``on_step`` sees every step's info.
+
+    ``env`` is an insertion or a search env (both keep ``last_log`` and ``to_hole``).
+    """
     obs, info = env.reset(seed=seed)
     reset = getattr(policy, "reset", None)
     if callable(reset):
@@ -83,6 +94,8 @@ def run_trial(env: InsertionEnv, policy: Policy, seed: int, group: int, index: i
     while not done:
         obs, _, terminated, truncated, info = env.step(policy(obs))
         done = terminated or truncated
+        if on_step is not None:
+            on_step(info)
         log = env.last_log
         assert log is not None
         times.append(log.time_s)

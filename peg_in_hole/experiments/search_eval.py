@@ -20,7 +20,7 @@ import numpy as np
 from peg_in_hole.config import as_dict
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
-from peg_in_hole.experiments.evaluate import Trial, _stats, save_trials, trial_seeds
+from peg_in_hole.experiments.evaluate import Trial, _stats, run_trial, save_trials, trial_seeds
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
 
@@ -115,45 +115,16 @@ class SearchTrial:
 
 
 def run_search_trial(env: SearchEnv, policy: Any, seed: int, group: int, index: int) -> SearchTrial:
-    """One episode from the start drawn by ``seed``."""
-    obs, info = env.reset(seed=seed)
-    reset = getattr(policy, "reset", None)
-    if callable(reset):
-        reset()
-    offset = info["start_offset_mm"]
-    times, positions, wrenches = [], [], []
-    ever_in_mouth = fired_in_mouth = False
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy(obs))
-        done = terminated or truncated
-        log = env.last_log
-        assert log is not None
-        times.append(log.time_s)
-        positions.append(env.to_hole(log.tcp_pos) * 1e3)
-        wrenches.append(log.wrench)
-        ever_in_mouth |= info["in_mouth"]
-        fired_in_mouth |= info["is_success"] and info["in_mouth"]
-    wrench = np.concatenate(wrenches)
-    finite = np.isfinite(wrench).all(axis=1)
-    peak = np.abs(wrench[finite]).max(axis=0) if finite.any() else np.zeros(6)
-    trial = Trial(
-        group=group,
-        index=index,
-        seed=seed,
-        start_offset_mm=(float(offset[0]), float(offset[1])),
-        success=bool(info["is_success"]),
-        steps=int(info["steps"]),
-        time_s=float(info["time_s"]),
-        max_force_n=float(peak[:3].max()),
-        max_torque_nm=float(peak[3:].max()),
-        force_limit=bool(info["force_limit"]),
-        sim_unstable=bool(info["sim_unstable"]),
-        time=np.concatenate(times) - times[0][0],
-        position_mm=np.concatenate(positions),
-        wrench=wrench,
-    )
-    return SearchTrial(trial, bool(info["out_of_range"]), fired_in_mouth, ever_in_mouth)
+    """One episode from the start drawn by ``seed``, with what the detector did."""
+    seen = {"ever": False, "fired": False, "out": False}
+
+    def watch(info: dict[str, Any]) -> None:
+        seen["ever"] |= bool(info["in_mouth"])
+        seen["fired"] |= bool(info["is_success"] and info["in_mouth"])
+        seen["out"] = bool(info["out_of_range"])
+
+    trial = run_trial(env, policy, seed, group, index, on_step=watch)
+    return SearchTrial(trial, seen["out"], seen["fired"], seen["ever"])
 
 
 def run_search_trials(cfg: SearchEvalConfig, progress: bool = True) -> list[SearchTrial]:
