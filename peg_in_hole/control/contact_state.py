@@ -24,8 +24,10 @@ class ContactStateConfig:
 
     drop_mm: float = 0.4
     """Fall of the tip below its resting height that counts as a position jump, mm."""
-    force_fraction: float = 0.5
-    """The step's smallest normal force must fall below this fraction of the desired force."""
+    force_fraction: float = 0.75
+    """The step's smallest normal force must fall below this fraction of the desired force
+    (the tool float keeps pressing while the peg sinks into the chamfer, so the force falls
+    by a quarter to a half, not to zero)."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""

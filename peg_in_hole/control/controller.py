@@ -9,6 +9,7 @@ latched at its own 300 Hz schedule inside that interval. The step returns the ti
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -210,8 +211,15 @@ class ComplianceController:
         return int(sum(warning[w].number for w in _BAD_STATE))
 
     # ------------------------------------------------------------------ step
-    def step(self, action: Array) -> StepLog:
-        """Spread the pose increment ``action`` (6,: m, rad, world) over one policy step."""
+    def step(
+        self, action: Array, halt: Callable[[tuple[float, ...]], bool] | None = None
+    ) -> StepLog:
+        """Spread the pose increment ``action`` (6,: m, rad, world) over one policy step.
+
+        ``halt`` sees each tick's F/T sample; once it returns True the rest of the increment
+        is dropped (the force law goes on), so a contact event stops the motion within a tick
+        (the search's drop detection does this).
+        """
         cfg, m, d = self.config, self.model, self.data
         n = cfg.ticks_per_step
         if cfg.ramp:
@@ -242,6 +250,7 @@ class ComplianceController:
         displacement = force.displacement
         tripped = False
         ran = n
+        moved = n  # ticks that carried a share of the increment
         for j in range(n):
             c0, c1, c2, c3, c4, c5 = update(sensor.values)  # the sample held at this tick
             q = [
@@ -264,11 +273,16 @@ class ComplianceController:
             if sensor.force_sq > self._f2 or sensor.torque_sq > self._m2:
                 tripped, ran = True, j + 1
                 break
+            if halt is not None and moved == n and halt(wrench):
+                moved = j + 1
+                share_dq = [[0.0] * 6]
+                per_tick = False
         ik.q[:] = q
         sensor.wrench[:] = sensor.values
         self._tick += ran
         time_s = d.time - self._time_offsets[n - ran :]
-        self.nominal += shares[:ran].sum(axis=0) if cfg.ramp else shares[0] * ran
+        moved = min(moved, ran)
+        self.nominal += shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
         unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
         pos, rotvec = self.tcp_pose()
         return StepLog(

@@ -14,7 +14,7 @@ from peg_in_hole.control import ControlConfig, ForceControlConfig, StepLog
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
-from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
+from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig, names
 
 OBS_MODES = ("tri-modal", "force-position", "position", "force")
 """Observation modes: images + force + position (the method), and the ablations of Table 11."""
@@ -133,9 +133,10 @@ def _search_scene() -> SceneConfig:
 
 def _search_control() -> ControlConfig:
     # In the plane the policy commands position: with the force law's lateral gains the peg
-    # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting). The law
-    # acts along the tool axis (the pressing force) and in rotation.
-    return ControlConfig(force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.02, 0.02, 0.02)))
+    # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
+    # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
+    # (40-70 N sideways). The law presses along the tool axis; pose is held otherwise.
+    return ControlConfig(force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)))
 
 
 @dataclass(frozen=True)
@@ -259,6 +260,16 @@ class SearchEnv(MujocoTaskEnv):
         self._obs_scale = 2.0 / span
         self._obs_shift = -1.0 - self._obs_low * self._obs_scale
         self._step_m = task.max_translation_mm * 1e-3
+        axis = self.hole_rot[:, 2].copy()
+        floor = float(self.mouth @ axis) - config.detector.drop_mm * 1e-3
+        tip_xpos = self.data.site_xpos[
+            self.model.site(names.PEG_TIP_SITE).id
+        ]  # a view, kept current
+
+        def halt(_: tuple[float, ...]) -> bool:  # the peg fell into the mouth: stop moving
+            return float(tip_xpos @ axis) < floor
+
+        self._halt = halt
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._rest_mm = 0.0
@@ -321,7 +332,9 @@ class SearchEnv(MujocoTaskEnv):
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured
-        self._rest_mm = float(tip[2] * 1e3)
+        # The fall is measured from the face's plane, which the estimated hole pose gives (the
+        # peg may already be over the mouth at the start, with no face to rest on).
+        self._rest_mm = 0.0
         self.detector.reset(self._rest_mm)
         self._step = 0
         self.last_log = None
@@ -333,7 +346,7 @@ class SearchEnv(MujocoTaskEnv):
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
-        log = self.controller.step(delta)
+        log = self.controller.step(delta, halt=self._halt)
         self.last_log = log
         self._step += 1
         tip_world = log.final_pos
