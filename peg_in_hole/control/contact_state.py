@@ -3,11 +3,11 @@
 The paper ends the search "when the contact force and relative position between the peg and
 hole appear to change by leaps and bounds" (§4.1). Pressed onto the hole's top face with the
 desired force, the peg is held up by the face; once its end face is over the mouth, the face no
-longer carries it: the normal force collapses within a few ticks and the tip falls below the
-height at which it was resting (first by the arm's servo deflection, then by the force law
-driving it down). Sliding across the face does neither. The detector uses only what a real cell
-measures: the F/T readings of the step and the tip height from the joint encoders (forward
-kinematics), against the resting height recorded when the peg was pressed on at the start.
+longer carries it: the normal force falls (the tool float keeps pressing as it extends, so it
+falls by a quarter to a half rather than to zero) and the tip sinks below the face's plane,
+which it cannot do anywhere else. Sliding across the face does neither. The detector uses only
+what a real cell measures: the F/T readings of the step and the tip height from the joint
+encoders (forward kinematics), against the face plane that the estimated hole pose gives.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ class DropDetector:
         self.force_dropped = False
 
     def reset(self, rest_height_mm: float) -> None:
-        """Start a search from the resting tip height (hole frame, mm)."""
+        """Start a search; heights are measured from ``rest_height_mm`` (the face plane), mm."""
         self.rest_mm = float(rest_height_mm)
         self.force_dropped = False
 

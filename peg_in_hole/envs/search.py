@@ -180,8 +180,8 @@ class SearchEnv(MujocoTaskEnv):
     - ``force``: the F/T features (F, M), ``Box(-1, 1, (6,))``.
 
     The features, normalized by Eq. 25: the tip's displacement from where the search started
-    (x, y; the estimated hole position) and its height relative to the resting height on the
-    face (z), mm, hole frame; its rotation from tool-down, deg; contact force, N, and torque,
+    (x, y; the estimated hole position) and its height above the top face's plane (z; the
+    estimated hole pose gives the plane), mm, hole frame; its rotation from tool-down, deg; contact force, N, and torque,
     N·m, tared. The position features say where the peg has gone, not where the hole is:
     only the images see the hole.
 
@@ -190,11 +190,14 @@ class SearchEnv(MujocoTaskEnv):
     only, never observed), +1 on success, −2 on failure. The terms go into ``info``.
 
     **Starting state.** Tip ``start_gap_mm`` above the top face at the offset, tool down, then
-    ``settle_steps`` steps of the force law pressing it on; the resting height is recorded.
+    ``settle_steps`` steps of the force law pressing it on through the tool float (a passive
+    spring along the tool axis, ``tool``); the search starts where the tip then is.
 
     **Episode end.** Terminated on success, decided by the drop detector from the sensor signals
-    (:class:`~peg_in_hole.control.contact_state.DropDetector`: the normal force collapsed and
-    the tip fell ``detector.drop_mm`` below its resting height); on leaving the search range
+    (:class:`~peg_in_hole.control.contact_state.DropDetector`: during the step the normal force
+    fell below ``detector.force_fraction`` of the desired force, and the tip ended it
+    ``detector.drop_mm`` below the face plane; the motion halts within a tick of the fall, so
+    the peg is not dragged across the mouth); on leaving the search range
     (|d_x| > ``range_x_mm`` or |d_y| > ``range_y_mm``, a failure); on the force/torque limit;
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
 
@@ -262,9 +265,8 @@ class SearchEnv(MujocoTaskEnv):
         self._step_m = task.max_translation_mm * 1e-3
         axis = self.hole_rot[:, 2].copy()
         floor = float(self.mouth @ axis) - config.detector.drop_mm * 1e-3
-        tip_xpos = self.data.site_xpos[
-            self.model.site(names.PEG_TIP_SITE).id
-        ]  # a view, kept current
+        tip_id = self.model.site(names.PEG_TIP_SITE).id
+        tip_xpos = self.data.site_xpos[tip_id]  # a view of the data, current every physics step
 
         def halt(_: tuple[float, ...]) -> bool:  # the peg fell into the mouth: stop moving
             return float(tip_xpos @ axis) < floor
@@ -272,7 +274,6 @@ class SearchEnv(MujocoTaskEnv):
         self._halt = halt
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         self._start = np.zeros(3)  # hole frame, m: where the search began
-        self._rest_mm = 0.0
         self._step = 0
         self.last_log: StepLog | None = None
 
@@ -283,7 +284,7 @@ class SearchEnv(MujocoTaskEnv):
         tip = self.to_hole(tip_world)
         raw = np.empty(12)
         raw[:2] = (tip[:2] - self._start[:2]) * 1e3
-        raw[2] = tip[2] * 1e3 - self._rest_mm
+        raw[2] = tip[2] * 1e3  # height above the face plane
         raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
         raw[6:] = wrench
         return raw
@@ -334,8 +335,7 @@ class SearchEnv(MujocoTaskEnv):
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured
         # The fall is measured from the face's plane, which the estimated hole pose gives (the
         # peg may already be over the mouth at the start, with no face to rest on).
-        self._rest_mm = 0.0
-        self.detector.reset(self._rest_mm)
+        self.detector.reset(0.0)
         self._step = 0
         self.last_log = None
         raw = self._features_raw(pos, rotvec, self.controller.sensor.wrench)
@@ -357,7 +357,7 @@ class SearchEnv(MujocoTaskEnv):
         success = (
             not unstable
             and not log.safety_tripped
-            and self.detector.update(normal, raw[2] + self._rest_mm)  # encoder height, mm
+            and self.detector.update(normal, raw[2])  # encoder height above the face, mm
         )
         out_of_range = bool(
             abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
