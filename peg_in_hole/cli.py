@@ -333,7 +333,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ts.set_defaults(func=_train)
 
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
-    rep.add_argument("result", choices=("table4", "fig15", "table5"))
+    rep.add_argument("result", choices=("table4", "fig15", "table5", "table11"))
     rep.add_argument("--quick", action="store_true", help="shrunk budgets (about 15 minutes)")
     rep.add_argument(
         "--out", help="folder for the table and figures (default runs/reproduce/RESULT)"

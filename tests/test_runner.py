@@ -36,7 +36,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     assert len(set(keys)) == len(keys)
     assert spec.paper and set(spec.paper) <= {c.label for c in spec.cells}
     trained = [c for c in spec.cells if c.train is not None]
-    assert trained and all(c.train.timesteps == (12_000 if quick else 200_000) for c in trained)
+    full, short = (100_000, 6_000) if name == "table11" else (200_000, 12_000)
+    assert trained and all(c.train.timesteps == (short if quick else full) for c in trained)
 
 
 def test_table4_has_two_seeds_per_algorithm_and_the_impedance_row() -> None:
@@ -211,3 +212,14 @@ def test_comparison_figures_come_from_the_cells_records(tmp_path: Path) -> None:
         "demo_fig12_curves.png",
     ]
     assert all(p.stat().st_size > 10_000 for p in written)
+
+
+def test_a_search_cell_trains_and_runs_the_search_protocol(tmp_path: Path) -> None:
+    from peg_in_hole.agents.training import search_train_config
+
+    changes = {**TINY, "env.task.observation": "force-position", "env.task.max_steps": 5}
+    cell = Cell("search", override(search_train_config(), changes), groups=1, trials=2)
+    result = run_cell(cell, tmp_path, progress=False)
+    summary = result["summary"]
+    assert summary["task"] == "search" and summary["n_trials"] == 2
+    assert (tmp_path / "cells" / cell.key / "eval" / "trials.npz").is_file()

@@ -154,9 +154,11 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
             cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
         )
         trained = cell.train.env
-        if not isinstance(trained, InsertionEnvConfig):
-            raise ValueError("the runner evaluates insertion cells only")
         policy = str(run / "best" / "model.zip")
+        if not isinstance(trained, InsertionEnvConfig):
+            return _finish(
+                cell, done, _evaluate_search_cell(cell, trained, policy, folder, progress)
+            )
         env = replace(trained, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
     summary = evaluate(
         EvalConfig(
@@ -170,9 +172,25 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         out=folder / "eval",
         progress=progress,
     )
+    return _finish(cell, done, summary)
+
+
+def _finish(cell: Cell, done: Path, summary: dict[str, Any]) -> dict[str, Any]:
     write_json(done, {"label": cell.label, "key": cell.key, "summary": summary})
     result: dict[str, Any] = json.loads(done.read_text())  # the same form a cached read gives
     return result
+
+
+def _evaluate_search_cell(
+    cell: Cell, env: Any, policy: str, folder: Path, progress: bool
+) -> dict[str, Any]:
+    """The search protocol on a trained search cell (same groups, trials and seed)."""
+    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
+
+    cfg = SearchEvalConfig(
+        policy=policy, groups=cell.groups, trials=cell.trials, seed=cell.seed, env=env
+    )
+    return evaluate_search(cfg, out=folder / "eval", progress=progress)
 
 
 def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -405,5 +423,45 @@ def fig15(quick: bool = False) -> Spec:
     )
 
 
-SPECS: dict[str, Callable[[bool], Spec]] = {"table4": table4, "table5": table5, "fig15": fig15}
+SEARCH_TIMESTEPS = 100_000
+"""Environment steps of every search cell (search episodes are a few steps long)."""
+
+
+def table11(quick: bool = False) -> Spec:
+    """Paper Table 11, top rows: the search policy trained and evaluated per observation mode.
+
+    The paper's force–position row is its full method; ours adds the two camera views
+    (tri-modal, the method of §4.1), whose paper figure is Table 3's 100%.
+    """
+    from peg_in_hole.agents.training import search_train_config
+
+    paper = {"tri-modal": 1.0, "force-position": 1.0, "position": 0.744, "force": 0.637}
+    budget = {
+        "timesteps": 6_000,
+        "eval_every": 2_000,
+        "eval_episodes": 10,
+        "checkpoint_every": 2_000,
+    }
+    cells = []
+    for mode in paper:
+        changes = {
+            "seed": 1,
+            "timesteps": SEARCH_TIMESTEPS,
+            "torch_threads": 1,
+            "env.task.observation": mode,
+            **(budget if quick else {}),
+        }
+        cfg = override(search_train_config(), changes)
+        cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
+    return Spec(
+        "table11", "Paper Table 11 (top rows): search by observation mode", tuple(cells), paper
+    )
+
+
+SPECS: dict[str, Callable[[bool], Spec]] = {
+    "table4": table4,
+    "table5": table5,
+    "fig15": fig15,
+    "table11": table11,
+}
 """The paper results ``peg-in-hole reproduce`` knows."""
