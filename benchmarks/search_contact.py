@@ -67,8 +67,9 @@ def slide(env: SearchEnv, speed: float) -> tuple[float, float, bool]:
 
 
 def main() -> None:
+    rise = free_peg_separation()
     print(
-        f"free peg on a slab, sliding at 24 mm/s with mu 0.4: vertical/sliding speed {free_peg_separation():.3f}"
+        f"free peg on a slab, 25 N down, dragged at 24 mm/s, mu 0.4: rose {rise:.3f} mm per mm slid"
     )
     print(
         f"{'tool':<28}{'speed mm/step':>14}{'peak |F| N':>12}{'F_z std N':>11}{'safety trip':>13}"
