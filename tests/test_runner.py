@@ -46,6 +46,7 @@ def test_table4_has_two_seeds_per_algorithm_and_the_impedance_row() -> None:
     for algo in ("PPO", "DDPG", "SAC", "TD3"):
         assert labels.count(algo) == 2
     assert labels.count("Adaptive impedance control") == 1
+    assert labels.count("Force control alone (zero action)") == 1  # the floor, not a paper row
     assert spec.paper["PPO"] == pytest.approx(0.992)
 
 

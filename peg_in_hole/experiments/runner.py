@@ -378,6 +378,17 @@ def table4(quick: bool = False) -> Spec:
             trials=10 if quick else 50,
         )
     )
+    # Not in the paper: what the PI force law achieves with no policy at all, the floor every
+    # learned row should clear.
+    cells.append(
+        Cell(
+            "Force control alone (zero action)",
+            None,
+            policy="zero",
+            groups=2 if quick else 5,
+            trials=10 if quick else 50,
+        )
+    )
     return Spec(
         "table4",
         "Paper Table 4: insertion success by algorithm",
