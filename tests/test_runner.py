@@ -224,3 +224,17 @@ def test_a_search_cell_trains_and_runs_the_search_protocol(tmp_path: Path) -> No
     summary = result["summary"]
     assert summary["task"] == "search" and summary["n_trials"] == 2
     assert (tmp_path / "cells" / cell.key / "eval" / "trials.npz").is_file()
+
+
+@pytest.fixture(scope="module")
+def quick_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("quick")  # shared: Fig. 15's first cell is Table 4's
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_the_quick_variant_runs_a_cell_end_to_end(name: str, quick_root: Path) -> None:
+    cell = SPECS[name](True).cells[0]
+    result = run_cell(cell, quick_root, progress=False)
+    summary = result["summary"]
+    assert summary["n_trials"] == 20 and 0.0 <= summary["success_rate"] <= 1.0
+    assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
