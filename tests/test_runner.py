@@ -238,3 +238,17 @@ def test_the_quick_variant_runs_a_cell_end_to_end(name: str, quick_root: Path) -
     summary = result["summary"]
     assert summary["n_trials"] == 20 and 0.0 <= summary["success_rate"] <= 1.0
     assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
+
+
+def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) -> None:
+    cell = Cell("scripted in spec A", None, policy="scripted", groups=1, trials=2)
+    reproduce(Spec("a", "first", (cell,)), tmp_path / "a", progress=False, cells_root=tmp_path)
+    renamed = replace(cell, label="scripted in spec B")
+    report = reproduce(
+        Spec("b", "second", (renamed,), {"scripted in spec B": 1.0}),
+        tmp_path / "b",
+        progress=False,
+        cells_root=tmp_path,
+    )
+    assert [r["label"] for r in report["rows"]] == ["scripted in spec B"]
+    assert report["rows"][0]["paper_success"] == 1.0

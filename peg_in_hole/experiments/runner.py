@@ -270,7 +270,11 @@ def reproduce(
         busy = []
         for k in pending:
             try:
-                results[k] = run_cell(spec.cells[k], root, progress=progress)
+                # A cached cell may come from another spec: this spec's label names its row.
+                results[k] = {
+                    **run_cell(spec.cells[k], root, progress=progress),
+                    "label": spec.cells[k].label,
+                }
             except CellBusyError as why:
                 busy.append(k)
                 bar.write(f"{why}; coming back to it")
