@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -90,7 +91,7 @@ def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     fig = _figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     names = list(rows)
-    short = [n if len(n) <= 12 else n.split()[0] for n in names]
+    short = [textwrap.fill(n, 14) for n in names]
     steps = [[float(t.steps) for t in rows[n] if t.success] or [np.nan] for n in names]
     force = [[t.max_force_n for t in rows[n]] for n in names]
     torque = [[t.max_torque_nm for t in rows[n]] for n in names]
