@@ -195,8 +195,11 @@ def _evaluate_search_cell(
 
 def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows: dict[str, list[dict[str, Any]]] = {}
+    learned: dict[str, list[float | None]] = {}
     for r in results:
         rows.setdefault(r["label"], []).append(r["summary"])
+        if r.get("trained"):
+            learned.setdefault(r["label"], []).append(r.get("steps_to_90"))
     out = []
     for label, runs in rows.items():
         success = [s["success_rate"] for s in runs]
@@ -215,9 +218,27 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "p95_peak_force_n": max(s["max_force_n"]["p95"] for s in runs),
                 "paper_success": paper,
                 "difference": None if paper is None else ours - paper,
+                "steps_to_90_per_seed": learned.get(label, []),
             }
         )
     return out
+
+
+def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> float | None:
+    """Training environment steps until the success rate of the last ``window`` training
+    episodes first reached ``level`` (from the run's episode monitor); None if it never did."""
+    import numpy as np
+
+    from peg_in_hole.experiments.curves import load_monitor
+
+    episodes = load_monitor(monitor)
+    if len(episodes) < window:
+        return None
+    done = np.cumsum([e["l"] for e in episodes])
+    success = np.array([e.get("is_success", 0.0) for e in episodes], dtype=float)
+    rolling = np.convolve(success, np.ones(window) / window, mode="valid")
+    hit = np.flatnonzero(rolling >= level)
+    return float(done[hit[0] + window - 1]) if hit.size else None
 
 
 def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
@@ -228,8 +249,9 @@ def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
             "**Quick run: budgets shrunk to fit about 15 minutes; not the paper's protocol.**\n\n"
         )
     lines = [
-        "| row | seeds | success (each seed) | success | paper | difference | median steps | time s | p95 peak F N |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| row | seeds | success (each seed) | success | paper | difference | median steps | time s "
+        "| p95 peak F N | training steps to 90% success (each seed) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         each = ", ".join(f"{100 * s:.1f}%" for s in r["success_per_seed"])
@@ -237,9 +259,11 @@ def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
         diff = "–" if r["difference"] is None else f"{100 * r['difference']:+.1f} pt"
         steps = "–" if r["median_steps"] is None else f"{r['median_steps']:g}"
         time_s = "–" if r["mean_time_s"] is None else f"{r['mean_time_s']:.3f}"
+        reach = r.get("steps_to_90_per_seed") or []
+        learn = ", ".join("never" if v is None else f"{v / 1000:.0f}k" for v in reach) or "–"
         lines.append(
             f"| {r['label']} | {r['seeds']} | {each} | {100 * r['success']:.1f}% | {paper} | {diff} "
-            f"| {steps} | {time_s} | {r['p95_peak_force_n']:.2f} |"
+            f"| {steps} | {time_s} | {r['p95_peak_force_n']:.2f} | {learn} |"
         )
     return head + "\n".join(lines) + "\n"
 
@@ -271,9 +295,14 @@ def reproduce(
         for k in pending:
             try:
                 # A cached cell may come from another spec: this spec's label names its row.
+                cell = spec.cells[k]
+                trained = cell.train is not None
+                monitor = root / "cells" / cell.key / "train" / "monitor"
                 results[k] = {
-                    **run_cell(spec.cells[k], root, progress=progress),
-                    "label": spec.cells[k].label,
+                    **run_cell(cell, root, progress=progress),
+                    "label": cell.label,
+                    "trained": trained,
+                    "steps_to_90": steps_to_success(monitor) if trained else None,
                 }
             except CellBusyError as why:
                 busy.append(k)
