@@ -91,7 +91,7 @@ def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     fig = _figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     names = list(rows)
-    short = [textwrap.fill(n, 14) for n in names]
+    short = [textwrap.fill(n, 11) for n in names]
     steps = [[float(t.steps) for t in rows[n] if t.success] or [np.nan] for n in names]
     force = [[t.max_force_n for t in rows[n]] for n in names]
     torque = [[t.max_torque_nm for t in rows[n]] for n in names]
@@ -104,7 +104,7 @@ def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     ):
         ax.boxplot(data, tick_labels=short, showfliers=True, flierprops={"markersize": 2})
         ax.set(title=title, ylabel=unit)
-        ax.tick_params(axis="x", labelsize=8)
+        ax.tick_params(axis="x", labelsize=7)
     axes[1].set_yscale("symlog", linthresh=1.0)
     axes[2].set_yscale("symlog", linthresh=0.01)
     return save_figure(fig, path)
