@@ -133,7 +133,9 @@ def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     )
 
     fns = [_make_env(cfg.env) for _ in range(cfg.n_envs)]
-    venv: Any = SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
+    venv: Any = (
+        SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
+    )
     venv.seed(cfg.seed)
     filename = None
     if monitor_dir is not None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from peg_in_hole.experiments.curves import load_monitor
 from peg_in_hole.experiments.evaluate import load_trials
+from peg_in_hole.experiments.figures import new_figure, plot_paths
 from peg_in_hole.io import save_figure
 
 if TYPE_CHECKING:
@@ -26,12 +27,6 @@ if TYPE_CHECKING:
 
 STEP_S = 0.125
 """Simulated seconds per policy step (25 ticks of 5 ms)."""
-
-
-def _figure(width: float, height: float):  # type: ignore[no-untyped-def]
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=(width, height), layout="constrained")
 
 
 def trials_by_row(spec: Spec, root: Path) -> dict[str, list[Trial]]:
@@ -51,7 +46,7 @@ def _moving_mean(y: np.ndarray, window: int) -> np.ndarray:
 
 def training_curves(spec: Spec, root: Path, path: Path, labels: tuple[str, ...]) -> Path | None:
     """Fig. 12 for the rows ``labels``: moving means over 2% of each run's episodes."""
-    fig = _figure(11.0, 3.4)
+    fig = new_figure(11.0, 3.4)
     axes = fig.subplots(1, 3)
     colors = dict(zip(labels, ("tab:blue", "tab:orange", "tab:green", "tab:red"), strict=False))
     drawn = False
@@ -88,7 +83,7 @@ def training_curves(spec: Spec, root: Path, path: Path, labels: tuple[str, ...])
 
 def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     """Fig. 13 by row: box plots of insertion steps (successful trials), peak force, peak torque."""
-    fig = _figure(11.0, 3.6)
+    fig = new_figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     names = list(rows)
     short = [textwrap.fill(n, 11) for n in names]
@@ -113,19 +108,10 @@ def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
 def trajectories(rows: dict[str, list[Trial]], path: Path) -> Path:
     """Fig. 14 by row: every trial's tip path relative to the mouth (green success, red not)."""
     n = len(rows)
-    fig = _figure(3.2 * n, 3.6)
+    fig = new_figure(3.2 * n, 3.6)
     for k, (name, trials) in enumerate(rows.items()):
         ax = fig.add_subplot(1, n, k + 1, projection="3d")
-        for t in trials:
-            p = t.position_mm
-            ax.plot(
-                p[:, 0],
-                p[:, 1],
-                p[:, 2],
-                lw=0.3,
-                alpha=0.4,
-                color="tab:green" if t.success else "tab:red",
-            )
+        plot_paths(ax, trials, lw=0.3, alpha=0.4)
         ok = sum(t.success for t in trials)
         ax.set_title(f"{name}\n{ok}/{len(trials)} inserted", fontsize=8)
         ax.set_xlabel("x [mm]", fontsize=7)

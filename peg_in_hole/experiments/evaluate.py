@@ -36,12 +36,16 @@ class EvalConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("groups", "trials"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        check_protocol(self.groups, self.trials, self.seed)
+
+
+def check_protocol(groups: object, trials: object, seed: object) -> None:
+    """The protocol's groups and trials are integers >= 1 and its seed an integer >= 0."""
+    for name, value in (("groups", groups), ("trials", trials)):
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    if not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
 
 
 @dataclass
@@ -153,14 +157,15 @@ def _stats(values: list[float], keys: tuple[str, ...]) -> dict[str, float | None
     return {k: table[k] for k in keys}
 
 
-def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
-    """The JSON summary of a run (see the README for the fields)."""
+def summarize(trials: list[Trial], cfg: Any, task: str = "insertion") -> dict[str, Any]:
+    """The JSON summary of a run (see the README for the fields); ``cfg`` is the run's
+    evaluation config (insertion or search: its policy, groups and seed)."""
     ok = [t for t in trials if t.success]
     groups = [
         float(np.mean([t.success for t in trials if t.group == g])) for g in range(cfg.groups)
     ]
     return {
-        "task": "insertion",
+        "task": task,
         "policy": cfg.policy,
         "seed": cfg.seed,
         "n_trials": len(trials),

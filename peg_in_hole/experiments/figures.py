@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from peg_in_hole.experiments.evaluate import Trial
 
 
-def _figure(width: float, height: float):  # type: ignore[no-untyped-def]
+def new_figure(width: float, height: float):  # type: ignore[no-untyped-def]
     from matplotlib.figure import Figure
 
     return Figure(figsize=(width, height), layout="constrained")
@@ -22,7 +22,7 @@ def _figure(width: float, height: float):  # type: ignore[no-untyped-def]
 
 def steps_and_peaks(trials: list[Trial], path: Path, label: str) -> Path:
     """Fig. 13: histogram of insertion steps, box plots of per-trial peak force and torque."""
-    fig = _figure(9.0, 3.2)
+    fig = new_figure(9.0, 3.2)
     ax_steps, ax_force, ax_torque = fig.subplots(1, 3)
     steps = [t.steps for t in trials if t.success]
     if steps:
@@ -39,20 +39,25 @@ def steps_and_peaks(trials: list[Trial], path: Path, label: str) -> Path:
     return save_figure(fig, path)
 
 
-def trajectories(trials: list[Trial], path: Path, label: str) -> Path:
-    """Fig. 14: the tip's tick-level positions of every trial, relative to the mouth."""
-    fig = _figure(5.5, 4.8)
-    ax = fig.add_subplot(projection="3d")
+def plot_paths(ax: Any, trials: list[Trial], lw: float, alpha: float) -> None:
+    """Every trial's tick-level tip path on a 3-D axis: green if it succeeded, red if not."""
     for t in trials:
         p = t.position_mm
         ax.plot(
             p[:, 0],
             p[:, 1],
             p[:, 2],
-            lw=0.4,
-            alpha=0.5,
+            lw=lw,
+            alpha=alpha,
             color="tab:green" if t.success else "tab:red",
         )
+
+
+def trajectories(trials: list[Trial], path: Path, label: str) -> Path:
+    """Fig. 14: the tip's tick-level positions of every trial, relative to the mouth."""
+    fig = new_figure(5.5, 4.8)
+    ax = fig.add_subplot(projection="3d")
+    plot_paths(ax, trials, lw=0.4, alpha=0.5)
     starts = np.array([t.position_mm[0] for t in trials])
     ax.scatter(starts[:, 0], starts[:, 1], starts[:, 2], s=4, color="k", label="first tick")
     ax.set(
@@ -64,7 +69,7 @@ def trajectories(trials: list[Trial], path: Path, label: str) -> Path:
 
 def force_over_time(trial: Trial, path: Path, label: str) -> Path:
     """Fig. 18: force and torque on the peg over one trial, every control tick."""
-    fig = _figure(7.0, 4.2)
+    fig = new_figure(7.0, 4.2)
     ax_f, ax_m = fig.subplots(2, 1, sharex=True)
     for k, axis in enumerate("xyz"):
         ax_f.plot(trial.time, trial.wrench[:, k], lw=0.9, label=f"F_{axis}")

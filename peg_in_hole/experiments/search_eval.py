@@ -17,12 +17,17 @@ from typing import Any
 
 import numpy as np
 
-from peg_in_hole.config import as_dict
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
-from peg_in_hole.experiments.evaluate import Trial, _stats, run_trial, save_trials, trial_seeds
+from peg_in_hole.experiments.evaluate import (
+    Trial,
+    check_protocol,
+    run_trial,
+    save_trials,
+    summarize,
+    trial_seeds,
+)
 from peg_in_hole.io import write_json
-from peg_in_hole.provenance import provenance
 
 SEARCH_POLICIES = ("bundled", "spiral", "zero")
 """Search policies that need no file; anything else is a path to a trained model."""
@@ -49,12 +54,7 @@ class SearchEvalConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("groups", "trials"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        check_protocol(self.groups, self.trials, self.seed)
         self.spiral.validate()
 
 
@@ -161,31 +161,13 @@ def detector_scores(trials: list[SearchTrial]) -> dict[str, Any]:
 
 
 def summarize_search(trials: list[SearchTrial], cfg: SearchEvalConfig) -> dict[str, Any]:
-    """The JSON summary of a search run."""
-    plain = [t.trial for t in trials]
-    ok = [t for t in plain if t.success]
+    """The JSON summary of a search run: the insertion summary's fields and the search's own."""
     return {
-        "task": "search",
-        "policy": cfg.policy,
+        **summarize([t.trial for t in trials], cfg, task="search"),
         "observation": cfg.env.task.observation,
         "masks": cfg.env.task.masks,
-        "seed": cfg.seed,
-        "n_trials": len(plain),
-        "success_rate": float(np.mean([t.success for t in plain])),
-        "groups": [
-            float(np.mean([t.success for t in plain if t.group == g])) for g in range(cfg.groups)
-        ],
-        "steps": _stats([t.steps for t in ok], ("mean", "median", "p95")),
-        "steps_all_trials": _stats([t.steps for t in plain], ("mean", "median", "p95")),
-        "time_s": _stats([t.time_s for t in ok], ("mean", "median")),
-        "max_force_n": _stats([t.max_force_n for t in plain], ("median", "p95", "max")),
-        "max_torque_nm": _stats([t.max_torque_nm for t in plain], ("median", "p95", "max")),
         "range_violations": sum(t.out_of_range for t in trials),
-        "force_limit_trials": sum(t.force_limit for t in plain),
-        "sim_unstable_trials": sum(t.sim_unstable for t in plain),
         "detector": detector_scores(trials),
-        "config": as_dict(cfg),
-        **provenance(),
     }
 
 
