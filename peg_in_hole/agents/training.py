@@ -39,7 +39,7 @@ from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
 from peg_in_hole.envs.search import SearchEnvConfig
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.provenance import provenance
-from peg_in_hole.rewards import InsertionRewardConfig
+from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
 
 
 def _training_env_default() -> InsertionEnvConfig:
@@ -392,10 +392,12 @@ TASKS = ("insertion", "search")
 
 
 def search_train_config() -> TrainConfig:
-    """The search stage's training defaults: the search env, PPO with shorter rollouts (search
-    episodes last a few steps), model selection on 40 episodes every 5,000 steps."""
+    """The search stage's training defaults: the search env with the success completion term
+    (Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in), PPO with
+    shorter rollouts (search episodes last a few steps), model selection on 40 episodes every
+    5,000 steps."""
     return TrainConfig(
-        env=SearchEnvConfig(),
+        env=SearchEnvConfig(reward=SearchRewardConfig(success_completion=True)),
         timesteps=100_000,
         ppo=PPOConfig(n_steps=512, batch_size=64, n_epochs=10, net_arch=(64, 64)),
         eval_every=5_000,

@@ -187,7 +187,8 @@ class SearchEnv(MujocoTaskEnv):
 
     **Rewards.** ``peg_in_hole.rewards.SearchReward`` (Eq. 4–10) on the post-step state: step
     count, the fuzzy quality of the true offset (d_x, d_y) (Table 1 and 2; training signal
-    only, never observed), +1 on success, −2 on failure. The terms go into ``info``.
+    only, never observed), +1 on success, −2 on failure (out of range or the force limit). The
+    terms go into ``info``.
 
     **Starting state.** Tip ``start_gap_mm`` above the top face at the offset, tool down, then
     ``settle_steps`` steps of the force law pressing it on through the tool float (a passive
@@ -362,7 +363,7 @@ class SearchEnv(MujocoTaskEnv):
         out_of_range = bool(
             abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
         )
-        failure = out_of_range and not success
+        failure = (out_of_range or log.safety_tripped) and not success
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
         terms = self.reward_fn(
             float(truth[0]), float(truth[1]), self._step, success=success, failure=failure

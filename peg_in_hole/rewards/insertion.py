@@ -30,6 +30,7 @@ from peg_in_hole.rewards.terms import (
     as_inputs,
     check_finite,
     clip01,
+    completion,
     weighted_total,
 )
 
@@ -248,13 +249,8 @@ class InsertionReward:
         return weighted_total(terms, {**self.weights, "completion": 1.0})
 
     def _completion(self, k: FloatOrArray, success: FloatOrArray) -> FloatOrArray:
-        """Σ_{k'=k+1}^{K} (w⁺ − w⁻·k'/K) where ``success``, else 0."""
-        big_k, wq, wt = self.config.max_steps, self.config.w_quality, self.config.w_time
-        left = np.maximum(big_k - np.asarray(k, dtype=np.float64), 0.0)
-        # Σ k' over k+1 … K = (K(K+1) − k(k+1)) / 2
-        sum_k = (big_k * (big_k + 1) - np.asarray(k) * (np.asarray(k) + 1)) / 2.0
-        value = np.where(np.asarray(success, dtype=bool), wq * left - wt * sum_k / big_k, 0.0)
-        return float(value) if value.ndim == 0 else value
+        c = self.config
+        return completion(k, success, c.max_steps, c.w_quality, c.w_time)
 
 
 def _validate_traditional(t: TraditionalInsertionConfig) -> None:

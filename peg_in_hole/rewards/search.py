@@ -23,6 +23,7 @@ from peg_in_hole.rewards.terms import (
     check_finite,
     check_positive,
     clip01,
+    completion,
     weighted_total,
 )
 
@@ -86,6 +87,14 @@ class SearchRewardConfig:
     """The fuzzy system of r²: rows |d_y| in mm, columns |d_x| in mm (Table 1, Table 2)."""
     traditional: TraditionalSearchConfig = field(default_factory=TraditionalSearchConfig)
     """The deterministic r² used when ``quality == "traditional"``."""
+    success_completion: bool = False
+    """On success, also pay the steps left as if held at the best offset (term ``completion``).
+
+    Eq. 4 pays up to 12 per step for being near the hole, so dropping in ends the income and a
+    policy learns to hover beside the mouth (the degradation of the first search runs: 72% at
+    5k steps, 28–42% by 25k). With this on, the success step adds Σ_{k'=k+1}^{k_max}
+    (ω²_se − ω¹_se·k'/k_max), the most any continuation could earn. Off: Eq. 4 exactly.
+    """
 
     @classmethod
     def paper_literal(cls) -> SearchRewardConfig:
@@ -151,12 +160,17 @@ class SearchReward:
         this step; failure wins when both are set.
         """
         dx, dy, k = as_inputs(dx_mm=dx_mm, dy_mm=dy_mm, step=step)
+        c = self.config
         terms = {
-            "time": -k / self.config.max_steps,
+            "time": -k / c.max_steps,
             "quality": self._quality(abs(dx), abs(dy)),
-            "outcome": _outcome(success, failure, self.config),
+            "outcome": _outcome(success, failure, c),
         }
-        return weighted_total(terms, self.weights)
+        if not c.success_completion:
+            return weighted_total(terms, self.weights)
+        won = np.asarray(success, dtype=bool) & ~np.asarray(failure, dtype=bool)
+        terms["completion"] = completion(k, won, c.max_steps, c.w_quality, c.w_time)
+        return weighted_total(terms, {**self.weights, "completion": 1.0})
 
 
 def _outcome(success: FloatOrArray, failure: FloatOrArray, cfg: SearchRewardConfig) -> FloatOrArray:

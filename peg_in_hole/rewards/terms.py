@@ -88,3 +88,21 @@ def clip01(x: FloatOrArray) -> FloatOrArray:
     if isinstance(x, float):
         return 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
     return np.clip(x, 0.0, 1.0)
+
+
+def completion(
+    k: FloatOrArray, success: FloatOrArray, max_steps: int, w_quality: float, w_time: float
+) -> FloatOrArray:
+    """Σ_{k'=k+1}^{K} (w_q − w_t·k'/K) where ``success``, else 0: the steps left, paid as the best.
+
+    Both stage rewards pay a positive quality every step, so an episode that ends in success
+    forfeits what waiting near the goal would have earned; adding this on the success step
+    (the most any continuation could earn with quality ≤ 1) makes succeeding early never worse.
+    """
+    left = np.maximum(max_steps - np.asarray(k, dtype=np.float64), 0.0)
+    # Σ k' over k+1 … K = (K(K+1) − k(k+1)) / 2
+    sum_k = (max_steps * (max_steps + 1) - np.asarray(k) * (np.asarray(k) + 1)) / 2.0
+    value = np.where(
+        np.asarray(success, dtype=bool), w_quality * left - w_time * sum_k / max_steps, 0.0
+    )
+    return float(value) if value.ndim == 0 else value

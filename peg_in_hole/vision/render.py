@@ -39,8 +39,11 @@ def geom_classes(model: mujoco.MjModel) -> np.ndarray:
 class SegmentedCameras:
     """Both search cameras of one model: ``rgb()`` (2, H, W, 3) uint8, ``labels()`` (2, H, W) uint8.
 
-    The renderer is made on first use (so an env that never renders opens no GL context) and
-    sized from the model's offscreen buffer.
+    The GL context is made on first use (so an env that never renders opens none) and sized
+    from the model's offscreen buffer. The pipeline is MuJoCo's own (``mjv_updateScene``,
+    ``mjr_render``, ``mjr_readPixels``) without ``mujoco.Renderer``'s per-frame Python
+    wrapping, which cost 4.4 ms of a 5.4 ms segmentation frame at 64×64
+    (``benchmarks/search_step.py``).
     """
 
     def __init__(self, model: mujoco.MjModel, cameras: tuple[str, ...] = names.CAMERAS) -> None:
@@ -48,52 +51,84 @@ class SegmentedCameras:
         self.cameras = cameras
         self.height = int(model.vis.global_.offheight)
         self.width = int(model.vis.global_.offwidth)
-        self._classes = np.append(geom_classes(model), BACKGROUND)  # index -1 → background
-        self._renderer: Any = None
-        self._segmenting = False
+        self._geom_class = geom_classes(model)
+        self._camera_ids = [model.camera(c).id for c in cameras]
+        self._gl: Any = None
 
     @property
     def shape(self) -> tuple[int, int]:
         """(height, width) of every frame."""
         return self.height, self.width
 
-    def _ready(self, segmentation: bool) -> Any:
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-        if segmentation != self._segmenting:
-            if segmentation:
-                self._renderer.enable_segmentation_rendering()
-            else:
-                self._renderer.disable_segmentation_rendering()
-            self._segmenting = segmentation
-        return self._renderer
+    def _ready(self) -> None:
+        if self._gl is not None:
+            self._gl.make_current()
+            return
+        self._gl = mujoco.GLContext(self.width, self.height)
+        self._gl.make_current()
+        self._scene = mujoco.MjvScene(self.model, maxgeom=1000)
+        self._context = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._option = mujoco.MjvOption()
+        self._perturb = mujoco.MjvPerturb()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._pixels = np.empty((self.height, self.width, 3), dtype=np.uint8)
+
+    def _render(self, data: mujoco.MjData, camera_id: int, segment: bool) -> np.ndarray:
+        """Render one camera into the pixel buffer; rows come back bottom-up (GL order)."""
+        self._camera.fixedcamid = camera_id
+        mujoco.mjv_updateScene(
+            self.model,
+            data,
+            self._option,
+            self._perturb,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
+        )
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(self._pixels, None, self._rect, self._context)
+        return self._pixels
 
     def rgb(self, data: mujoco.MjData) -> np.ndarray:
         """RGB frames of both cameras, (n_cameras, H, W, 3) uint8."""
-        r = self._ready(False)
+        self._ready()
         out = np.empty((len(self.cameras), self.height, self.width, 3), dtype=np.uint8)
-        for k, cam in enumerate(self.cameras):
-            r.update_scene(data, camera=cam)
-            r.render(out=out[k])
+        for k, cam in enumerate(self._camera_ids):
+            out[k] = self._render(data, cam, segment=False)[::-1]
         return out
 
     def labels(self, data: mujoco.MjData) -> np.ndarray:
         """Ground-truth class of every pixel of both cameras, (n_cameras, H, W) uint8."""
-        r = self._ready(True)
+        self._ready()
         out = np.empty((len(self.cameras), self.height, self.width), dtype=np.uint8)
-        seg = np.empty((self.height, self.width, 2), dtype=np.int32)
-        for k, cam in enumerate(self.cameras):
-            r.update_scene(data, camera=cam)
-            r.render(out=seg)
-            ids = np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
-            out[k] = self._classes[ids]
+        for k, cam in enumerate(self._camera_ids):
+            pixels = self._render(data, cam, segment=True)
+            # With IDCOLOR each scene geom i is drawn in the colour i + 1 (24 bits, R low);
+            # 0 is the background. The table maps that colour to the geom's class.
+            scene = self._scene
+            table = np.zeros(scene.ngeom + 1, dtype=np.uint8)
+            for i in range(scene.ngeom):
+                g = scene.geoms[i]
+                if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                    table[g.segid + 1] = self._geom_class[g.objid]
+            ids = pixels[..., 0].astype(np.int64)
+            if scene.ngeom >= 255:
+                ids |= pixels[..., 1].astype(np.int64) << 8 | pixels[..., 2].astype(np.int64) << 16
+            out[k] = table[np.minimum(ids, scene.ngeom)][::-1]
         return out
 
     def close(self) -> None:
         """Free the GL context."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        if self._gl is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+            self._gl = None
 
 
 def project(
