@@ -28,11 +28,20 @@ class ContactStateConfig:
     """The step's smallest normal force must fall below this fraction of the desired force
     (the tool float keeps pressing while the peg sinks into the chamfer, so the force falls
     by a quarter to a half, not to zero)."""
+    halt_samples: int = 3
+    """Readings in a row below that force that stop the step's motion (the peg is over the
+    mouth; moving on would drag it across). One reading also catches the contact solver's
+    single-sample dips while sliding; three (15 ms) stopped a straight move to the hole where
+    the simulator's tip position did, in each of 40 episodes."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if not (math.isfinite(self.drop_mm) and self.drop_mm > 0):
             raise ValueError(f"detector.drop_mm must be a finite number > 0, got {self.drop_mm!r}")
+        if not isinstance(self.halt_samples, int) or self.halt_samples < 1:
+            raise ValueError(
+                f"detector.halt_samples must be an integer >= 1, got {self.halt_samples!r}"
+            )
         if not (0 < self.force_fraction < 1):
             raise ValueError(
                 f"detector.force_fraction must be in (0, 1), got {self.force_fraction!r}"

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -14,7 +16,7 @@ from peg_in_hole.control import ControlConfig, ForceControlConfig, StepLog
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
-from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig, names
+from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
 
 OBS_MODES = ("tri-modal", "force-position", "position", "force")
 """Observation modes: images + force + position (the method), and the ablations of Table 11."""
@@ -122,6 +124,34 @@ class ToolFloatConfig:
     """Damping as a ratio of critical at the peg's mass."""
 
 
+@dataclass(frozen=True)
+class SearchSafetyConfig:
+    """The safety monitor of the search, on the F/T signal averaged over a few samples.
+
+    Sliding the peg across the face at up to 80 mm/s gives single-sample spikes (one 5 ms
+    reading of 90–100 N and 5 N·m amid 10–25 N; the contact solver's stick-slip), which a raw
+    monitor takes for a collision: a straight move to the hole tripped in 8 of 40 episodes.
+    F/T safety on a real cell acts on the filtered signal; this one acts on the mean of the
+    last ``samples`` readings, with the raw reading still cut off at ``control``'s limits.
+    """
+
+    samples: int = 3
+    """Readings averaged, at 200 Hz (3: 15 ms)."""
+    max_force_n: float = 150.0
+    """Limit on |F| of the average, N (the paper's limit)."""
+    max_torque_nm: float = 3.0
+    """Limit on |M| of the average, N·m."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if not isinstance(self.samples, int) or self.samples < 1:
+            raise ValueError(f"safety.samples must be an integer >= 1, got {self.samples!r}")
+        for name in ("max_force_n", "max_torque_nm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"safety.{name} must be a finite number > 0, got {value!r}")
+
+
 def _search_scene() -> SceneConfig:
     # A 1 mm chamfer, as on a real fixture's mouth, and the cameras zoomed on the mouth at the
     # resolution that keeps perception within the step budget (README, benchmarks/search_step.py).
@@ -136,7 +166,13 @@ def _search_control() -> ControlConfig:
     # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
     # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
     # (40-70 N sideways). The law presses along the tool axis; pose is held otherwise.
-    return ControlConfig(force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)))
+    # The raw safety cut-off is twice the paper's limits; the paper's limits apply to the
+    # averaged signal (SearchSafetyConfig).
+    return ControlConfig(
+        max_force_n=300.0,
+        max_torque_nm=6.0,
+        force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
+    )
 
 
 @dataclass(frozen=True)
@@ -155,6 +191,8 @@ class SearchEnvConfig:
     """The drop detector that decides success."""
     tool: ToolFloatConfig = field(default_factory=ToolFloatConfig)
     """The tool's vertical float."""
+    safety: SearchSafetyConfig = field(default_factory=SearchSafetyConfig)
+    """The safety monitor on the averaged F/T signal."""
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -197,9 +235,11 @@ class SearchEnv(MujocoTaskEnv):
     **Episode end.** Terminated on success, decided by the drop detector from the sensor signals
     (:class:`~peg_in_hole.control.contact_state.DropDetector`: during the step the normal force
     fell below ``detector.force_fraction`` of the desired force, and the tip ended it
-    ``detector.drop_mm`` below the face plane; the motion halts within a tick of the fall, so
-    the peg is not dragged across the mouth); on leaving the search range
-    (|d_x| > ``range_x_mm`` or |d_y| > ``range_y_mm``, a failure); on the force/torque limit;
+    ``detector.drop_mm`` below the face plane; the motion halts once the normal force has
+    read below that threshold ``detector.halt_samples`` times running, so the peg is not
+    dragged across the mouth); on leaving the search range (|d_x| > ``range_x_mm`` or
+    |d_y| > ``range_y_mm``, a failure); on the force/torque limit (``safety``: the paper's
+    150 N and 3 N·m on the wrench averaged over 15 ms, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
 
     **Info.** Every reward term; ``offset_mm`` (true d_x, d_y, d_z of the tip from the mouth:
@@ -265,20 +305,53 @@ class SearchEnv(MujocoTaskEnv):
         self._obs_shift = -1.0 - self._obs_low * self._obs_scale
         self._step_m = task.max_translation_mm * 1e-3
         axis = self.hole_rot[:, 2].copy()
-        floor = float(self.mouth @ axis) - config.detector.drop_mm * 1e-3
-        tip_id = self.model.site(names.PEG_TIP_SITE).id
-        tip_xpos = self.data.site_xpos[tip_id]  # a view of the data, current every physics step
-
-        def halt(_: tuple[float, ...]) -> bool:  # the peg fell into the mouth: stop moving
-            return float(tip_xpos @ axis) < floor
-
-        self._halt = halt
+        self._halt = self._make_monitor(config, axis)
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step = 0
         self.last_log: StepLog | None = None
 
     # ------------------------------------------------------------------ helpers
+    def _make_monitor(
+        self, config: SearchEnvConfig, axis: np.ndarray
+    ) -> Callable[[tuple[float, ...]], bool]:
+        """The per-tick watch on the F/T samples: it stops the motion when the face gives way
+        (the normal force below the detector's threshold for ``detector.halt_samples``
+        readings running) or the averaged wrench passes the safety limits (``self._tripped``).
+        """
+        safety = config.safety
+        safety.validate()
+        ax, ay, az = (float(v) for v in axis)
+        threshold = self.detector.threshold_n
+        need = config.detector.halt_samples
+        window = safety.samples
+        f2, m2 = safety.max_force_n**2, safety.max_torque_nm**2
+        recent: deque[tuple[float, ...]] = deque(maxlen=window)
+        low = 0
+
+        def watch(w: tuple[float, ...]) -> bool:
+            nonlocal low
+            recent.append(w)
+            low = low + 1 if w[0] * ax + w[1] * ay + w[2] * az < threshold else 0
+            if len(recent) == window:
+                mean = [sum(r[i] for r in recent) / window for i in range(6)]
+                if (
+                    mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2 > f2
+                    or mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2 > m2
+                ):
+                    self._tripped = True
+            return self._tripped or low >= need
+
+        def reset() -> None:
+            nonlocal low
+            recent.clear()
+            low = 0
+            self._tripped = False
+
+        self._reset_monitor = reset
+        self._tripped = False
+        return watch
+
     def _features_raw(
         self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray
     ) -> np.ndarray:
@@ -347,7 +420,9 @@ class SearchEnv(MujocoTaskEnv):
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
+        self._reset_monitor()
         log = self.controller.step(delta, halt=self._halt)
+        tripped = bool(log.safety_tripped or self._tripped)
         self.last_log = log
         self._step += 1
         tip_world = log.final_pos
@@ -357,18 +432,18 @@ class SearchEnv(MujocoTaskEnv):
         normal = log.wrench[:, :3] @ self.hole_rot[:, 2]  # force along the hole axis, N (n,)
         success = (
             not unstable
-            and not log.safety_tripped
+            and not tripped
             and self.detector.update(normal, raw[2])  # encoder height above the face, mm
         )
         out_of_range = bool(
             abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
         )
-        failure = (out_of_range or log.safety_tripped) and not success
+        failure = (out_of_range or tripped) and not success
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
         terms = self.reward_fn(
             float(truth[0]), float(truth[1]), self._step, success=success, failure=failure
         )
-        terminated = bool(success or failure or log.safety_tripped or unstable)
+        terminated = bool(success or failure or unstable)
         truncated = not terminated and self._step >= self.task.max_steps
         info: dict[str, Any] = {
             **terms.as_info(),
@@ -378,7 +453,7 @@ class SearchEnv(MujocoTaskEnv):
             "out_of_range": out_of_range,
             "max_force_n": float(peak[:3].max()),
             "max_torque_nm": float(peak[3:].max()),
-            "force_limit": bool(log.safety_tripped),
+            "force_limit": tripped,
             "sim_unstable": unstable,
             "steps": self._step,
             "time_s": self._step
