@@ -10,7 +10,7 @@ from pathlib import Path
 
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.insertion import InsertionEnvConfig
-from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES
+from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES, SearchEnvConfig
 from peg_in_hole.experiments.policies import ALGORITHMS
 from peg_in_hole.rewards import (
     T_NORMS,
@@ -76,7 +76,6 @@ def _evaluate_insertion(args: argparse.Namespace) -> int:
 
 
 def _evaluate_search(args: argparse.Namespace) -> int:
-    from peg_in_hole.envs.search import SearchEnvConfig
     from peg_in_hole.experiments.evaluate import format_table
     from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
 
@@ -91,6 +90,8 @@ def _evaluate_search(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None:
             changes[key] = value
+    if args.policy == "bundled" and args.masks is None:
+        changes["task.masks"] = "unet"  # the shipped policy sees the U-Net's masks
     changes.update(parse_assignments(args.set or []))
     cfg = SearchEvalConfig(
         policy=args.policy,
@@ -175,17 +176,58 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _bundle(args: argparse.Namespace) -> int:
+    import json
+
     from peg_in_hole.agents.bundle import bundle_policy
     from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
     from peg_in_hole.experiments.policies import BUNDLED
 
     run = Path(args.run)
-    cfg = EvalConfig(policy=str(run / "best" / "model.zip"), seed=args.seed)
+    config_file = run / "config.json"
+    if not config_file.is_file():
+        raise ValueError(f"{config_file} is missing: is {run} a training run folder?")
+    task = json.loads(config_file.read_text()).get("task", "insertion")
+    model = str(run / "best" / "model.zip")
+    command = "peg-in-hole " + " ".join(sys.argv[1:])
+    if task == "search":
+        return _bundle_search(run, model, args.seed, command)
+    cfg = EvalConfig(policy=model, seed=args.seed)
     summary = evaluate(cfg, out=run / "bundle_eval")
     print(format_table([(f"{run.name} best", summary)]))
-    command = "peg-in-hole " + " ".join(sys.argv[1:])
     manifest = bundle_policy(run, BUNDLED.parent, summary, command)
     print(f"bundled into {BUNDLED.parent} ({manifest})")
+    return 0
+
+
+def _bundle_search(run: Path, model: str, seed: int, command: str) -> int:
+    """Evaluate a search run's selected model with U-Net masks (how it ships) and with the
+    simulator's masks, and ship it with both figures in the manifest."""
+    from peg_in_hole.agents.bundle import bundle_policy
+    from peg_in_hole.agents.training import load_train_config
+    from peg_in_hole.experiments.evaluate import format_table
+    from peg_in_hole.experiments.search_eval import (
+        BUNDLED_SEARCH,
+        SearchEvalConfig,
+        evaluate_search,
+    )
+
+    env = load_train_config(run / "config.json", {}, task="search").env
+    if not isinstance(env, SearchEnvConfig):
+        raise ValueError(f"{run}/config.json is not a search run")
+    rows, summaries = [], {}
+    for masks in ("unet", "ground-truth") if env.task.observation == "tri-modal" else ("",):
+        changed = override(env, {"task.masks": masks}) if masks else env
+        cfg = SearchEvalConfig(policy=model, seed=seed, env=changed)
+        summaries[masks] = evaluate_search(cfg, out=run / f"bundle_eval_{masks or 'features'}")
+        rows.append((f"{run.name} best {masks}".strip(), summaries[masks]))
+    print(format_table(rows))
+    main = summaries.get("unet", summaries.get(""))
+    assert main is not None
+    extra = (
+        {"evaluation_ground_truth_masks": summaries["ground-truth"]} if "unet" in summaries else {}
+    )
+    manifest = bundle_policy(run, BUNDLED_SEARCH.parent, main, command, extra=extra)
+    print(f"bundled into {BUNDLED_SEARCH.parent} ({manifest})")
     return 0
 
 
@@ -298,7 +340,11 @@ def _build_parser() -> argparse.ArgumentParser:
     se.add_argument("--trials", type=int, default=50)
     se.add_argument("--seed", type=int, default=2024)
     se.add_argument("--observation", choices=OBS_MODES, help="observation mode of the env")
-    se.add_argument("--masks", choices=MASK_SOURCES, help="where the masks come from")
+    se.add_argument(
+        "--masks",
+        choices=MASK_SOURCES,
+        help="where the masks come from (default: unet for the bundled policy, else ground-truth)",
+    )
     se.add_argument("--offset-x", type=float, dest="offset_x", help="start offset range on x, mm")
     se.add_argument("--offset-y", type=float, dest="offset_y", help="start offset range on y, mm")
     se.add_argument("--max-steps", type=int, dest="max_steps", help="step limit")

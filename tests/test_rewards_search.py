@@ -180,3 +180,19 @@ def test_bad_input_names_the_field(kwargs: dict[str, object], message: str) -> N
 def test_bad_configuration_is_refused(config: SearchRewardConfig, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         SearchReward(config)
+
+
+def test_success_completion_makes_dropping_in_worth_more_than_hovering() -> None:
+    r = SearchReward(replace(SearchRewardConfig(), success_completion=True, max_steps=20))
+    k = 3
+    done = r(0.0, 0.0, k, success=True)
+    best_rest = sum(12.0 - 4.0 * j / 20 for j in range(k + 1, 21))
+    assert done.terms["completion"] == pytest.approx(best_rest)
+    # Hovering at the best quality for every step left earns less than succeeding now.
+    hover = sum(r(2.0, 0.5, j).total for j in range(k, 21))
+    assert done.total > hover
+    assert r(0.0, 0.0, k, success=True, failure=True).terms["completion"] == 0.0
+    batch = r(np.zeros(2), np.zeros(2), np.array([3, 3]), success=np.array([True, False]))
+    assert batch.terms["completion"][0] == pytest.approx(best_rest)
+    assert batch.terms["completion"][1] == 0.0
+    assert "completion" not in SearchReward()(0.0, 0.0, k, success=True).terms

@@ -131,3 +131,37 @@ def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
         "git",
     ):
         assert key in summary
+
+
+def test_motion_stops_on_the_force_signal_and_safety_ignores_one_spike() -> None:
+    env = SearchEnv(**{"task.observation": "force"})
+    env.reset(seed=0)
+    watch = env._halt
+    held = (0.0, 0.0, 25.0, 0.0, 0.0, 0.0)
+    low = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+    spike = (100.0, 0.0, 25.0, 0.0, 4.0, 0.0)  # one 5 ms stick-slip reading
+    env._reset_monitor()
+    assert not any(watch(w) for w in (held, low, low, held, spike, held, held))
+    assert not env._tripped
+    assert [watch(w) for w in (low, low, low)] == [False, False, True]  # the face gave way
+    env._reset_monitor()
+    assert [watch(w) for w in (held, spike, spike, spike)] == [False, False, False, True]
+    assert env._tripped  # a sustained excess is a collision
+    env._reset_monitor()
+    assert not env._tripped
+    env.close()
+
+
+def test_straight_moves_to_the_hole_succeed_without_tripping(env: SearchEnv) -> None:
+    outcomes = []
+    for seed in range(6):
+        _, info = env.reset(seed=100 + seed)
+        offset = np.array(info["offset_mm"][:2])
+        for _ in range(env.task.max_steps):
+            _, _, terminated, truncated, info = env.step(np.clip(-offset / 10.0, -1, 1))
+            offset = np.array(info["offset_mm"][:2])
+            if terminated or truncated:
+                break
+        outcomes.append((info["is_success"], info["force_limit"], info["steps"]))
+    assert all(ok and not trip for ok, trip, _ in outcomes), outcomes
+    assert max(steps for _, _, steps in outcomes) <= 3

@@ -11,8 +11,17 @@ from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
 
 
-def bundle_policy(run: Path, dest: Path, evaluation: dict[str, Any], command: str) -> Path:
-    """Copy ``run/best`` into ``dest`` and write ``dest/manifest.json``; returns the manifest."""
+def bundle_policy(
+    run: Path,
+    dest: Path,
+    evaluation: dict[str, Any],
+    command: str,
+    extra: dict[str, dict[str, Any]] | None = None,
+) -> Path:
+    """Copy ``run/best`` into ``dest`` and write ``dest/manifest.json``; returns the manifest.
+
+    ``extra`` adds further evaluations of the same model, by name, without their configs.
+    """
     best = run / "best"
     for name in ("model.zip", "vecnormalize.pkl"):
         if not (best / name).is_file():
@@ -35,6 +44,10 @@ def bundle_policy(run: Path, dest: Path, evaluation: dict[str, Any], command: st
         "train_config": config["config"],
         "evaluation": {k: v for k, v in evaluation.items() if k not in ("config", "figures")},
         "evaluation_env": evaluation["config"]["env"],
+        **{
+            name: {k: v for k, v in e.items() if k not in ("config", "figures")}
+            for name, e in (extra or {}).items()
+        },
         **{f"bundle_{k}": v for k, v in provenance().items()},
     }
     return write_json(dest / "manifest.json", manifest)
