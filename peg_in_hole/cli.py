@@ -187,47 +187,19 @@ def _bundle(args: argparse.Namespace) -> int:
     if not config_file.is_file():
         raise ValueError(f"{config_file} is missing: is {run} a training run folder?")
     task = json.loads(config_file.read_text()).get("task", "insertion")
-    model = str(run / "best" / "model.zip")
     command = "peg-in-hole " + " ".join(sys.argv[1:])
     if task == "search":
-        return _bundle_search(run, model, args.seed, command)
-    cfg = EvalConfig(policy=model, seed=args.seed)
+        from peg_in_hole.experiments.search_eval import BUNDLED_SEARCH, bundle_search
+
+        manifest, rows = bundle_search(run, BUNDLED_SEARCH.parent, args.seed, command)
+        print(format_table(rows))
+        print(f"bundled into {BUNDLED_SEARCH.parent} ({manifest})")
+        return 0
+    cfg = EvalConfig(policy=str(run / "best" / "model.zip"), seed=args.seed)
     summary = evaluate(cfg, out=run / "bundle_eval")
     print(format_table([(f"{run.name} best", summary)]))
     manifest = bundle_policy(run, BUNDLED.parent, summary, command)
     print(f"bundled into {BUNDLED.parent} ({manifest})")
-    return 0
-
-
-def _bundle_search(run: Path, model: str, seed: int, command: str) -> int:
-    """Evaluate a search run's selected model with U-Net masks (how it ships) and with the
-    simulator's masks, and ship it with both figures in the manifest."""
-    from peg_in_hole.agents.bundle import bundle_policy
-    from peg_in_hole.agents.training import load_train_config
-    from peg_in_hole.experiments.evaluate import format_table
-    from peg_in_hole.experiments.search_eval import (
-        BUNDLED_SEARCH,
-        SearchEvalConfig,
-        evaluate_search,
-    )
-
-    env = load_train_config(run / "config.json", {}, task="search").env
-    if not isinstance(env, SearchEnvConfig):
-        raise ValueError(f"{run}/config.json is not a search run")
-    rows, summaries = [], {}
-    for masks in ("unet", "ground-truth") if env.task.observation == "tri-modal" else ("",):
-        changed = override(env, {"task.masks": masks}) if masks else env
-        cfg = SearchEvalConfig(policy=model, seed=seed, env=changed)
-        summaries[masks] = evaluate_search(cfg, out=run / f"bundle_eval_{masks or 'features'}")
-        rows.append((f"{run.name} best {masks}".strip(), summaries[masks]))
-    print(format_table(rows))
-    main = summaries.get("unet", summaries.get(""))
-    assert main is not None
-    extra = (
-        {"evaluation_ground_truth_masks": summaries["ground-truth"]} if "unet" in summaries else {}
-    )
-    manifest = bundle_policy(run, BUNDLED_SEARCH.parent, main, command, extra=extra)
-    print(f"bundled into {BUNDLED_SEARCH.parent} ({manifest})")
     return 0
 
 

@@ -12,6 +12,7 @@ from peg_in_hole.agents import ALGORITHMS, TrainConfig, load_train_config, train
 from peg_in_hole.agents.export import load_numpy_policy
 from peg_in_hole.config import override
 from peg_in_hole.experiments.policies import BUNDLED, model_policy
+from peg_in_hole.experiments.search_eval import BUNDLED_SEARCH
 
 TINY = {
     "n_envs": 1,
@@ -134,3 +135,29 @@ def test_tiny_search_training_and_its_model_runs_the_search_protocol(
         progress=False,
     )
     assert summary["n_trials"] == 2
+    if observation == "force":  # bundling: the selected model and its evaluation, with provenance
+        from peg_in_hole.experiments.search_eval import bundle_search
+
+        manifest, rows = bundle_search(
+            tmp_path, tmp_path / "ship", seed=5, command="t", groups=1, trials=2
+        )
+        shipped = json.loads(manifest.read_text())
+        assert (tmp_path / "ship" / "model.zip").is_file()
+        assert shipped["evaluation"]["n_trials"] == 2 and shipped["wall_time_s"] > 0
+        assert shipped["train_config"]["env"]["task"]["observation"] == "force"
+        assert len(rows) == 1
+
+
+@pytest.mark.skipif(
+    not BUNDLED_SEARCH.is_file(), reason="the bundled search policy is not in this checkout"
+)
+def test_bundled_search_policy_finds_the_hole_with_the_unet_masks() -> None:
+    from peg_in_hole.envs.search import SearchEnvConfig
+    from peg_in_hole.experiments.search_eval import SearchEvalConfig, run_search_trials
+
+    env = override(SearchEnvConfig(), {"task.masks": "unet"})
+    trials = run_search_trials(
+        SearchEvalConfig(policy="bundled", groups=1, trials=20, seed=77, env=env), progress=False
+    )
+    assert sum(t.trial.success for t in trials) >= 19
+    assert not any(t.out_of_range for t in trials)

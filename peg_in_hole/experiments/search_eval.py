@@ -192,3 +192,38 @@ def evaluate_search(
     if json_path is not None:
         write_json(json_path, summary)
     return summary
+
+
+def bundle_search(
+    run: str | Path,
+    dest: str | Path,
+    seed: int,
+    command: str,
+    groups: int = 5,
+    trials: int = 50,
+) -> tuple[Path, list[tuple[str, dict[str, Any]]]]:
+    """Evaluate a search run's selected model and ship it into ``dest``.
+
+    A tri-modal model is evaluated with the U-Net's masks on the rendered frames (how it
+    ships; the manifest's ``evaluation``) and with the simulator's masks
+    (``evaluation_ground_truth_masks``). Returns the manifest's path and the table rows.
+    """
+    from peg_in_hole.agents.bundle import bundle_policy
+    from peg_in_hole.agents.training import load_train_config
+    from peg_in_hole.config import override
+
+    run = Path(run)
+    env = load_train_config(run / "config.json", {}, task="search").env
+    if not isinstance(env, SearchEnvConfig):
+        raise ValueError(f"{run}/config.json is not a search run")
+    model = str(run / "best" / "model.zip")
+    sources = ("unet", "ground-truth") if env.task.observation == "tri-modal" else ("",)
+    summaries: dict[str, dict[str, Any]] = {}
+    for masks in sources:
+        changed = override(env, {"task.masks": masks}) if masks else env
+        cfg = SearchEvalConfig(policy=model, groups=groups, trials=trials, seed=seed, env=changed)
+        summaries[masks] = evaluate_search(cfg, out=run / f"bundle_eval_{masks or 'features'}")
+    rows = [(f"{run.name} best {masks}".strip(), summaries[masks]) for masks in sources]
+    extra = {"evaluation_ground_truth_masks": summaries["ground-truth"]} if len(sources) > 1 else {}
+    manifest = bundle_policy(run, Path(dest), summaries[sources[0]], command, extra=extra)
+    return manifest, rows
