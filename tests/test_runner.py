@@ -252,3 +252,18 @@ def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) 
     )
     assert [r["label"] for r in report["rows"]] == ["scripted in spec B"]
     assert report["rows"][0]["paper_success"] == 1.0
+
+
+def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
+    import hashlib
+    import json
+
+    from peg_in_hole.config import as_dict
+
+    cell = Cell("PPO", TrainConfig())
+    data = {k: v for k, v in as_dict(cell).items() if k != "label"}
+    del data["train"]["ppo"]["log_std_init"]  # the config as it was before the option existed
+    old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    assert cell.key == old
+    changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
+    assert changed.key != old

@@ -34,6 +34,9 @@ class PPOConfig:
     """Entropy bonus."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layers of the actor and of the critic."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy (SB3's default 0: σ = 1, half the
+    action range, so most early samples are clipped at the bounds)."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +100,11 @@ def make_model(
             gae_lambda=ppo.gae_lambda,
             clip_range=ppo.clip_range,
             ent_coef=ppo.ent_coef,
-            policy_kwargs={"net_arch": list(ppo.net_arch), **extra},
+            policy_kwargs={
+                "net_arch": list(ppo.net_arch),
+                "log_std_init": ppo.log_std_init,
+                **extra,
+            },
             **common,
         )
     o = off_policy

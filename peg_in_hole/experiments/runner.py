@@ -59,10 +59,27 @@ class Cell:
 
     @property
     def key(self) -> str:
-        """Hash of everything that determines the cell's result (not its label)."""
+        """Hash of everything that determines the cell's result (not its label).
+
+        Options added after cells were cached (``KEY_ADDED_OPTIONS``) count only when they
+        differ from the value that gives the old behaviour, so adding one keeps every cached
+        cell valid.
+        """
         data = {k: v for k, v in as_dict(self).items() if k != "label"}
+        for dotted, neutral in KEY_ADDED_OPTIONS.items():
+            *parents, leaf = dotted.split(".")
+            node = data
+            for part in parents:
+                node = node.get(part, {}) if isinstance(node, dict) else {}
+            if isinstance(node, dict) and node.get(leaf, object()) == neutral:
+                del node[leaf]
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+
+KEY_ADDED_OPTIONS: dict[str, Any] = {"train.ppo.log_std_init": 0.0}
+"""Config options (dotted, from the cell) added after cells were cached, with the value that
+reproduces what those cells ran; at that value they are left out of the cell's key."""
 
 
 @dataclass(frozen=True)
