@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from peg_in_hole.envs.search import SearchEnv
+from peg_in_hole.config import override
+from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 
 
 def wrench_at(env: SearchEnv, dx: float, dy: float) -> np.ndarray:
@@ -24,7 +25,7 @@ def wrench_at(env: SearchEnv, dx: float, dy: float) -> np.ndarray:
 
 
 def main() -> None:
-    env = SearchEnv(**{"task.observation": "force"})
+    env = SearchEnv(override(SearchEnvConfig(), {"task.observation": "force"}))
     print("start offset (mm)   F_x     F_y     F_z   M_x (N·m) M_y (N·m)")
     for dx, dy in [(x, 0.0) for x in (-19.0, -15.0, -10.0, -5.0, 5.0, 10.0, 15.0, 19.0)] + [
         (5.0, y) for y in (-4.0, -2.0, 2.0, 4.0)
