@@ -134,7 +134,7 @@ def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
 
 
 def test_motion_stops_on_the_force_signal_and_safety_ignores_one_spike() -> None:
-    env = SearchEnv(**{"task.observation": "force"})
+    env = SearchEnv(**{"task.observation": "force", "safety.guard_lateral_n": 0.0})
     env.reset(seed=0)
     watch = env._halt
     held = (0.0, 0.0, 25.0, 0.0, 0.0, 0.0)
@@ -165,3 +165,17 @@ def test_straight_moves_to_the_hole_succeed_without_tripping(env: SearchEnv) -> 
         outcomes.append((info["is_success"], info["force_limit"], info["steps"]))
     assert all(ok and not trip for ok, trip, _ in outcomes), outcomes
     assert max(steps for _, _, steps in outcomes) <= 3
+
+
+def test_the_guard_stops_the_motion_on_a_lateral_force_without_ending_the_episode() -> None:
+    env = SearchEnv(**{"task.observation": "force"})  # guard at 30 N across the tool axis
+    env.reset(seed=0)
+    watch = env._halt
+    env._reset_monitor()
+    assert not watch((20.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # sliding friction and the arm's push
+    assert watch((0.0, 35.0, 25.0, 0.0, 0.0, 0.0))  # the rim caught: stop moving
+    assert watch((0.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # and stay stopped for the rest of the step
+    assert not env._tripped
+    env._reset_monitor()
+    assert not watch((0.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # the next step moves again
+    env.close()

@@ -394,15 +394,12 @@ TASKS = ("insertion", "search")
 def search_train_config() -> TrainConfig:
     """The search stage's training defaults: the search env with the success completion term
     (Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in), PPO with
-    shorter rollouts (search episodes last a few steps) and an initial σ of 0.37 instead of 1
-    (README: with σ = 1 the policy's means drift past the action bounds and it overshoots),
-    model selection on 40 episodes every 5,000 steps."""
+    shorter rollouts (search episodes last a few steps), model selection on 40 episodes every
+    5,000 steps."""
     return TrainConfig(
         env=SearchEnvConfig(reward=SearchRewardConfig(success_completion=True)),
         timesteps=100_000,
-        ppo=PPOConfig(
-            n_steps=512, batch_size=64, n_epochs=10, net_arch=(64, 64), log_std_init=-1.0
-        ),
+        ppo=PPOConfig(n_steps=512, batch_size=64, n_epochs=10, net_arch=(64, 64)),
         eval_every=5_000,
         checkpoint_every=5_000,
     )

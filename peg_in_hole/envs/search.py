@@ -141,9 +141,18 @@ class SearchSafetyConfig:
     """Limit on |F| of the average, N (the paper's limit)."""
     max_torque_nm: float = 3.0
     """Limit on |M| of the average, N·m."""
+    guard_lateral_n: float = 30.0
+    """A guarded move: the step's motion stops when one reading's contact force across the
+    tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
+    rest); 0: off. A peg whose leading edge has dipped into the mouth catches the far rim, and
+    position control in the plane would push on until the safety limit stops the episode."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
+        if not (math.isfinite(self.guard_lateral_n) and self.guard_lateral_n >= 0):
+            raise ValueError(
+                f"safety.guard_lateral_n must be a finite number >= 0, got {self.guard_lateral_n!r}"
+            )
         if not isinstance(self.samples, int) or self.samples < 1:
             raise ValueError(f"safety.samples must be an integer >= 1, got {self.samples!r}")
         for name in ("max_force_n", "max_torque_nm"):
@@ -317,7 +326,8 @@ class SearchEnv(MujocoTaskEnv):
     ) -> Callable[[tuple[float, ...]], bool]:
         """The per-tick watch on the F/T samples: it stops the motion when the face gives way
         (the normal force below the detector's threshold for ``detector.halt_samples``
-        readings running) or the averaged wrench passes the safety limits (``self._tripped``).
+        readings running), when the force across the tool axis passes the guard, or when the
+        averaged wrench passes the safety limits (``self._tripped``).
         """
         safety = config.safety
         safety.validate()
@@ -326,13 +336,18 @@ class SearchEnv(MujocoTaskEnv):
         need = config.detector.halt_samples
         window = safety.samples
         f2, m2 = safety.max_force_n**2, safety.max_torque_nm**2
+        guard2 = safety.guard_lateral_n**2 if safety.guard_lateral_n else math.inf
         recent: deque[tuple[float, ...]] = deque(maxlen=window)
         low = 0
+        guarded = False
 
         def watch(w: tuple[float, ...]) -> bool:
-            nonlocal low
+            nonlocal low, guarded
             recent.append(w)
-            low = low + 1 if w[0] * ax + w[1] * ay + w[2] * az < threshold else 0
+            normal = w[0] * ax + w[1] * ay + w[2] * az
+            low = low + 1 if normal < threshold else 0
+            if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - normal * normal > guard2:
+                guarded = True
             if len(recent) == window:
                 mean = [sum(r[i] for r in recent) / window for i in range(6)]
                 if (
@@ -340,12 +355,13 @@ class SearchEnv(MujocoTaskEnv):
                     or mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2 > m2
                 ):
                     self._tripped = True
-            return self._tripped or low >= need
+            return self._tripped or guarded or low >= need
 
         def reset() -> None:
-            nonlocal low
+            nonlocal low, guarded
             recent.clear()
             low = 0
+            guarded = False
             self._tripped = False
 
         self._reset_monitor = reset
