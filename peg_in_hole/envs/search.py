@@ -132,7 +132,8 @@ class SearchSafetyConfig:
     reading of 90–100 N and 5 N·m amid 10–25 N; the contact solver's stick-slip), which a raw
     monitor takes for a collision: a straight move to the hole tripped in 8 of 40 episodes.
     F/T safety on a real cell acts on the filtered signal; this one acts on the mean of the
-    last ``samples`` readings, with the raw reading still cut off at ``control``'s limits.
+    last ``samples`` readings, with the raw reading still cut off at ``control``'s limits (four
+    times these).
     """
 
     samples: int = 3
@@ -175,11 +176,12 @@ def _search_control() -> ControlConfig:
     # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
     # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
     # (40-70 N sideways). The law presses along the tool axis; pose is held otherwise.
-    # The raw safety cut-off is twice the paper's limits; the paper's limits apply to the
-    # averaged signal (SearchSafetyConfig).
+    # The paper's limits apply to the averaged signal (SearchSafetyConfig); the raw cut-off,
+    # four times them, only stops a contact that blows up (single sliding readings reach
+    # 120 N and 6.8 N·m).
     return ControlConfig(
-        max_force_n=300.0,
-        max_torque_nm=6.0,
+        max_force_n=600.0,
+        max_torque_nm=12.0,
         force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
     )
 
