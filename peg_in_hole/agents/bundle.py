@@ -27,9 +27,9 @@ def bundle_policy(
         if not (best / name).is_file():
             raise ValueError(f"{best / name} is missing: is {run} a finished training run?")
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("model.zip", "vecnormalize.pkl"):
-        shutil.copyfile(best / name, dest / name)
     config = json.loads((run / "config.json").read_text())
+    _ship_model(best / "model.zip", dest / "model.zip", config["config"]["algo"])
+    shutil.copyfile(best / "vecnormalize.pkl", dest / "vecnormalize.pkl")
     result = json.loads((run / "result.json").read_text())
     manifest = {
         "training_command": config["command"],
@@ -51,3 +51,22 @@ def bundle_policy(
         **{f"bundle_{k}": v for k, v in provenance().items()},
     }
     return write_json(dest / "manifest.json", manifest)
+
+
+def _ship_model(source: Path, target: Path, algo: str) -> None:
+    """Save the model with a fresh optimizer: Adam's moment estimates are twice the size of
+    the weights (17 of the search policy's 26 MB) and not needed to act. Fine-tuning a shipped
+    model starts its moments over."""
+    from stable_baselines3 import DDPG, PPO, SAC, TD3
+
+    from peg_in_hole.io import atomic_path
+
+    classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3, "ddpg": DDPG}
+    model = classes[algo].load(source, device="cpu")
+    policy = model.policy
+    if algo == "ppo":
+        policy.optimizer = policy.optimizer_class(
+            policy.parameters(), lr=model.lr_schedule(1.0), **policy.optimizer_kwargs
+        )
+    with atomic_path(target) as tmp:
+        model.save(tmp)  # the temporary name ends in .zip, so SB3 writes it as named
