@@ -179,3 +179,17 @@ def test_the_guard_stops_the_motion_on_a_lateral_force_without_ending_the_episod
     env._reset_monitor()
     assert not watch((0.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # the next step moves again
     env.close()
+
+
+def test_yielding_at_the_halt_moves_the_target_in_the_plane_only() -> None:
+    nominal = {}
+    for yielding in (False, True):
+        env = SearchEnv(**{"task.observation": "force", "safety.yield_at_halt": yielding})
+        env.reset(seed=0, options={"offset_mm": (4.0, 1.0)})
+        _, _, terminated, _, info = env.step(np.array([-0.4, -0.1], dtype=np.float32))
+        assert terminated and info["is_success"]
+        nominal[yielding] = env.controller.nominal[:3] @ env.hole_rot  # hole frame, m
+        env.close()
+    shift = nominal[True] - nominal[False]
+    assert shift[2] == pytest.approx(0.0, abs=1e-12)  # along the axis the force law rules
+    assert 1e-6 < np.hypot(*shift[:2]) < 2e-3  # in the plane: onto the halted tip

@@ -212,13 +212,18 @@ class ComplianceController:
 
     # ------------------------------------------------------------------ step
     def step(
-        self, action: Array, halt: Callable[[tuple[float, ...]], bool] | None = None
+        self,
+        action: Array,
+        halt: Callable[[tuple[float, ...]], bool] | None = None,
+        yield_normal: Array | None = None,
     ) -> StepLog:
         """Spread the pose increment ``action`` (6,: m, rad, world) over one policy step.
 
         ``halt`` sees each tick's F/T sample; once it returns True the rest of the increment
         is dropped (the force law goes on), so a contact event stops the motion within a tick
-        (the search's drop detection does this).
+        (the search's drop detection does this). With ``yield_normal`` (a unit vector, world)
+        the halt also moves the position target, in the plane normal to it, onto where the
+        tip is: a position-controlled arm stopped against a wall stops pushing on it.
         """
         cfg, m, d = self.config, self.model, self.data
         n = cfg.ticks_per_step
@@ -277,6 +282,14 @@ class ComplianceController:
                 moved = j + 1
                 share_dq = [[0.0] * 6]
                 per_tick = False
+                if yield_normal is not None:
+                    done = shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
+                    commanded = self.nominal[:3] + done[:3] + np.array(displacement[:3])
+                    err = d.site_xpos[self._site] - commanded
+                    err -= (err @ yield_normal) * yield_normal
+                    correction = np.concatenate((err, np.zeros(3)))
+                    self.nominal += correction
+                    q = [qk + dk for qk, dk in zip(q, (ik.map @ correction).tolist(), strict=True)]
         ik.q[:] = q
         sensor.wrench[:] = sensor.values
         self._tick += ran

@@ -147,6 +147,10 @@ class SearchSafetyConfig:
     tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
     rest); 0: off. A peg whose leading edge has dipped into the mouth catches the far rim, and
     position control in the plane would push on until the safety limit stops the episode."""
+    yield_at_halt: bool = False
+    """When the motion halts, also move the position target in the plane onto where the tip
+    is, so an arm stopped against the bore stops pushing on it (off: the target stays up to a
+    tick's travel past the wall; the shipped policy was trained that way)."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
@@ -317,6 +321,7 @@ class SearchEnv(MujocoTaskEnv):
         self._step_m = task.max_translation_mm * 1e-3
         axis = self.hole_rot[:, 2].copy()
         self._halt = self._make_monitor(config, axis)
+        self._yield_normal = axis if config.safety.yield_at_halt else None
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step = 0
@@ -439,7 +444,7 @@ class SearchEnv(MujocoTaskEnv):
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
         self._reset_monitor()
-        log = self.controller.step(delta, halt=self._halt)
+        log = self.controller.step(delta, halt=self._halt, yield_normal=self._yield_normal)
         tripped = bool(log.safety_tripped or self._tripped)
         self.last_log = log
         self._step += 1

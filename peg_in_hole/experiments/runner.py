@@ -77,7 +77,10 @@ class Cell:
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-KEY_ADDED_OPTIONS: dict[str, Any] = {"train.ppo.log_std_init": 0.0}
+KEY_ADDED_OPTIONS: dict[str, Any] = {
+    "train.ppo.log_std_init": 0.0,
+    "train.env.safety.yield_at_halt": False,
+}
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
 
