@@ -159,5 +159,5 @@ def test_bundled_search_policy_finds_the_hole_with_the_unet_masks() -> None:
     trials = run_search_trials(
         SearchEvalConfig(policy="bundled", groups=1, trials=20, seed=77, env=env), progress=False
     )
-    assert sum(t.trial.success for t in trials) >= 19
+    assert all(t.trial.success for t in trials)
     assert not any(t.out_of_range for t in trials)

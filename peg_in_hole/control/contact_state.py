@@ -33,11 +33,22 @@ class ContactStateConfig:
     mouth; moving on would drag it across). One reading also catches the contact solver's
     single-sample dips while sliding; three (15 ms) stopped a straight move to the hole where
     the simulator's tip position did, in each of 40 episodes."""
+    halt_at_once_fraction: float = 0.25
+    """A normal force below this fraction of the desired force stops the motion at the first
+    such reading (sliding dips stay above about 0.4 of it; a peg that has fallen in reads
+    about 0): waiting for ``halt_samples`` readings let a peg falling in at full speed travel
+    two more ticks and hit the bore. 0: off (how the shipped search policy and Table 11's
+    cells were trained)."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if not (math.isfinite(self.drop_mm) and self.drop_mm > 0):
             raise ValueError(f"detector.drop_mm must be a finite number > 0, got {self.drop_mm!r}")
+        if not (0 <= self.halt_at_once_fraction < self.force_fraction):
+            raise ValueError(
+                "detector.halt_at_once_fraction must be in [0, force_fraction), got "
+                f"{self.halt_at_once_fraction!r}"
+            )
         if not isinstance(self.halt_samples, int) or self.halt_samples < 1:
             raise ValueError(
                 f"detector.halt_samples must be an integer >= 1, got {self.halt_samples!r}"

@@ -341,6 +341,7 @@ class SearchEnv(MujocoTaskEnv):
         ax, ay, az = (float(v) for v in axis)
         threshold = self.detector.threshold_n
         need = config.detector.halt_samples
+        floor = config.detector.halt_at_once_fraction * config.control.force.desired_wrench[2]
         window = safety.samples
         f2, m2 = safety.max_force_n**2, safety.max_torque_nm**2
         guard2 = safety.guard_lateral_n**2 if safety.guard_lateral_n else math.inf
@@ -353,6 +354,8 @@ class SearchEnv(MujocoTaskEnv):
             recent.append(w)
             normal = w[0] * ax + w[1] * ay + w[2] * az
             low = low + 1 if normal < threshold else 0
+            if normal < floor:
+                low = need
             if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - normal * normal > guard2:
                 guarded = True
             if len(recent) == window:

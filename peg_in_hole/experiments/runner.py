@@ -80,6 +80,7 @@ class Cell:
 KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.ppo.log_std_init": 0.0,
     "train.env.safety.yield_at_halt": False,
+    "train.env.detector.halt_at_once_fraction": 0.0,
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
