@@ -6,8 +6,9 @@ desired force, the peg is held up by the face; once its end face is over the mou
 longer carries it: the normal force falls (the tool float keeps pressing as it extends, so it
 falls by a quarter to a half rather than to zero) and the tip sinks below the face's plane,
 which it cannot do anywhere else. Sliding across the face does neither. The detector uses only
-what a real cell measures: the F/T readings of the step and the tip height from the joint
-encoders (forward kinematics), against the face plane that the estimated hole pose gives.
+what a real cell measures: the F/T readings of the step and the tip height from the arm's
+joint encoders and the tool float's travel (a float unit's displacement sensor; forward
+kinematics through both), against the face plane that the estimated hole pose gives.
 """
 
 from __future__ import annotations

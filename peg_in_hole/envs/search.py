@@ -251,8 +251,10 @@ class SearchEnv(MujocoTaskEnv):
     (:class:`~peg_in_hole.control.contact_state.DropDetector`: during the step the normal force
     fell below ``detector.force_fraction`` of the desired force, and the tip ended it
     ``detector.drop_mm`` below the face plane; the motion halts once the normal force has
-    read below that threshold ``detector.halt_samples`` times running, so the peg is not
-    dragged across the mouth); on leaving the search range (|d_x| > ``range_x_mm`` or
+    read below that threshold ``detector.halt_samples`` times running, or once below
+    ``detector.halt_at_once_fraction`` of the desired force, so the peg is not dragged across
+    the mouth; it also stops when the force across the tool axis passes
+    ``safety.guard_lateral_n``); on leaving the search range (|d_x| > ``range_x_mm`` or
     |d_y| > ``range_y_mm``, a failure); on the force/torque limit (``safety``: the paper's
     150 N and 3 N·m on the wrench averaged over 15 ms, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
