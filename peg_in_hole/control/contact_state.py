@@ -36,8 +36,8 @@ class ContactStateConfig:
     the simulator's tip position did, in each of 40 episodes."""
     halt_at_once_fraction: float = 0.25
     """A normal force below this fraction of the desired force stops the motion at the first
-    such reading (sliding dips stay above about 0.4 of it; a peg that has fallen in reads
-    about 0): waiting for ``halt_samples`` readings let a peg falling in at full speed travel
+    such reading (sliding dips stayed above 0.6 of it in the logs read; a peg that has fallen
+    in reads about 0): waiting for ``halt_samples`` readings let a peg falling in at full speed travel
     two more ticks and hit the bore. 0: off (how the shipped search policy and Table 11's
     cells were trained)."""
 
