@@ -204,7 +204,8 @@ def _bundle(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.runner import SPECS, reproduce
+    from peg_in_hole.experiments.runner import reproduce
+    from peg_in_hole.experiments.specs import SPECS
 
     spec = SPECS[args.result](args.quick)
     out = (

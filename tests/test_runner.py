@@ -10,7 +10,8 @@ import pytest
 import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
 from peg_in_hole.config import override
-from peg_in_hole.experiments.runner import SPECS, Cell, Spec, reproduce, run_cell
+from peg_in_hole.experiments.runner import Cell, Spec, reproduce, run_cell
+from peg_in_hole.experiments.specs import SPECS
 
 TINY = {
     "n_envs": 1,

@@ -42,27 +42,27 @@ def bundle_policy(
         "training_git": config["git"],
         "training_versions": config["versions"],
         "train_config": config["config"],
-        "evaluation": {k: v for k, v in evaluation.items() if k not in ("config", "figures")},
+        "evaluation": _results(evaluation),
         "evaluation_env": evaluation["config"]["env"],
-        **{
-            name: {k: v for k, v in e.items() if k not in ("config", "figures")}
-            for name, e in (extra or {}).items()
-        },
+        **{name: _results(e) for name, e in (extra or {}).items()},
         **{f"bundle_{k}": v for k, v in provenance().items()},
     }
     return write_json(dest / "manifest.json", manifest)
+
+
+def _results(evaluation: dict[str, Any]) -> dict[str, Any]:
+    """An evaluation summary without its config and figure paths."""
+    return {k: v for k, v in evaluation.items() if k not in ("config", "figures")}
 
 
 def _ship_model(source: Path, target: Path, algo: str) -> None:
     """Save the model with a fresh optimizer: Adam's moment estimates are twice the size of
     the weights (17 of the search policy's 26 MB) and not needed to act. Fine-tuning a shipped
     model starts its moments over."""
-    from stable_baselines3 import DDPG, PPO, SAC, TD3
-
+    from peg_in_hole.agents.algorithms import model_class
     from peg_in_hole.io import atomic_path
 
-    classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3, "ddpg": DDPG}
-    model = classes[algo].load(source, device="cpu")
+    model = model_class(algo).load(source, device="cpu")
     policy = model.policy
     if algo == "ppo":
         policy.optimizer = policy.optimizer_class(

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -86,19 +85,16 @@ def model_policy(path: str | Path, algo: str = "ppo") -> Policy:
     Observation normalization statistics saved beside the model (``vecnormalize.pkl``) are
     loaded frozen and applied first.
     """
-    from stable_baselines3 import DDPG, PPO, SAC, TD3
-
+    from peg_in_hole.agents.algorithms import model_class
     from peg_in_hole.agents.training import load_normalizer
 
-    classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3, "ddpg": DDPG}
-    if algo not in classes:
-        raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
+    cls = model_class(algo)
     path = Path(path)
     if not path.is_file():
         raise ValueError(
             f"policy must be one of {BUILTIN_POLICIES} or a model file; {path} is not a file"
         )
-    model = classes[algo].load(path, device="cpu")
+    model = cls.load(path, device="cpu")
     normalizer = load_normalizer(path)
 
     def act(obs: np.ndarray) -> np.ndarray:

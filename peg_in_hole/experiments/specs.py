@@ -1,0 +1,154 @@
+"""The paper's results as runner specs: which cells make each table and the paper's numbers.
+
+``peg-in-hole reproduce NAME`` runs ``SPECS[NAME]`` through :func:`~peg_in_hole.experiments.runner.reproduce`;
+``quick`` shrinks every training and evaluation (the plumbing, not a result).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from peg_in_hole.agents.training import TrainConfig
+from peg_in_hole.config import override
+from peg_in_hole.experiments.paper import TABLE_4
+from peg_in_hole.experiments.runner import Cell, Spec
+
+TIMESTEPS = 200_000
+"""Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
+QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
+"""What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
+
+
+def _trained(
+    label: str, algo: str, seed: int, quick: bool, changes: dict[str, Any] | None = None
+) -> Cell:
+    cfg = override(
+        TrainConfig(),
+        {
+            "algo": algo,
+            "seed": seed,
+            "timesteps": TIMESTEPS,
+            "torch_threads": 1,
+            **(QUICK if quick else {}),
+            **(changes or {}),
+        },
+    )
+    return Cell(label, cfg, groups=2 if quick else 5, trials=10 if quick else 50)
+
+
+def table4(quick: bool = False) -> Spec:
+    """Paper Table 4: insertion success of PPO, DDPG, SAC, TD3 (two seeds each) and adaptive
+    impedance control, 5×50 each."""
+    cells = [
+        _trained(label, algo, seed, quick)
+        for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"), ("SAC", "sac"), ("TD3", "td3"))
+        for seed in (1, 2)
+    ]
+    cells.append(
+        Cell(
+            "Adaptive impedance control",
+            None,
+            policy="impedance",
+            groups=2 if quick else 5,
+            trials=10 if quick else 50,
+        )
+    )
+    # Not in the paper: what the PI force law achieves with no policy at all, the floor every
+    # learned row should clear.
+    cells.append(
+        Cell(
+            "Force control alone (zero action)",
+            None,
+            policy="zero",
+            groups=2 if quick else 5,
+            trials=10 if quick else 50,
+        )
+    )
+    return Spec(
+        "table4",
+        "Paper Table 4: insertion success by algorithm",
+        tuple(cells),
+        {k: v[-1] for k, v in TABLE_4.items()},
+    )
+
+
+def table5(quick: bool = False) -> Spec:
+    """Paper Table 5: PPO with the traditional reward at four (w1, w2) weightings."""
+    paper = {
+        "w1=0.2, w2=0.8": 0.902,
+        "w1=0.15, w2=0.85": 0.708,
+        "w1=0.4, w2=0.6": 0.874,
+        "w1=0.3, w2=0.7": 0.990,
+    }
+    cells = []
+    for label in paper:
+        w1, w2 = (float(part.split("=")[1]) for part in label.split(", "))
+        changes = {
+            "env.reward.quality": "traditional",
+            "env.reward.traditional.w1": w1,
+            "env.reward.traditional.w2": w2,
+        }
+        cells.append(_trained(label, "ppo", 1, quick, changes))
+    return Spec(
+        "table5", "Paper Table 5: traditional reward, weight sensitivity", tuple(cells), paper
+    )
+
+
+def fig15(quick: bool = False) -> Spec:
+    """Paper Fig. 15: PPO with the fuzzy reward against PPO with the traditional reward."""
+    cells = [_trained("fuzzy reward", "ppo", seed, quick) for seed in (1, 2)] + [
+        _trained("traditional reward", "ppo", seed, quick, {"env.reward.quality": "traditional"})
+        for seed in (1, 2)
+    ]
+    # The success rates the paper reports for this ablation are in its Table 11.
+    return Spec(
+        "fig15",
+        "Paper Fig. 15 / Table 11: fuzzy vs traditional reward (PPO)",
+        tuple(cells),
+        {"fuzzy reward": 0.938, "traditional reward": 0.86},
+    )
+
+
+SEARCH_TIMESTEPS = 100_000
+"""Environment steps of every search cell (search episodes are a few steps long)."""
+
+
+def table11(quick: bool = False) -> Spec:
+    """Paper Table 11, top rows: the search policy trained and evaluated per observation mode.
+
+    The paper's force–position row is its full method; ours adds the two camera views
+    (tri-modal, the method of §4.1), whose paper figure is Table 3's 100%.
+    """
+    from peg_in_hole.agents.training import search_train_config
+
+    paper = {"tri-modal": 1.0, "force-position": 1.0, "position": 0.744, "force": 0.637}
+    budget = {
+        "timesteps": 6_000,
+        "eval_every": 2_000,
+        "eval_episodes": 10,
+        "checkpoint_every": 2_000,
+    }
+    cells = []
+    for mode in paper:
+        changes = {
+            "seed": 1,
+            "timesteps": SEARCH_TIMESTEPS,
+            "torch_threads": 1,
+            "env.task.observation": mode,
+            **(budget if quick else {}),
+        }
+        cfg = override(search_train_config(), changes)
+        cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
+    return Spec(
+        "table11", "Paper Table 11 (top rows): search by observation mode", tuple(cells), paper
+    )
+
+
+SPECS: dict[str, Callable[[bool], Spec]] = {
+    "table4": table4,
+    "table5": table5,
+    "fig15": fig15,
+    "table11": table11,
+}
+"""The paper results ``peg-in-hole reproduce`` knows."""
