@@ -49,6 +49,32 @@ def test_rgb_and_labels_have_the_configured_shape(env: SearchEnv) -> None:
     assert cams.labels(env.data).dtype == np.uint8
 
 
+def test_frames_and_labels_equal_mujoco_renderers() -> None:
+    import mujoco
+
+    from peg_in_hole.vision.render import geom_classes
+
+    env = SearchEnv()
+    cams = env._cameras
+    renderer = mujoco.Renderer(env.model, *cams.shape)
+    classes = np.append(geom_classes(env.model), BACKGROUND)  # id -1: background
+    for seed in range(3):
+        env.reset(seed=seed)
+        env.step(env.action_space.sample())
+        frames, labels = cams.rgb(env.data), cams.labels(env.data)
+        for k, camera in enumerate(cams.cameras):
+            renderer.disable_segmentation_rendering()
+            renderer.update_scene(env.data, camera=camera)
+            assert np.array_equal(frames[k], renderer.render())
+            renderer.enable_segmentation_rendering()
+            renderer.update_scene(env.data, camera=camera)
+            seg = renderer.render()
+            ids = np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+            assert np.array_equal(labels[k], classes[ids])
+    renderer.close()
+    env.close()
+
+
 def test_dataset_round_trips_and_repeats_with_its_seed(tmp_path: Path) -> None:
     from peg_in_hole.vision.dataset import load_dataset, make_dataset
 

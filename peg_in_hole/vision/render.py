@@ -42,8 +42,8 @@ class SegmentedCameras:
     The GL context is made on first use (so an env that never renders opens none) and sized
     from the model's offscreen buffer. The pipeline is MuJoCo's own (``mjv_updateScene``,
     ``mjr_render``, ``mjr_readPixels``) without ``mujoco.Renderer``'s per-frame Python
-    wrapping, which cost 4.4 ms of a 5.4 ms segmentation frame at 64×64
-    (``benchmarks/search_step.py``).
+    decoding of segmentation frames (two 64×64 views: 7.6 ms before, 2.5 ms after,
+    ``benchmarks/search_step.py``).
     """
 
     def __init__(self, model: mujoco.MjModel, cameras: tuple[str, ...] = names.CAMERAS) -> None:
