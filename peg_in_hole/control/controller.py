@@ -4,6 +4,10 @@ Each tick: take the held F/T sample, run the PI force law, add the tick's share 
 increment to the nominal pose (Eq. 1, or the Eq. 21 ramp), turn the nominal pose plus the
 compliant displacement into joint targets (IK), and let the physics run 5 ms. The sensor is
 latched at its own 300 Hz schedule inside that interval. The step returns the tick-level log.
+
+The tick loop runs in C (``_tickloop.c``, see ``tickloop.py``) where the extension was built
+and the step needs no halt callback, sensor noise or penetration record; otherwise in Python.
+The two give bit-identical results.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.force import ForceControlConfig, PIForceController
 from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
 from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig, latch_schedule
+from peg_in_hole.control.tickloop import CompiledTicks, available
 from peg_in_hole.sim import names
 
 Array = NDArray[np.float64]
@@ -175,6 +180,23 @@ class ComplianceController:
         self.record_penetration = False  # StepLog.penetration_m costs a little per tick
         self._f2 = config.max_force_n**2
         self._m2 = config.max_torque_nm**2
+        self._firsts = np.array(
+            [self._latch[j % len(self._latch)] for j in range(len(self._latch) + n)], dtype=np.int64
+        )
+        self._compiled: CompiledTicks | None = None
+        if available() and isinstance(self._act, slice) and isinstance(self._qslice, slice):
+            self._compiled = CompiledTicks(
+                model,
+                data,
+                self._act,
+                self._qslice,
+                self.sensor,
+                self.force,
+                config.max_force_n,
+                config.max_torque_nm,
+            )
+        self.use_compiled = self._compiled is not None
+        """Run the ticks in C (``_tickloop.c``) where the step allows; same results either way."""
 
     # ------------------------------------------------------------------ reset
     def reset(self, q: Array, target_pos: Array, target_rotvec: Array | None = None) -> None:
@@ -225,7 +247,7 @@ class ComplianceController:
         the halt also moves the position target, in the plane normal to it, onto where the
         tip is: a position-controlled arm stopped against a wall stops pushing on it.
         """
-        cfg, m, d = self.config, self.model, self.data
+        cfg, d = self.config, self.data
         n = cfg.ticks_per_step
         if cfg.ramp:
             # Eq. 21: the tick's action ramps from the previous action to this one.
@@ -234,19 +256,80 @@ class ComplianceController:
         else:
             shares = (np.asarray(action, dtype=np.float64) / n)[None, :]  # Eq. 1, every tick
         self._prev_action = np.array(action, dtype=np.float64)
-        qlog: list[list[float]] = []
-        wrench_log: list[tuple[float, ...]] = []
-        comp_log: list[list[float]] = []
         pen = np.zeros(n) if self.record_penetration else None
         # Correct the commanded joints onto the current target once per policy step.
         target = self.nominal + self.force.output
-        self.ik.correct(target[:3], self.target_quat(target[3:]))
+        ik = self.ik
+        ik.correct(target[:3], self.target_quat(target[3:]))
+        share_dq = shares @ ik.map.T  # joint increments of the policy's shares
+        compiled = self._compiled
+        if (
+            compiled is not None
+            and self.use_compiled
+            and halt is None
+            and pen is None
+            and not self.sensor.noisy
+        ):
+            logs = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
+            start = self._tick % len(self._latch)
+            ran, tripped, q = compiled.run(
+                ik.q.tolist(),
+                np.ascontiguousarray(share_dq),
+                share_dq.shape[0] > 1,
+                np.ascontiguousarray(ik.map),
+                self._firsts[start : start + n],
+                self._steps_per_tick,
+                logs,
+            )
+            moved = ran
+            qlog, wrench_log, comp_log = (log[:ran] for log in logs)
+        else:
+            q, ran, moved, tripped, qlog, wrench_log, comp_log = self._python_ticks(
+                shares, share_dq, halt, yield_normal, pen
+            )
+        ik.q[:] = q
+        self.sensor.wrench[:] = self.sensor.values
+        self._tick += ran
+        time_s = d.time - self._time_offsets[n - ran :]
+        self.nominal += shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
+        unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
+        pos, rotvec = self.tcp_pose()
+        return StepLog(
+            time_s,
+            qlog,
+            self.kinematics,
+            self._reference_mat,
+            pos,
+            rotvec,
+            wrench_log,
+            comp_log,
+            tripped,
+            unstable,
+            None if pen is None else pen[:ran],
+        )
+
+    def _python_ticks(
+        self,
+        shares: Array,
+        share_dq_array: Array,
+        halt: Callable[[tuple[float, ...]], bool] | None,
+        yield_normal: Array | None,
+        pen: Array | None,
+    ) -> tuple[list[float], int, int, bool, Array, Array, Array]:
+        """The tick loop in Python (what ``_tickloop.c`` runs in C, plus the halt, sensor noise
+        and penetration records). Returns the commanded joints, ticks run, ticks that moved,
+        whether the safety limit tripped, and the joint, wrench and compliance logs."""
+        cfg, m, d = self.config, self.model, self.data
+        n = cfg.ticks_per_step
+        qlog: list[list[float]] = []
+        wrench_log: list[tuple[float, ...]] = []
+        comp_log: list[list[float]] = []
         ctrl, qpos, qadr = d.ctrl, d.qpos, self._qslice
         act, spt = self._act, self._steps_per_tick
         sensor, force, ik = self.sensor, self.force, self.ik
         update, read, physics = force.update_floats, sensor.read_floats, mujoco.mj_step
-        # Joint increments of the policy's shares, and the IK map, as floats (see force.py).
-        share_dq = (shares @ ik.map.T).tolist()
+        # The shares' joint increments and the IK map as floats (see force.py).
+        share_dq = share_dq_array.tolist()
         per_tick = len(share_dq) > 1
         rows = ik.map.tolist()
         q = ik.q.tolist()
@@ -290,27 +373,8 @@ class ComplianceController:
                     correction = np.concatenate((err, np.zeros(3)))
                     self.nominal += correction
                     q = [qk + dk for qk, dk in zip(q, (ik.map @ correction).tolist(), strict=True)]
-        ik.q[:] = q
-        sensor.wrench[:] = sensor.values
-        self._tick += ran
-        time_s = d.time - self._time_offsets[n - ran :]
         moved = min(moved, ran)
-        self.nominal += shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
-        unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
-        pos, rotvec = self.tcp_pose()
-        return StepLog(
-            time_s,
-            np.array(qlog),
-            self.kinematics,
-            self._reference_mat,
-            pos,
-            rotvec,
-            np.array(wrench_log),
-            np.array(comp_log),
-            tripped,
-            unstable,
-            None if pen is None else pen[:ran],
-        )
+        return q, ran, moved, tripped, np.array(qlog), np.array(wrench_log), np.array(comp_log)
 
 
 def rotvecs_from_mats(mats: Array, reference: Array) -> Array:

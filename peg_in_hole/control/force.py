@@ -99,7 +99,8 @@ class PIForceController:
         self._kp = [config.rho * k for k in self._ki]
         self._max_step = [float(v) for v in config.max_step]
         self._max_offset = [float(v) for v in config.max_offset]
-        self._dt = config.tick_s
+        self.dt = config.tick_s
+        """Control tick, s."""
         self._build_axes()
         self._integral = [0.0] * 6  # ∫e dt, N·s and N·m·s
         self._change = [0.0] * 6
@@ -126,6 +127,22 @@ class PIForceController:
             zip(self._desired, self._kp, self._ki, self._max_offset, self._max_step, strict=True)
         )
 
+    @property
+    def axes(self) -> list[tuple[float, float, float, float, float]]:
+        """(desired, K_p, K_i, largest displacement, largest change) per axis; a new list
+        whenever :meth:`set_desired` changes them."""
+        return self._per_axis
+
+    def state_floats(self) -> list[float]:
+        """∫e dt, P_s and the last change of P_s, 18 floats (the compiled tick loop's input)."""
+        return [*self._integral, *self.displacement, *self._change]
+
+    def load_state(self, integral: list[float], output: list[float], change: list[float]) -> None:
+        """Take the state back from the compiled tick loop (six floats each)."""
+        self._integral[:] = integral
+        self.displacement[:] = output
+        self._change[:] = change
+
     def set_desired(self, wrench: Vec6) -> None:
         """Change the desired wrench (six values, world axes)."""
         self._desired = [float(v) for v in wrench]
@@ -141,7 +158,7 @@ class PIForceController:
 
     def update_floats(self, wrench: tuple[float, ...] | list[float]) -> list[float]:
         """:meth:`update` on six floats, returning six floats (the control tick's fast path)."""
-        integral, output, change, dt = self._integral, self.displacement, self._change, self._dt
+        integral, output, change, dt = self._integral, self.displacement, self._change, self.dt
         for k, (desired, kp, ki, off, lim) in enumerate(self._per_axis):
             e = wrench[k] - desired
             i = integral[k] + e * dt

@@ -67,20 +67,23 @@ class ForceTorqueSensor:
         config = SensorConfig() if config is None else config
         config.validate()
         self.config = config
-        self._site = model.site(names.FT_SITE).id
+        self.site = model.site(names.FT_SITE).id
         adr_f = int(model.sensor_adr[model.sensor(names.FORCE_SENSOR).id])
         adr_m = int(model.sensor_adr[model.sensor(names.TORQUE_SENSOR).id])
         if adr_m != adr_f + 3:
             raise ValueError("the model's torque sensor must follow its force sensor")
-        self._adr = adr_f
+        self.adr = adr_f
+        """Index of the force reading in ``sensordata`` (the torque follows it)."""
         peg = model.body(names.PEG_BODY).id
         weight = float(model.body_subtreemass[peg]) * -model.opt.gravity  # (3,) world, N
-        self._weight = [float(v) for v in weight]
-        com = model.body_ipos[peg] - model.site_pos[self._site]  # site frame, m
-        self._com = [float(v) for v in com]
-        self._bias = [float(v) for v in config.bias]
+        self.weight = [float(v) for v in weight]
+        """The peg's weight, world, N (3 floats)."""
+        com = model.body_ipos[peg] - model.site_pos[self.site]  # site frame, m
+        self.com = [float(v) for v in com]
+        """The peg's centre of mass from the sensor site, site frame, m (3 floats)."""
+        self.bias = [float(v) for v in config.bias]
         self._std = np.array(config.noise_std, dtype=np.float64)
-        self._noisy = bool(self._std.any())
+        self.noisy = bool(self._std.any())
         self.rng = np.random.default_rng(seed)
         self.wrench = np.zeros(6)  # the held reading
         self.values: tuple[float, ...] = (0.0,) * 6  # the same, as floats
@@ -95,19 +98,19 @@ class ForceTorqueSensor:
     def read_floats(self, data: mujoco.MjData) -> tuple[float, ...]:
         """:meth:`read` as six floats (the control tick's fast path); :attr:`wrench` is not
         updated, :attr:`values` is."""
-        r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self._site].tolist()  # site → world
-        fx, fy, fz, mx, my, mz = data.sensordata[self._adr : self._adr + 6].tolist()
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self.site].tolist()  # site → world
+        fx, fy, fz, mx, my, mz = data.sensordata[self.adr : self.adr + 6].tolist()
         # MuJoCo reports what the flange exerts on the peg, in the sensor frame. The
         # environment's wrench on the peg balances it and the peg's weight (the peg's
         # acceleration is negligible at these speeds). Plain floats: see PIForceController.
-        wx, wy, wz = self._weight
-        cx, cy, cz = self._com
+        wx, wy, wz = self.weight
+        cx, cy, cz = self.com
         rx, ry, rz = (
             r0 * cx + r1 * cy + r2 * cz,
             r3 * cx + r4 * cy + r5 * cz,
             r6 * cx + r7 * cy + r8 * cz,
         )
-        bx, by, bz, bmx, bmy, bmz = self._bias
+        bx, by, bz, bmx, bmy, bmz = self.bias
         f0 = wx - (r0 * fx + r1 * fy + r2 * fz) + bx
         f1 = wy - (r3 * fx + r4 * fy + r5 * fz) + by
         f2 = wz - (r6 * fx + r7 * fy + r8 * fz) + bz
@@ -115,10 +118,14 @@ class ForceTorqueSensor:
         m0 = -(r0 * mx + r1 * my + r2 * mz) + (ry * wz - rz * wy) + bmx
         m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + bmy
         m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + bmz
-        if self._noisy:
+        if self.noisy:
             noise = self._std * self.rng.standard_normal(6)
             f0, f1, f2, m0, m1, m2 = (np.array((f0, f1, f2, m0, m1, m2)) + noise).tolist()
         self.values = (f0, f1, f2, m0, m1, m2)
         self.force_sq = f0 * f0 + f1 * f1 + f2 * f2
         self.torque_sq = m0 * m0 + m1 * m1 + m2 * m2
         return self.values
+
+    def load_values(self, values: tuple[float, ...], force_sq: float, torque_sq: float) -> None:
+        """Hold a reading taken by the compiled tick loop (:attr:`wrench` is not updated)."""
+        self.values, self.force_sq, self.torque_sq = values, force_sq, torque_sq

@@ -1,0 +1,148 @@
+"""The compiled tick loop (control/_tickloop.c) against the Python loop it replaces.
+
+Both loops must give the same bits: the committed insertion results were computed with the
+Python loop, and the C loop is what runs them now.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+
+from peg_in_hole.config import override
+from peg_in_hole.control import tickloop
+from peg_in_hole.control.controller import StepLog
+from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
+
+
+def test_the_install_built_the_compiled_loop() -> None:
+    # `make install` compiles it (setup.py); without it every step runs the Python loop.
+    assert tickloop.available()
+    env = InsertionEnv()
+    assert env.controller.use_compiled
+
+
+def _episode_logs(compiled: bool, changes: dict[str, Any], steps: int) -> list[StepLog]:
+    env = InsertionEnv(override(InsertionEnvConfig(), {"task.max_steps": 10**6, **changes}))
+    ctl = env.controller
+    ctl.use_compiled = compiled
+    env.reset(seed=11, options={"offset_mm": (0.8, -0.5)})
+    rng = np.random.default_rng(5)
+    logs = []
+    for _ in range(steps):
+        action = 0.001 * rng.uniform(-1.0, 1.0, 6)  # up to 1 mm / 1 mrad per step
+        action[2] -= 0.0015  # and down into the rim
+        logs.append(ctl.step(action))
+    return logs
+
+
+def _as_arrays(log: StepLog) -> list[np.ndarray]:
+    flags = np.array([log.safety_tripped, log.unstable], dtype=np.float64)
+    return [
+        log.time_s,
+        log.qpos,
+        log.wrench,
+        log.compliance,
+        log.final_pos,
+        log.final_rotvec,
+        flags,
+    ]
+
+
+CASES = {
+    "default": {},
+    "ramp (Eq. 21)": {"control.ramp": True},
+    "0.1 mm clearance": {"scene.hole.clearance_mm": 0.1},
+    "sensor bias": {"control.sensor.bias": (1.0, -2.0, 3.0, 0.1, -0.2, 0.05)},
+    "square peg": {"scene.peg.shape": "square"},
+}
+
+
+@pytest.mark.parametrize("changes", CASES.values(), ids=CASES.keys())
+def test_compiled_and_python_loops_give_the_same_bits(changes: dict[str, Any]) -> None:
+    fast = _episode_logs(True, changes, 24)
+    slow = _episode_logs(False, changes, 24)
+    for a, b in zip(fast, slow, strict=True):
+        for x, y in zip(_as_arrays(a), _as_arrays(b), strict=True):
+            assert x.shape == y.shape
+            assert x.tobytes() == y.tobytes()
+    assert any(np.abs(log.wrench[:, 2]).max() > 5.0 for log in fast)  # it was in contact
+
+
+def test_a_safety_trip_stops_both_loops_at_the_same_tick() -> None:
+    changes = {"control.max_force_n": 40.0}
+    fast = _episode_logs(True, changes, 12)
+    slow = _episode_logs(False, changes, 12)
+    tripped = [i for i, log in enumerate(fast) if log.safety_tripped]
+    assert tripped, "the 40 N limit must trip in this episode"
+    first = tripped[0]
+    assert fast[first].ticks < 25
+    for a, b in zip(fast[: first + 1], slow[: first + 1], strict=True):
+        assert a.ticks == b.ticks
+        for x, y in zip(_as_arrays(a), _as_arrays(b), strict=True):
+            assert x.tobytes() == y.tobytes()
+
+
+def test_steps_the_c_loop_lacks_run_in_python_with_the_same_results() -> None:
+    # Sensor noise draws from NumPy's generator, which only the Python loop does.
+    changes = {"control.sensor.noise_std": (0.5, 0.5, 0.5, 0.01, 0.01, 0.01)}
+    fast = _episode_logs(True, changes, 6)
+    slow = _episode_logs(False, changes, 6)
+    for a, b in zip(fast, slow, strict=True):
+        assert a.wrench.tobytes() == b.wrench.tobytes()
+
+
+def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -> None:
+    # A scene whose arena is too small for its contacts: MuJoCo raises inside mj_step.
+    bodies = "".join(
+        f'<body pos="0 0 {0.05 * i}"><freejoint/><geom type="box" size=".1 .1 .1"/></body>'
+        for i in range(20)
+    )
+    m = mujoco.MjModel.from_xml_string(
+        f'<mujoco><size memory="20K"/><worldbody>{bodies}</worldbody></mujoco>'
+    )
+    d = mujoco.MjData(m)
+    with pytest.raises(mujoco.FatalError):
+        mujoco.mj_step(m, d)  # what the bindings do
+    ext = tickloop._extension()
+    symbols = tickloop._mujoco_symbols()
+    assert ext is not None and symbols is not None
+    step, hook = symbols
+    scratch = np.zeros(32)  # stands in for ctrl, qpos, sensordata and the site frame
+    addresses = np.array(
+        [
+            step,
+            m._address,
+            d._address,
+            *(scratch.ctypes.data + 8 * k for k in (0, 6, 12, 21)),
+            hook,
+        ],
+        dtype=np.uint64,
+    )
+    params = np.zeros(ext.PARAMS)
+    params[18:30] = 1.0  # displacement and step limits
+    params[43:45] = 1e30  # no safety trip
+    state = np.zeros(ext.STATE)
+    shares, ik_map = np.zeros((1, 6)), np.eye(6)
+    firsts = np.array([2, 2], dtype=np.int64)
+    logs = [np.zeros((2, 6)) for _ in range(3)]
+    before = ctypes.c_void_p.from_address(hook).value
+    for _ in range(2):  # and again: the loop is usable after an error
+        with pytest.raises(RuntimeError, match="stackAlloc"):
+            ext.run(
+                addresses.ctypes.data,
+                params.ctypes.data,
+                state.ctypes.data,
+                shares.ctypes.data,
+                False,
+                ik_map.ctypes.data,
+                firsts.ctypes.data,
+                2,
+                5,
+                *(log.ctypes.data for log in logs),
+            )
+    assert ctypes.c_void_p.from_address(hook).value == before
