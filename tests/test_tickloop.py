@@ -59,6 +59,7 @@ CASES = {
     "0.1 mm clearance": {"scene.hole.clearance_mm": 0.1},
     "sensor bias": {"control.sensor.bias": (1.0, -2.0, 3.0, 0.1, -0.2, 0.05)},
     "square peg": {"scene.peg.shape": "square"},
+    "sensor noise": {"control.sensor.noise_std": (0.5, 0.5, 0.5, 0.01, 0.01, 0.01)},
 }
 
 
@@ -85,15 +86,6 @@ def test_a_safety_trip_stops_both_loops_at_the_same_tick() -> None:
         assert a.ticks == b.ticks
         for x, y in zip(_as_arrays(a), _as_arrays(b), strict=True):
             assert x.tobytes() == y.tobytes()
-
-
-def test_steps_the_c_loop_lacks_run_in_python_with_the_same_results() -> None:
-    # Sensor noise draws from NumPy's generator, which only the Python loop does.
-    changes = {"control.sensor.noise_std": (0.5, 0.5, 0.5, 0.01, 0.01, 0.01)}
-    fast = _episode_logs(True, changes, 6)
-    slow = _episode_logs(False, changes, 6)
-    for a, b in zip(fast, slow, strict=True):
-        assert a.wrench.tobytes() == b.wrench.tobytes()
 
 
 def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -> None:
@@ -127,6 +119,7 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
     params[18:30] = 1.0  # displacement and step limits
     params[43:45] = 1e30  # no safety trip
     state = np.zeros(ext.STATE)
+    noise = 0  # none
     shares, ik_map = np.zeros((1, 6)), np.eye(6)
     firsts = np.array([2, 2], dtype=np.int64)
     logs = [np.zeros((2, 6)) for _ in range(3)]
@@ -137,6 +130,7 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
                 addresses.ctypes.data,
                 params.ctypes.data,
                 state.ctypes.data,
+                noise,
                 shares.ctypes.data,
                 False,
                 ik_map.ctypes.data,

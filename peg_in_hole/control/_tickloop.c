@@ -94,8 +94,9 @@ static void force_update(const double *p, double *s) {
   }
 }
 
-/* The F/T reading of sensing.py's read_floats (no noise). */
-static void sensor_read(const double *p, const double *sensor, const double *xmat, double *s) {
+/* The F/T reading of sensing.py's read_floats; noise (6) or NULL. */
+static void sensor_read(const double *p, const double *sensor, const double *xmat,
+                        const double *noise, double *s) {
   const double r0 = xmat[0], r1 = xmat[1], r2 = xmat[2], r3 = xmat[3], r4 = xmat[4];
   const double r5 = xmat[5], r6 = xmat[6], r7 = xmat[7], r8 = xmat[8];
   const double fx = sensor[0], fy = sensor[1], fz = sensor[2];
@@ -106,38 +107,44 @@ static void sensor_read(const double *p, const double *sensor, const double *xma
   const double ry = r3 * cx + r4 * cy + r5 * cz;
   const double rz = r6 * cx + r7 * cy + r8 * cz;
   const double *b = p + P_BIAS;
-  const double f0 = wx - (r0 * fx + r1 * fy + r2 * fz) + b[0];
-  const double f1 = wy - (r3 * fx + r4 * fy + r5 * fz) + b[1];
-  const double f2 = wz - (r6 * fx + r7 * fy + r8 * fz) + b[2];
-  const double m0 = -(r0 * mx + r1 * my + r2 * mz) + (ry * wz - rz * wy) + b[3];
-  const double m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + b[4];
-  const double m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + b[5];
+  double f0 = wx - (r0 * fx + r1 * fy + r2 * fz) + b[0];
+  double f1 = wy - (r3 * fx + r4 * fy + r5 * fz) + b[1];
+  double f2 = wz - (r6 * fx + r7 * fy + r8 * fz) + b[2];
+  double m0 = -(r0 * mx + r1 * my + r2 * mz) + (ry * wz - rz * wy) + b[3];
+  double m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + b[4];
+  double m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + b[5];
+  if (noise != NULL) {
+    f0 += noise[0], f1 += noise[1], f2 += noise[2];
+    m0 += noise[3], m1 += noise[4], m2 += noise[5];
+  }
   double *v = s + S_VALUES;
   v[0] = f0, v[1] = f1, v[2] = f2, v[3] = m0, v[4] = m1, v[5] = m2;
   s[S_FORCE_SQ] = f0 * f0 + f1 * f1 + f2 * f2;
   s[S_TORQUE_SQ] = m0 * m0 + m1 * m1 + m2 * m2;
 }
 
-/* run(addresses, params, state, shares, per_tick, ik_map, firsts, ticks, steps_per_tick,
- *     qlog, wrench_log, compliance_log) -> (ticks run, tripped)
+/* run(addresses, params, state, noise, shares, per_tick, ik_map, firsts, ticks,
+ *     steps_per_tick, qlog, wrench_log, compliance_log) -> (ticks run, tripped)
  *
  * Every argument but the integers is the address of a C-contiguous float64 (int64 for firsts,
- * uint64 for addresses) array the caller owns: shares (ticks or 1, 6) joint increments of the
- * policy's shares, ik_map (6, 6), firsts (ticks) physics steps before each tick's latch, the
- * logs (ticks, 6).
+ * uint64 for addresses) array the caller owns: noise (ticks, 6) added to the readings, or 0
+ * for none; shares (ticks or 1, 6) joint increments of the policy's shares; ik_map (6, 6);
+ * firsts (ticks) physics steps before each tick's latch; the logs (ticks, 6).
  */
 static PyObject *run(PyObject *self, PyObject *args) {
   (void)self;
-  unsigned long long a_adr, a_params, a_state, a_shares, a_map, a_firsts;
+  unsigned long long a_adr, a_params, a_state, a_noise, a_shares, a_map, a_firsts;
   unsigned long long a_qlog, a_wlog, a_clog;
   int per_tick, ticks, spt;
-  if (!PyArg_ParseTuple(args, "KKKKpKKiiKKK", &a_adr, &a_params, &a_state, &a_shares, &per_tick,
-                        &a_map, &a_firsts, &ticks, &spt, &a_qlog, &a_wlog, &a_clog)) {
+  if (!PyArg_ParseTuple(args, "KKKKKpKKiiKKK", &a_adr, &a_params, &a_state, &a_noise, &a_shares,
+                        &per_tick, &a_map, &a_firsts, &ticks, &spt, &a_qlog, &a_wlog,
+                        &a_clog)) {
     return NULL;
   }
   const unsigned long long *adr = address(a_adr);
   const double *p = address(a_params);
   double *s = address(a_state);
+  const double *noise = address(a_noise);
   const double *shares = address(a_shares);
   const double *map = address(a_map);
   const long long *firsts = address(a_firsts);
@@ -173,7 +180,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
     }
     const long long first = firsts[j];
     for (long long i = 0; i < first; ++i) physics(m, d);
-    sensor_read(p, sensor, xmat, s);
+    sensor_read(p, sensor, xmat, noise == NULL ? NULL : noise + 6 * j, s);
     for (long long i = first; i < spt; ++i) physics(m, d);
     memcpy(qlog + 6 * j, qpos, 6 * sizeof(double));
     memcpy(wlog + 6 * j, s + S_VALUES, 6 * sizeof(double));

@@ -6,7 +6,8 @@ compliant displacement into joint targets (IK), and let the physics run 5 ms. Th
 latched at its own 300 Hz schedule inside that interval. The step returns the tick-level log.
 
 The tick loop runs in C (``_tickloop.c``, see ``tickloop.py``) where the extension was built
-and the step needs no halt callback, sensor noise or penetration record; otherwise in Python.
+and the step needs no halt callback or penetration record; otherwise in Python. A noisy sensor
+draws the step's noise for all its ticks at the start of the step, in either loop.
 The two give bit-identical results.
 """
 
@@ -263,17 +264,12 @@ class ComplianceController:
         ik.correct(target[:3], self.target_quat(target[3:]))
         share_dq = shares @ ik.map.T  # joint increments of the policy's shares
         compiled = self._compiled
-        if (
-            compiled is not None
-            and self.use_compiled
-            and halt is None
-            and pen is None
-            and not self.sensor.noisy
-        ):
+        if compiled is not None and self.use_compiled and halt is None and pen is None:
             logs = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
             start = self._tick % len(self._latch)
             ran, tripped, q = compiled.run(
                 ik.q.tolist(),
+                self.sensor.draw_noise(n) if self.sensor.noisy else None,
                 np.ascontiguousarray(share_dq),
                 share_dq.shape[0] > 1,
                 np.ascontiguousarray(ik.map),
@@ -316,8 +312,8 @@ class ComplianceController:
         yield_normal: Array | None,
         pen: Array | None,
     ) -> tuple[list[float], int, int, bool, Array, Array, Array]:
-        """The tick loop in Python (what ``_tickloop.c`` runs in C, plus the halt, sensor noise
-        and penetration records). Returns the commanded joints, ticks run, ticks that moved,
+        """The tick loop in Python (what ``_tickloop.c`` runs in C, plus the halt and the
+        penetration records). Returns the commanded joints, ticks run, ticks that moved,
         whether the safety limit tripped, and the joint, wrench and compliance logs."""
         cfg, m, d = self.config, self.model, self.data
         n = cfg.ticks_per_step
@@ -335,6 +331,7 @@ class ComplianceController:
         q = ik.q.tolist()
         latch = self._latch
         firsts = [latch[(self._tick + j) % len(latch)] for j in range(n)]
+        noise = sensor.draw_noise(n).tolist() if sensor.noisy else [None] * n
         displacement = force.displacement
         tripped = False
         ran = n
@@ -350,7 +347,7 @@ class ComplianceController:
             ctrl[act] = q
             first = firsts[j]
             physics(m, d, first)
-            wrench = read(d)  # the sample the next tick will hold
+            wrench = read(d, noise[j])  # the sample the next tick will hold
             if first < spt:
                 physics(m, d, spt - first)
             qlog.append(qpos[qadr].tolist())

@@ -95,9 +95,18 @@ class ForceTorqueSensor:
         self.wrench[:] = self.read_floats(data)
         return self.wrench
 
-    def read_floats(self, data: mujoco.MjData) -> tuple[float, ...]:
+    def draw_noise(self, samples: int) -> NDArray[np.float64]:
+        """Noise for the next ``samples`` readings (samples, 6), drawn at once: the same
+        numbers as drawing them one reading at a time."""
+        out: NDArray[np.float64] = self._std * self.rng.standard_normal((samples, 6))
+        return out
+
+    def read_floats(
+        self, data: mujoco.MjData, noise: list[float] | None = None
+    ) -> tuple[float, ...]:
         """:meth:`read` as six floats (the control tick's fast path); :attr:`wrench` is not
-        updated, :attr:`values` is."""
+        updated, :attr:`values` is. ``noise`` (six floats, from :meth:`draw_noise`) replaces
+        the draw of a noisy sensor."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self.site].tolist()  # site → world
         fx, fy, fz, mx, my, mz = data.sensordata[self.adr : self.adr + 6].tolist()
         # MuJoCo reports what the flange exerts on the peg, in the sensor frame. The
@@ -119,8 +128,8 @@ class ForceTorqueSensor:
         m1 = -(r3 * mx + r4 * my + r5 * mz) + (rz * wx - rx * wz) + bmy
         m2 = -(r6 * mx + r7 * my + r8 * mz) + (rx * wy - ry * wx) + bmz
         if self.noisy:
-            noise = self._std * self.rng.standard_normal(6)
-            f0, f1, f2, m0, m1, m2 = (np.array((f0, f1, f2, m0, m1, m2)) + noise).tolist()
+            n0, n1, n2, n3, n4, n5 = self.draw_noise(1)[0].tolist() if noise is None else noise
+            f0, f1, f2, m0, m1, m2 = f0 + n0, f1 + n1, f2 + n2, m0 + n3, m1 + n4, m2 + n5
         self.values = (f0, f1, f2, m0, m1, m2)
         self.force_sq = f0 * f0 + f1 * f1 + f2 * f2
         self.torque_sq = m0 * m0 + m1 * m1 + m2 * m2

@@ -1,7 +1,7 @@
 """The compiled tick loop (``_tickloop.c``) and what it needs from Python.
 
 ``ComplianceController.step`` runs its ticks in C when the extension was built at install and
-the step needs nothing the C loop lacks (a halt callback, sensor noise, penetration records);
+the step needs nothing the C loop lacks (a halt callback, penetration records);
 otherwise it runs the same loop in Python. Both give bit-identical results (tests/test_tickloop.py).
 The C loop calls MuJoCo's ``mj_step`` directly, through the address of the function in the
 ``libmujoco`` that the ``mujoco`` package loaded, so one policy step is one call from Python.
@@ -132,6 +132,7 @@ class CompiledTicks:
     def run(
         self,
         q: list[float],
+        noise: Array | None,
         shares: Array,
         per_tick: bool,
         ik_map: Array,
@@ -141,7 +142,8 @@ class CompiledTicks:
     ) -> tuple[int, bool, list[float]]:
         """Run the step's ticks; returns (ticks run, tripped, commanded joints).
 
-        ``logs`` are (ticks, 6) arrays the loop fills: joints, held wrench, compliance.
+        ``noise`` (ticks, 6) is added to the readings (None: a noiseless sensor); ``logs`` are
+        (ticks, 6) arrays the loop fills: joints, held wrench, compliance.
         """
         self._refresh_params()
         force, sensor, state = self._force, self._sensor, self.state
@@ -150,6 +152,7 @@ class CompiledTicks:
         try:
             ran, tripped = self._run(
                 *self._ptr,
+                0 if noise is None else noise.ctypes.data,
                 shares.ctypes.data,
                 per_tick,
                 ik_map.ctypes.data,
