@@ -6,6 +6,7 @@ Python loop, and the C loop is what runs them now.
 
 from __future__ import annotations
 
+import copy
 import ctypes
 from typing import Any
 
@@ -140,3 +141,16 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
                 *(log.ctypes.data for log in logs),
             )
     assert ctypes.c_void_p.from_address(hook).value == before
+
+
+def test_a_deep_copied_env_steps_its_own_data() -> None:
+    env = InsertionEnv()
+    env.reset(seed=3)
+    twin = copy.deepcopy(env)
+    before = env.data.qpos.copy()
+    action = np.zeros(6, dtype=np.float32)
+    action[2] = -1.0
+    a = twin.step(action)[0]
+    assert np.array_equal(env.data.qpos, before)  # the original did not move
+    b = env.step(action)[0]
+    assert a.tobytes() == b.tobytes()  # and the two agree step for step

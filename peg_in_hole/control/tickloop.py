@@ -85,29 +85,41 @@ class CompiledTicks:
         if ext is None or symbols is None:
             raise RuntimeError("the compiled tick loop is not available here")
         self._run = ext.run
-        self._data = data  # the arrays whose addresses the loop holds stay alive with it
-        step, hook = symbols
+        self._symbols = symbols
+        # The loop holds raw addresses: keep what they point into alive with it.
+        self._model, self._data, self._act, self._qpos = model, data, act, qpos
+        self._sensor, self._force = sensor, force
+        self._limits = (max_force_n**2, max_torque_nm**2)
         self.addresses = np.zeros(ext.ADDRESSES, dtype=np.uint64)
+        self.params = np.zeros(ext.PARAMS)
+        self._params_for: object = None
+        self.state = np.zeros(ext.STATE)
+        self._bind()
+
+    def _bind(self) -> None:
+        """Take the addresses of the step function, model, data and this object's arrays."""
+        data, sensor = self._data, self._sensor
+        step, hook = self._symbols
         self.addresses[:] = [
             step,
-            model._address,
+            self._model._address,
             data._address,
-            data.ctrl[act].ctypes.data,
-            data.qpos[qpos].ctypes.data,
+            data.ctrl[self._act].ctypes.data,
+            data.qpos[self._qpos].ctypes.data,
             data.sensordata[sensor.adr : sensor.adr + 6].ctypes.data,
             data.site_xmat[sensor.site].ctypes.data,
             hook,
         ]
-        self._sensor, self._force = sensor, force
-        self._limits = (max_force_n**2, max_torque_nm**2)
-        self.params = np.zeros(ext.PARAMS)
-        self._params_for: object = None
-        self.state = np.zeros(ext.STATE)
         self._ptr = (
             int(self.addresses.ctypes.data),
             int(self.params.ctypes.data),
             int(self.state.ctypes.data),
         )
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        # A copied or unpickled controller has its own model, data and arrays: point at them.
+        self.__dict__.update(state)
+        self._bind()
 
     def _refresh_params(self) -> None:
         force, sensor = self._force, self._sensor
