@@ -82,7 +82,7 @@ def training_curves(spec: Spec, root: Path, path: Path, labels: tuple[str, ...])
 
 
 def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
-    """Fig. 13 by row: box plots of insertion steps (successful trials), peak force, peak torque."""
+    """Fig. 13 by row: box plots of steps to success (successful trials), peak force, peak torque."""
     fig = new_figure(11.0, 3.6)
     axes = fig.subplots(1, 3)
     names = list(rows)
@@ -93,7 +93,7 @@ def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     for ax, data, title, unit in zip(
         axes,
         (steps, force, torque),
-        ("insertion steps (successful trials)", "peak contact force", "peak contact torque"),
+        ("steps to success (successful trials)", "peak contact force", "peak contact torque"),
         ("steps", "N", "N·m"),
         strict=True,
     ):
