@@ -61,6 +61,9 @@ CASES = {
     "sensor bias": {"control.sensor.bias": (1.0, -2.0, 3.0, 0.1, -0.2, 0.05)},
     "square peg": {"scene.peg.shape": "square"},
     "sensor noise": {"control.sensor.noise_std": (0.5, 0.5, 0.5, 0.01, 0.01, 0.01)},
+    "10 ticks per step": {"control.ticks_per_step": 10},
+    "500 Hz sensor": {"control.sensor.rate_hz": 500.0},
+    "position control": {"control.force.ki": (0.0,) * 6},
 }
 
 
