@@ -41,9 +41,12 @@ def _extension() -> ModuleType | None:
 def _mujoco_symbols() -> tuple[int, int] | None:
     """Addresses of ``mj_step`` and of the legacy error hook ``mju_user_error``, or None.
 
-    Loads the library file the ``mujoco`` package ships; the dynamic loader hands back the copy
-    already in the process (one set of globals, the one the bindings use).
+    Opens the library file the ``mujoco`` package ships, only if it is the copy already in the
+    process (``RTLD_NOLOAD`` where the platform has it): one set of globals, the one the
+    bindings use, never a second library of another version.
     """
+    noload = getattr(os, "RTLD_NOLOAD", 0)
+    mode = noload | getattr(os, "RTLD_NOW", 0) if noload else ctypes.DEFAULT_MODE
     folder = Path(mujoco.__file__).parent
     candidates = [
         *sorted(folder.glob("libmujoco.so*")),
@@ -52,7 +55,7 @@ def _mujoco_symbols() -> tuple[int, int] | None:
     ]
     for path in candidates:
         try:
-            lib = ctypes.CDLL(str(path))
+            lib = ctypes.CDLL(str(path), mode=mode)
             step = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
             hook = ctypes.addressof(ctypes.c_void_p.in_dll(lib, "mju_user_error"))
         except (OSError, AttributeError, ValueError):
