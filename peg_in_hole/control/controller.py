@@ -263,17 +263,19 @@ class ComplianceController:
         ik = self.ik
         ik.correct(target[:3], self.target_quat(target[3:]))
         share_dq = shares @ ik.map.T  # joint increments of the policy's shares
+        start = self._tick % len(self._latch)
+        firsts = self._firsts[start : start + n]  # physics steps before each tick's latch
+        noise = self.sensor.draw_noise(n) if self.sensor.noisy else None
         compiled = self._compiled
         if compiled is not None and self.use_compiled and halt is None and pen is None:
             logs = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
-            start = self._tick % len(self._latch)
             ran, tripped, q = compiled.run(
                 ik.q.tolist(),
-                self.sensor.draw_noise(n) if self.sensor.noisy else None,
+                noise,
                 np.ascontiguousarray(share_dq),
                 share_dq.shape[0] > 1,
                 np.ascontiguousarray(ik.map),
-                self._firsts[start : start + n],
+                firsts,
                 self._steps_per_tick,
                 logs,
             )
@@ -281,13 +283,13 @@ class ComplianceController:
             qlog, wrench_log, comp_log = (log[:ran] for log in logs)
         else:
             q, ran, moved, tripped, qlog, wrench_log, comp_log = self._python_ticks(
-                shares, share_dq, halt, yield_normal, pen
+                shares, share_dq, firsts, noise, halt, yield_normal, pen
             )
         ik.q[:] = q
         self.sensor.wrench[:] = self.sensor.values
         self._tick += ran
         time_s = d.time - self._time_offsets[n - ran :]
-        self.nominal += shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
+        self.nominal += _travel(shares, moved)
         unstable = self._warning_count() > self._warnings or not np.isfinite(d.qpos).all()
         pos, rotvec = self.tcp_pose()
         return StepLog(
@@ -308,6 +310,8 @@ class ComplianceController:
         self,
         shares: Array,
         share_dq_array: Array,
+        firsts_array: NDArray[np.int64],
+        noise_array: Array | None,
         halt: Callable[[tuple[float, ...]], bool] | None,
         yield_normal: Array | None,
         pen: Array | None,
@@ -329,9 +333,8 @@ class ComplianceController:
         per_tick = len(share_dq) > 1
         rows = ik.map.tolist()
         q = ik.q.tolist()
-        latch = self._latch
-        firsts = [latch[(self._tick + j) % len(latch)] for j in range(n)]
-        noise = sensor.draw_noise(n).tolist() if sensor.noisy else [None] * n
+        firsts = firsts_array.tolist()
+        noise = [None] * n if noise_array is None else noise_array.tolist()
         displacement = force.displacement
         tripped = False
         ran = n
@@ -363,7 +366,7 @@ class ComplianceController:
                 share_dq = [[0.0] * 6]
                 per_tick = False
                 if yield_normal is not None:
-                    done = shares[:moved].sum(axis=0) if cfg.ramp else shares[0] * moved
+                    done = _travel(shares, moved)
                     commanded = self.nominal[:3] + done[:3] + np.array(displacement[:3])
                     err = d.site_xpos[self._site] - commanded
                     err -= (err @ yield_normal) * yield_normal
@@ -372,6 +375,12 @@ class ComplianceController:
                     q = [qk + dk for qk, dk in zip(q, (ik.map @ correction).tolist(), strict=True)]
         moved = min(moved, ran)
         return q, ran, moved, tripped, np.array(qlog), np.array(wrench_log), np.array(comp_log)
+
+
+def _travel(shares: Array, ticks: int) -> Array:
+    """The pose increment of a step's first ``ticks`` shares (one row: every tick's share)."""
+    out: Array = shares[:ticks].sum(axis=0) if len(shares) > 1 else shares[0] * ticks
+    return out
 
 
 def rotvecs_from_mats(mats: Array, reference: Array) -> Array:
