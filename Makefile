@@ -7,12 +7,13 @@ export MUJOCO_GL ?= egl
 
 .PHONY: install demo test lint bench clean
 
-$(STAMP): pyproject.toml setup.py peg_in_hole/control/_tickloop.c
+$(STAMP): pyproject.toml setup.py constraints.txt peg_in_hole/control/_tickloop.c
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	# The CPU build of torch first: a bare `torch` requirement would pull a multi-GB CUDA build.
 	$(BIN)/pip install --quiet torch==2.13.0
-	$(BIN)/pip install --quiet -e '.[dev]'
+	# Every other package at the version the committed results were made with (constraints.txt).
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 install: $(STAMP)
