@@ -75,29 +75,39 @@ def test_frames_and_labels_equal_mujoco_renderers() -> None:
     env.close()
 
 
+def dataset_env() -> SearchEnv:
+    return SearchEnv(**{"task.observation": "force-position"})
+
+
 def test_dataset_round_trips_and_repeats_with_its_seed(tmp_path: Path) -> None:
     from peg_in_hole.vision.dataset import load_dataset, make_dataset
 
-    make_dataset(3, tmp_path / "a", seed=4, progress=False)
-    make_dataset(3, tmp_path / "b", seed=4, progress=False)
+    env = dataset_env()
+    make_dataset(env, 3, tmp_path / "a", seed=4, progress=False)
+    make_dataset(env, 3, tmp_path / "b", seed=4, progress=False)  # the same env, used again
+    fresh = dataset_env()
+    make_dataset(fresh, 3, tmp_path / "c", seed=4, progress=False)
+    fresh.close()
     rgb, labels = load_dataset(tmp_path / "a")
-    rgb_b, labels_b = load_dataset(tmp_path / "b")
     assert rgb.shape == (3, 2, 64, 64, 3) and rgb.dtype == np.uint8
     assert labels.shape == (3, 2, 64, 64) and labels.max() <= 2
-    assert np.array_equal(rgb, rgb_b) and np.array_equal(labels, labels_b)
+    for other in ("b", "c"):
+        rgb_b, labels_b = load_dataset(tmp_path / other)
+        assert np.array_equal(rgb, rgb_b) and np.array_equal(labels, labels_b)
     manifest = json.loads((tmp_path / "a" / "manifest.json").read_text())
     assert manifest["n"] == 3 and manifest["classes"] == ["background", "peg", "hole"]
     assert "git" in manifest
     with pytest.raises(ValueError, match="--n must be"):
-        make_dataset(0, tmp_path / "c")
+        make_dataset(env, 0, tmp_path / "d")
+    env.close()
 
 
 def test_randomized_looks_differ_and_the_nominal_look_comes_back(env: SearchEnv) -> None:
-    from peg_in_hole.vision.dataset import RandomizationConfig, SceneRandomizer
+    from peg_in_hole.sim.randomize import SceneRandomizer, VisualRandomizationConfig
 
     cams = SegmentedCameras(env.model)
     nominal = cams.rgb(env.data)
-    look = SceneRandomizer(env.model, RandomizationConfig())
+    look = SceneRandomizer(env.model, VisualRandomizationConfig())
     look.draw(np.random.default_rng(0))
     assert not np.array_equal(cams.rgb(env.data), nominal)
     look.restore()
@@ -155,7 +165,9 @@ def test_a_short_unet_training_writes_scored_weights(tmp_path: Path) -> None:
     from peg_in_hole.vision.dataset import make_dataset
     from peg_in_hole.vision.training import VisionTrainConfig, evaluate_unet, train_unet
 
-    make_dataset(6, tmp_path / "d", seed=1, progress=False)
+    env = dataset_env()
+    make_dataset(env, 6, tmp_path / "d", seed=1, progress=False)
+    env.close()
     result = train_unet(
         tmp_path / "d", tmp_path / "w.pt", VisionTrainConfig(epochs=1, width=4), progress=False
     )

@@ -1,11 +1,14 @@
-"""The MJCF scene, built in code from typed configs: UR5e, F/T sensor, peg, hole, table, cameras.
+"""The scene, built with ``mujoco.MjSpec`` from typed configs: UR5e, F/T sensor, peg, hole, cameras.
 
 Frames: world z up; the robot's base at the world origin on the table top (z = 0). The peg
 hangs from the flange along the flange's z axis; the hole block stands on the table with its
 mouth at ``HoleConfig.position`` and its axis tilted by ``HoleConfig.tilt_deg``.
 
 Only the peg–hole pairs can collide: every geom has contype = conaffinity = 0 and the model
-lists explicit ``<pair>`` elements between each peg geom and each hole piece.
+lists explicit contact pairs between each peg geom and each hole piece.
+
+The scene was MJCF text before it was an MjSpec: values go into the spec rounded as that text
+wrote them (:mod:`peg_in_hole.sim.rounding`), so the models are bit-identical.
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import numpy as np
 
 from peg_in_hole.sim import names, ur5e
 from peg_in_hole.sim.materials import MATERIALS, material
-from peg_in_hole.sim.shapes import SHAPES, hole_pieces, outline, peg_prism_vertices
+from peg_in_hole.sim.rounding import written, written_all
+from peg_in_hole.sim.shapes import SHAPES, hole_pieces, shape
 
 
 @dataclass(frozen=True)
@@ -26,7 +30,8 @@ class PegConfig:
     """The peg held by the robot."""
 
     shape: str = "cylinder"
-    """Cross-section: "cylinder", "square" or "triangle"."""
+    """Cross-section, a key of :data:`peg_in_hole.sim.shapes.REGISTRY`: "cylinder", "square" or
+    "triangle"."""
     size_mm: float = 20.0
     """Diameter (cylinder) or side length (square, triangle), mm."""
     length_mm: float = 50.0
@@ -102,6 +107,24 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class ToolConfig:
+    """The tool's vertical float: a passive spring between the F/T sensor and the peg.
+
+    MuJoCo's convex contact model separates sliding surfaces at a rate of μ × the sliding
+    speed; a peg held rigidly by a stiff position-servoed arm cannot follow that and the face
+    contact chatters (peaks of 77–244 N at 25 N desired, benchmarks/search_contact.py). A
+    float lets the peg ride it out, as the float unit of a real search tool does. The sensor
+    measures the spring's force.
+    """
+
+    stiffness_n_per_m: float = 0.0
+    """Spring rate along the tool axis, N/m (20 000: 25 N compresses it 1.25 mm); 0: a rigid
+    tool (no float joint)."""
+    damping_ratio: float = 1.0
+    """Damping as a ratio of critical at the peg's mass."""
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     """Everything the MJCF is built from."""
 
@@ -115,10 +138,12 @@ class SceneConfig:
     """Physics and contact settings."""
     camera: CameraConfig = field(default_factory=CameraConfig)
     """The cameras."""
+    tool: ToolConfig = field(default_factory=ToolConfig)
+    """The tool between the F/T sensor and the peg (rigid by default)."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        p, h, c = self.peg, self.hole, self.contact
+        p, h, c, t = self.peg, self.hole, self.contact, self.tool
         if p.shape not in SHAPES:
             raise ValueError(f"peg.shape must be one of {SHAPES}, got {p.shape!r}")
         for name, value in (
@@ -150,10 +175,23 @@ class SceneConfig:
             )
         if p.length_mm <= h.depth_mm * 0.5:
             raise ValueError("peg.length_mm must exceed half the hole depth")
+        if not (math.isfinite(t.stiffness_n_per_m) and t.stiffness_n_per_m >= 0):
+            raise ValueError(
+                "tool.stiffness_n_per_m must be a finite number >= 0 (0: a rigid tool), "
+                f"got {t.stiffness_n_per_m!r}"
+            )
+        if not (math.isfinite(t.damping_ratio) and t.damping_ratio >= 0):
+            raise ValueError(
+                f"tool.damping_ratio must be a finite number >= 0, got {t.damping_ratio!r}"
+            )
 
 
-def _f(values: object) -> str:
-    return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
+PEG_RGBA = (0.85, 0.55, 0.2, 1.0)
+"""Colour of the peg."""
+HOLE_RGBA = (0.45, 0.5, 0.6, 1.0)
+"""Colour of the hole block."""
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+_NO_COLLISION = ur5e.NO_COLLISION  # only the explicit peg–hole pairs collide
 
 
 def _quat_rx(angle: float) -> tuple[float, float, float, float]:
@@ -174,119 +212,81 @@ def hole_quat(tilt_deg: tuple[float, float]) -> np.ndarray:
     return out
 
 
-def _link_inertia(i: int) -> tuple[str, str]:
-    """Position of the COM (in the MJCF link body frame) and a diagonal inertia estimate."""
-    # The published COM is in DH frame i = body frame · Tz(d) · Tx(a) · Rx(α).
-    cx, cy, cz = ur5e.LINK_COM[i]
-    ca, sa = math.cos(ur5e.DH_ALPHA[i]), math.sin(ur5e.DH_ALPHA[i])
-    com = (cx + ur5e.DH_A[i], cy * ca - cz * sa, cy * sa + cz * ca + ur5e.DH_D[i])
-    m, r = ur5e.LINK_MASS[i], ur5e.LINK_RADIUS[i]
-    length = max(abs(ur5e.DH_A[i]), abs(ur5e.DH_D[i]), 0.1)
-    side = m * (3 * r * r + length * length) / 12  # a solid cylinder of the link's length
-    return _f(com), _f((side, side, m * r * r / 2))
+def _site(
+    body: mujoco.MjsBody, name: str, radius: float, pos: tuple[float, float, float] = (0, 0, 0)
+) -> None:
+    site = body.add_site(name=name, pos=list(pos))
+    site.size[0] = radius  # a sphere (the other sizes keep their defaults, as in MJCF)
 
 
-def _arm(cfg: SceneConfig) -> tuple[str, str]:
-    """Nested link bodies from the DH table, with the peg at the end; returns (bodies, closing)."""
-    xml = []
-    for i, joint in enumerate(names.JOINTS):
-        com, inertia = _link_inertia(i)
-        r = ur5e.LINK_RADIUS[i]
-        if i == 0:
-            pos, quat = (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
-        else:
-            pos = (ur5e.DH_A[i - 1], 0.0, ur5e.DH_D[i - 1])
-            quat = _quat_rx(ur5e.DH_ALPHA[i - 1])
-        a, d = ur5e.DH_A[i], ur5e.DH_D[i]
-        end = (a, 0.0, d)
-        limit = ur5e.JOINT_LIMIT[i]
-        xml.append(
-            f'<body name="{names.LINK_BODIES[i]}" pos="{_f(pos)}" quat="{_f(quat)}" gravcomp="1">'
-            f'<joint name="{joint}" axis="0 0 1" range="{-limit:.6f} {limit:.6f}" '
-            f'armature="{cfg.robot.armature[i]}"/>'
-            f'<inertial pos="{com}" mass="{ur5e.LINK_MASS[i]}" diaginertia="{inertia}"/>'
-            f'<geom type="capsule" fromto="0 0 0 {_f(end)}" size="{r}" rgba="0.7 0.72 0.75 1" '
-            f'contype="0" conaffinity="0" group="1"/>'
-        )
-    # Flange: DH frame 6, at the end of the last link.
-    xml.append(
-        f'<body name="flange" pos="0 0 {ur5e.DH_D[5]}" gravcomp="1">'
-        f'<site name="{names.FLANGE_SITE}" size="0.005"/>' + _peg(cfg) + "</body>"
-    )
-    return "".join(xml), "</body>" * len(names.JOINTS)
-
-
-def _peg(cfg: SceneConfig) -> str:
-    p = cfg.peg
+def _peg(spec: mujoco.MjSpec, flange: mujoco.MjsBody, cfg: SceneConfig) -> None:
+    """The peg body under the flange: the tool float (if any), the F/T site, the geom, the tip."""
+    p, tool = cfg.peg, cfg.tool
     size, length = p.size_mm * 1e-3, p.length_mm * 1e-3
-    col = f'contype="0" conaffinity="0" rgba="0.85 0.55 0.2 1" mass="{p.mass_kg}"'
-    if p.shape == "cylinder":
-        geom = (
-            f'<geom name="{names.PEG_GEOM_PREFIX}" type="cylinder" size="{size / 2} {length / 2}" '
-            f'pos="0 0 {length / 2}" {col}/>'
+    body = flange.add_body(name=names.PEG_BODY, gravcomp=1.0)
+    if tool.stiffness_n_per_m > 0:
+        damping = 2 * tool.damping_ratio * math.sqrt(tool.stiffness_n_per_m * p.mass_kg)
+        joint = body.add_joint(
+            name=names.TOOL_FLOAT_JOINT,
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, 0, 1],
+            range=[-0.01, 0.01],
         )
-    elif p.shape == "square":
-        geom = (
-            f'<geom name="{names.PEG_GEOM_PREFIX}" type="box" '
-            f'size="{size / 2} {size / 2} {length / 2}" pos="0 0 {length / 2}" {col}/>'
-        )
-    else:
-        geom = f'<geom name="{names.PEG_GEOM_PREFIX}" type="mesh" mesh="peg_mesh" {col}/>'
-    return (
-        f'<body name="{names.PEG_BODY}" gravcomp="1">'
-        f'<site name="{names.FT_SITE}" size="0.004"/>'
-        f"{geom}"
-        f'<site name="{names.PEG_TIP_SITE}" pos="0 0 {length}" size="0.002"/>'
-        "</body>"
-    )
+        joint.stiffness[0] = written(tool.stiffness_n_per_m, ".6g")
+        joint.damping[0] = written(damping, ".6g")
+    _site(body, names.FT_SITE, 0.004)
+    geom = shape(p.shape).add_peg(spec, body, size, length)
+    geom.name, geom.rgba, geom.mass = names.PEG_GEOM_PREFIX, PEG_RGBA, p.mass_kg
+    geom.contype = geom.conaffinity = 0
+    _site(body, names.PEG_TIP_SITE, 0.002, pos=(0, 0, length))
 
 
-def _hole(cfg: SceneConfig) -> tuple[str, list[str], str]:
-    """The hole body, its collision geom names and its mesh assets."""
+def _hole(spec: mujoco.MjSpec, cfg: SceneConfig) -> list[str]:
+    """The hole body; returns its collision geom names."""
     h, p = cfg.hole, cfg.peg
-    polygon = outline(p.shape, p.size_mm * 1e-3, grow=h.clearance_mm * 0.5e-3, sides=h.pieces)
+    polygon = shape(p.shape).outline(p.size_mm * 1e-3, grow=h.clearance_mm * 0.5e-3, sides=h.pieces)
     # The peg hangs tip-down (its frame is the world's turned about x by π), which mirrors y;
     # the outlines are symmetric about x, so the hole uses the same polygon.
     pieces = hole_pieces(polygon, h.depth_mm * 1e-3, h.wall_mm * 1e-3, h.chamfer_mm * 1e-3)
-    geoms, geom_names, assets = [], [], []
-    style = 'contype="0" conaffinity="0" rgba="0.45 0.5 0.6 1"'
+    body = spec.worldbody.add_body(
+        name=names.HOLE_BODY, pos=written_all(h.position), quat=written_all(hole_quat(h.tilt_deg))
+    )
+    geom_names = []
     for k, piece in enumerate(pieces):
         name = f"{names.HOLE_GEOM_PREFIX}{k}"
         geom_names.append(name)
-        quat = _f(_quat_yaw(piece.yaw))
+        geom = body.add_geom(
+            name=name,
+            pos=written_all(piece.pos),
+            quat=written_all(_quat_yaw(piece.yaw)),
+            rgba=HOLE_RGBA,
+            **_NO_COLLISION,
+        )
         if piece.kind == "box":
-            geoms.append(
-                f'<geom name="{name}" type="box" size="{_f(piece.size)}" pos="{_f(piece.pos)}" '
-                f'quat="{quat}" {style}/>'
-            )
+            geom.type, geom.size = mujoco.mjtGeom.mjGEOM_BOX, written_all(piece.size)
         else:
             mesh = f"hole_collar{k}"
-            assets.append(f'<mesh name="{mesh}" vertex="{_f(np.ravel(piece.vertices))}"/>')
-            geoms.append(
-                f'<geom name="{name}" type="mesh" mesh="{mesh}" pos="{_f(piece.pos)}" '
-                f'quat="{quat}" {style}/>'
-            )
+            spec.add_mesh(name=mesh, uservert=written_all(np.ravel(piece.vertices)))
+            geom.type, geom.meshname = mujoco.mjtGeom.mjGEOM_MESH, mesh
     depth = h.depth_mm * 1e-3
     span = max(abs(v) for xy in polygon for v in xy) + h.wall_mm * 1e-3
     bottom = f"{names.HOLE_GEOM_PREFIX}{len(pieces)}"
     geom_names.append(bottom)
-    geoms.append(
-        f'<geom name="{bottom}" type="box" size="{span} {span} 0.005" pos="0 0 {-depth - 0.005}" '
-        f"{style}/>"
+    body.add_geom(
+        name=bottom,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[span, span, 0.005],
+        pos=[0, 0, -depth - 0.005],
+        rgba=HOLE_RGBA,
+        **_NO_COLLISION,
     )
-    body = (
-        f'<body name="{names.HOLE_BODY}" pos="{_f(h.position)}" quat="{_f(hole_quat(h.tilt_deg))}">'
-        + "".join(geoms)
-        + f'<site name="{names.HOLE_MOUTH_SITE}" size="0.002"/>'
-        + f'<site name="{names.HOLE_BOTTOM_SITE}" pos="0 0 {-depth}" size="0.002"/>'
-        + "</body>"
-    )
-    return body, geom_names, "".join(assets)
+    _site(body, names.HOLE_MOUTH_SITE, 0.002)
+    _site(body, names.HOLE_BOTTOM_SITE, 0.002, pos=(0, 0, -depth))
+    return geom_names
 
 
-def _cameras(cfg: SceneConfig) -> str:
+def _cameras(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
     c, mouth = cfg.camera, np.asarray(cfg.hole.position)
-    out = []
     el = math.radians(c.elevation_deg)
     # Front looks along +x... both in the xoy plane 90° apart, each aimed at the mouth.
     for name, azimuth in zip(names.CAMERAS, (math.pi, -math.pi / 2), strict=True):
@@ -298,101 +298,97 @@ def _cameras(cfg: SceneConfig) -> str:
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
         up = np.cross(right, forward)
-        out.append(
-            f'<camera name="{name}" pos="{_f(pos)}" xyaxes="{_f(right)} {_f(up)}" fovy="{c.fovy_deg}"/>'
+        camera = spec.worldbody.add_camera(name=name, pos=written_all(pos), fovy=c.fovy_deg)
+        camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+        camera.alt.xyaxes = written_all((*right, *up))
+
+
+def _settings(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
+    """Compiler, solver and offscreen-rendering settings."""
+    c, cam = cfg.contact, cfg.camera
+    spec.modelname = "peg_in_hole"
+    spec.compiler.degree, spec.compiler.autolimits = False, True
+    opt = spec.option
+    opt.timestep, opt.integrator = c.timestep_s, mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    opt.cone, opt.iterations, opt.ls_iterations = _CONES[c.cone], c.iterations, 10
+    if not c.multiccd:
+        opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = cam.width, cam.height
+    spec.visual.quality.shadowsize, spec.visual.quality.offsamples = 0, 0
+
+
+def build_spec(cfg: SceneConfig | None = None) -> mujoco.MjSpec:
+    """The scene as an editable ``mujoco.MjSpec`` (compile it with ``spec.compile()``)."""
+    cfg = SceneConfig() if cfg is None else cfg
+    cfg.validate()
+    spec = mujoco.MjSpec()
+    _settings(spec, cfg)
+    world = spec.worldbody
+    world.add_light(pos=[0.4, 0.1, 1.2], dir=[0, 0, -1], castshadow=False)
+    table_top = 0.0
+    world.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.6, 0.6, 0.02],
+        pos=[0.3, 0, table_top - 0.02],
+        rgba=(0.55, 0.45, 0.35, 1.0),
+        **_NO_COLLISION,
+    )
+    x, y, z = cfg.hole.position
+    half = max(z - table_top - cfg.hole.depth_mm * 1e-3 - 0.01, 0.001) / 2
+    world.add_geom(
+        name=names.HOLE_BASE_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.05, 0.05, half],
+        pos=[x, y, half],
+        rgba=HOLE_RGBA,
+        **_NO_COLLISION,
+    )
+    _cameras(spec, cfg)
+    base = world.add_body(name="base")
+    base.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.075, 0.04, 0.0],
+        pos=[0, 0, 0.04],
+        rgba=(0.3, 0.3, 0.35, 1.0),
+        group=1,
+        **_NO_COLLISION,
+    )
+    _peg(spec, ur5e.add_arm(base, cfg.robot.armature), cfg)
+    hole_geoms = _hole(spec, cfg)
+    mat = material(cfg.contact.material)
+    for g in hole_geoms:
+        pair = spec.add_pair(
+            geomname1=names.PEG_GEOM_PREFIX,
+            geomname2=g,
+            condim=3,
+            friction=[mat.friction, mat.friction, 0.005, 0.0001, 0.0001],
+            solref=[mat.timeconst_s, mat.dampratio],
         )
-    return "".join(out)
+        pair.solimp[:3] = written_all(mat.solimp)
+    ur5e.add_servos(spec, cfg.robot.kp, cfg.robot.damping_ratio, cfg.robot.armature)
+    for name, kind in (
+        (names.FORCE_SENSOR, mujoco.mjtSensor.mjSENS_FORCE),
+        (names.TORQUE_SENSOR, mujoco.mjtSensor.mjSENS_TORQUE),
+    ):
+        spec.add_sensor(
+            name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=names.FT_SITE
+        )
+    return spec
 
 
 def build_mjcf(cfg: SceneConfig | None = None) -> str:
-    """The scene as an MJCF string."""
-    cfg = SceneConfig() if cfg is None else cfg
-    cfg.validate()
-    mat = material(cfg.contact.material)
-    arm, close = _arm(cfg)
-    hole, hole_geoms, hole_assets = _hole(cfg)
-    peg_assets = ""
-    if cfg.peg.shape == "triangle":
-        verts = peg_prism_vertices("triangle", cfg.peg.size_mm * 1e-3, cfg.peg.length_mm * 1e-3)
-        peg_assets = f'<mesh name="peg_mesh" vertex="{_f(np.ravel(verts))}"/>'
-    solref = f"{mat.timeconst_s} {mat.dampratio}"
-    pairs = "".join(
-        f'<pair geom1="{names.PEG_GEOM_PREFIX}" geom2="{g}" condim="3" '
-        f'friction="{mat.friction} {mat.friction} 0.005 0.0001 0.0001" '
-        f'solref="{solref}" solimp="{_f(mat.solimp)}"/>'
-        for g in hole_geoms
-    )
-    actuators = []
-    for i, joint in enumerate(names.JOINTS):
-        kp = cfg.robot.kp[i]
-        kv = 2 * cfg.robot.damping_ratio * math.sqrt(kp * cfg.robot.armature[i])
-        tau = ur5e.JOINT_TORQUE[i]
-        limit = ur5e.JOINT_LIMIT[i]
-        actuators.append(
-            f'<position name="{joint}" joint="{joint}" kp="{kp}" kv="{kv:.6g}" '
-            f'ctrlrange="{-limit:.6f} {limit:.6f}" forcerange="{-tau} {tau}"/>'
-        )
-    c, cam = cfg.contact, cfg.camera
-    table_top = 0.0
-    block_h = cfg.hole.position[2] - table_top
-    return f"""<mujoco model="peg_in_hole">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="{c.timestep_s}" integrator="implicitfast" cone="{c.cone}"
-          iterations="{c.iterations}" ls_iterations="10">
-    <flag multiccd="{"enable" if c.multiccd else "disable"}"/>
-  </option>
-  <visual>
-    <global offwidth="{cam.width}" offheight="{cam.height}"/>
-    <quality shadowsize="0" offsamples="0"/>
-  </visual>
-  <asset>{peg_assets}{hole_assets}</asset>
-  <worldbody>
-    <light pos="0.4 0.1 1.2" dir="0 0 -1" castshadow="false"/>
-    <geom name="table" type="box" size="0.6 0.6 0.02" pos="0.3 0 {table_top - 0.02}"
-          rgba="0.55 0.45 0.35 1" contype="0" conaffinity="0"/>
-    <geom name="hole_block_base" type="box" size="0.05 0.05 {max(block_h - cfg.hole.depth_mm * 1e-3 - 0.01, 0.001) / 2}"
-          pos="{cfg.hole.position[0]} {cfg.hole.position[1]} {max(block_h - cfg.hole.depth_mm * 1e-3 - 0.01, 0.001) / 2}"
-          rgba="0.45 0.5 0.6 1" contype="0" conaffinity="0"/>
-    {_cameras(cfg)}
-    <body name="base" pos="0 0 0">
-      <geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" rgba="0.3 0.3 0.35 1"
-            contype="0" conaffinity="0" group="1"/>
-      {arm}{close}
-    </body>
-    {hole}
-  </worldbody>
-  <contact>{pairs}</contact>
-  <actuator>{"".join(actuators)}</actuator>
-  <sensor>
-    <force name="{names.FORCE_SENSOR}" site="{names.FT_SITE}"/>
-    <torque name="{names.TORQUE_SENSOR}" site="{names.FT_SITE}"/>
-  </sensor>
-</mujoco>
-"""
+    """The scene as MJCF text (``build_spec(cfg).to_xml()``), for reading or other tools.
 
-
-def with_tool_float(mjcf: str, stiffness: float, damping_ratio: float, mass_kg: float) -> str:
-    """The scene with a passive spring along the tool axis between the F/T sensor and the peg.
-
-    A float unit of this kind (the vertical compliance of a search end-effector) lets the peg
-    ride over the face while the arm stays stiff. The sensor measures the spring's force.
-    ``stiffness`` N/m; damping from ``damping_ratio`` at the peg's mass.
+    MuJoCo's XML writer keeps 6 significant digits, so a model compiled from this text differs
+    from :func:`build_model`'s in the last digits; build models with :func:`build_model` (or
+    edit :func:`build_spec`'s spec).
     """
-    if not (math.isfinite(stiffness) and stiffness > 0):
-        raise ValueError(f"tool.stiffness_n_per_m must be a finite number > 0, got {stiffness!r}")
-    if not (math.isfinite(damping_ratio) and damping_ratio >= 0):
-        raise ValueError(f"tool.damping_ratio must be a finite number >= 0, got {damping_ratio!r}")
-    damping = 2 * damping_ratio * math.sqrt(stiffness * mass_kg)
-    anchor = f'<body name="{names.PEG_BODY}" gravcomp="1">'
-    if mjcf.count(anchor) != 1:
-        raise ValueError("the scene has no peg body to float")
-    joint = (
-        f'<joint name="{names.TOOL_FLOAT_JOINT}" type="slide" axis="0 0 1" '
-        f'stiffness="{stiffness:.6g}" damping="{damping:.6g}" range="-0.01 0.01"/>'
-    )
-    return mjcf.replace(anchor, anchor + joint)
+    out: str = build_spec(cfg).to_xml()
+    return out
 
 
 def build_model(cfg: SceneConfig | None = None) -> mujoco.MjModel:
     """Compile the scene into a MuJoCo model."""
-    return mujoco.MjModel.from_xml_string(build_mjcf(cfg))
+    model: mujoco.MjModel = build_spec(cfg).compile()
+    return model

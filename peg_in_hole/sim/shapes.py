@@ -1,48 +1,153 @@
-"""Peg outlines and the convex pieces of the hole around them.
+"""Peg shapes (one registry) and the convex pieces of the hole around them.
 
 All lengths in metres. The hole's frame has its origin at the mouth centre and z out of the
 hole; the hole runs from z = 0 down to z = −depth. The hole's outline is the peg's outline grown
 by half the diametral clearance; every edge of it carries one box (the wall) and, with a chamfer,
 one convex collar whose inner face slopes at 45° from the outline at z = −chamfer to the outline
 grown by the chamfer at z = 0.
+
+A peg's body frame has its origin on the flange face and z along the peg to the tip.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
-SHAPES = ("cylinder", "square", "triangle")
+import mujoco
+
+from peg_in_hole.sim.rounding import written_all
+
+PegGeom = Callable[["Shape", mujoco.MjSpec, mujoco.MjsBody, float, float], mujoco.MjsGeom]
+"""Adds a shape's peg geom to a body: (shape, spec, body, size, length) → the geom."""
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One peg cross-section: its outline, how its peg is modelled, how it is drawn."""
+
+    name: str
+    """Registry key (``PegConfig.shape``)."""
+    size_per_apothem: float
+    """``size`` / the outline's apothem (centre to face): 2 for a diameter or a square's side,
+    2√3 for an equilateral triangle's side."""
+    sides: int | None
+    """Faces of the outline; None for a round section, whose outline has as many faces as the
+    caller asks for (the hole's pieces)."""
+    face_on_x: bool
+    """True: a face centred on +x (cylinder, square); False: a vertex on +x (triangle)."""
+    peg_geom: PegGeom
+    """Adds the peg's collision geom to the peg body in the spec."""
+
+    def outline(self, size: float, grow: float = 0.0, sides: int = 8) -> list[tuple[float, float]]:
+        """Counter-clockwise vertices of the cross-section grown outward by ``grow``.
+
+        ``size`` is the diameter (round) or the side length (polygon). A round outline is the
+        regular ``sides``-gon whose faces touch the grown circle, so the clearance to every
+        face is exactly ``grow``. Outlines are symmetric about the x axis.
+        """
+        n = sides if self.sides is None else self.sides
+        apothem = size / self.size_per_apothem + grow
+        radius = apothem / math.cos(math.pi / n)
+        start = math.pi / n if self.face_on_x else 0.0
+        return [
+            (
+                radius * math.cos(start + 2 * math.pi * k / n),
+                radius * math.sin(start + 2 * math.pi * k / n),
+            )
+            for k in range(n)
+        ]
+
+    def drawing(self, size: float, points: int = 64) -> list[tuple[float, float]]:
+        """The true cross-section for figures, m: a round section as ``points`` points on its
+        circle, a polygon as its outline (the last point does not repeat the first)."""
+        if self.sides is None:
+            r = size / self.size_per_apothem
+            return [
+                (r * math.cos(2 * math.pi * k / points), r * math.sin(2 * math.pi * k / points))
+                for k in range(points)
+            ]
+        return self.outline(size)
+
+    def add_peg(
+        self, spec: mujoco.MjSpec, body: mujoco.MjsBody, size: float, length: float
+    ) -> mujoco.MjsGeom:
+        """Add the peg's geom (and any mesh asset it needs) to ``body``; returns the geom."""
+        return self.peg_geom(self, spec, body, size, length)
+
+    def prism_vertices(self, size: float, length: float) -> tuple[tuple[float, float, float], ...]:
+        """Vertices of the prism of the outline from z = 0 (flange side) to z = ``length``."""
+        pts = self.outline(size)
+        return tuple((x, y, z) for z in (0.0, length) for x, y in pts)
+
+
+PEG_MESH = "peg_mesh"
+"""Mesh asset of a prism peg."""
+
+
+def _cylinder(
+    shape: Shape, spec: mujoco.MjSpec, body: mujoco.MjsBody, size: float, length: float
+) -> mujoco.MjsGeom:
+    return body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[size / 2, length / 2, 0.0],
+        pos=[0, 0, length / 2],
+    )
+
+
+def _box(
+    shape: Shape, spec: mujoco.MjSpec, body: mujoco.MjsBody, size: float, length: float
+) -> mujoco.MjsGeom:
+    return body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[size / 2, size / 2, length / 2],
+        pos=[0, 0, length / 2],
+    )
+
+
+def _prism(
+    shape: Shape, spec: mujoco.MjSpec, body: mujoco.MjsBody, size: float, length: float
+) -> mujoco.MjsGeom:
+    vertices = [v for xyz in shape.prism_vertices(size, length) for v in xyz]
+    spec.add_mesh(name=PEG_MESH, uservert=written_all(vertices))
+    return body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=PEG_MESH)
+
+
+REGISTRY: dict[str, Shape] = {
+    s.name: s
+    for s in (
+        Shape("cylinder", size_per_apothem=2.0, sides=None, face_on_x=True, peg_geom=_cylinder),
+        Shape("square", size_per_apothem=2.0, sides=4, face_on_x=True, peg_geom=_box),
+        Shape(
+            "triangle", size_per_apothem=2 * math.sqrt(3), sides=3, face_on_x=False, peg_geom=_prism
+        ),
+    )
+}
+"""The peg shapes, by name."""
+
+SHAPES = tuple(REGISTRY)
 """Valid peg shapes."""
 
 
-def outline(
-    shape: str, size: float, grow: float = 0.0, sides: int = 8
-) -> list[tuple[float, float]]:
-    """Counter-clockwise vertices of a shape's cross-section grown outward by ``grow``.
+def shape(name: str) -> Shape:
+    """The shape ``name``; unknown names get one line listing the valid ones."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"shape must be one of {SHAPES}, got {name!r}") from None
 
-    ``size`` is the diameter (cylinder) or the side length (square, triangle). The cylinder's
-    outline is the regular ``sides``-gon whose faces touch the grown circle, so the clearance
-    to every face is exactly ``grow``. Outlines are symmetric about the x axis.
-    """
-    if shape == "cylinder":
-        apothem, n = size / 2 + grow, sides
-    elif shape == "square":
-        apothem, n = size / 2 + grow, 4
-    elif shape == "triangle":
-        apothem, n = size / (2 * math.sqrt(3)) + grow, 3
-    else:
-        raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
-    radius = apothem / math.cos(math.pi / n)
-    # Cylinder and square: a face centred on +x; triangle: a vertex on +x.
-    start = 0.0 if shape == "triangle" else math.pi / n
-    return [
-        (
-            radius * math.cos(start + 2 * math.pi * k / n),
-            radius * math.sin(start + 2 * math.pi * k / n),
-        )
-        for k in range(n)
-    ]
+
+def outline(name: str, size: float, grow: float = 0.0, sides: int = 8) -> list[tuple[float, float]]:
+    """:meth:`Shape.outline` of the shape ``name``."""
+    return shape(name).outline(size, grow, sides)
+
+
+def peg_prism_vertices(
+    name: str, size: float, length: float
+) -> tuple[tuple[float, float, float], ...]:
+    """:meth:`Shape.prism_vertices` of the shape ``name``."""
+    return shape(name).prism_vertices(size, length)
 
 
 @dataclass(frozen=True)
@@ -99,11 +204,3 @@ def hole_pieces(
                 ]
             pieces.append(Piece("mesh", (mx, my, 0.0), yaw, vertices=tuple(verts)))
     return pieces
-
-
-def peg_prism_vertices(
-    shape: str, size: float, length: float
-) -> tuple[tuple[float, float, float], ...]:
-    """Vertices of a prism peg from z = 0 (flange side) to z = ``length`` (tip)."""
-    pts = outline(shape, size)
-    return tuple((x, y, z) for z in (0.0, length) for x, y in pts)
