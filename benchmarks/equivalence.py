@@ -104,7 +104,7 @@ def model_fields(model: mujoco.MjModel) -> dict[str, str]:
             continue
         try:
             value = getattr(model, name)
-        except Exception:  # noqa: BLE001 (properties that need arguments)
+        except Exception:
             continue
         if isinstance(value, np.ndarray) and value.dtype != object:
             out[name] = _digest(np.ascontiguousarray(value).tobytes(), str(value.shape).encode())
@@ -204,7 +204,13 @@ def evaluation(task: str) -> dict[str, Any]:
         out = Path(tmp) / "summary.json"
         command = [sys.executable, "-m", "peg_in_hole.cli", "evaluate", task, "--seed", "2024"]
         command += ["--json", str(out), "--out", str(Path(tmp) / "eval")]
-        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy())
+        subprocess.run(
+            command,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=os.environ.copy(),
+        )
         summary = json.loads(out.read_text())
     return {k: summary[k] for k in SUMMARY_KEYS if k in summary}
 
@@ -255,7 +261,10 @@ def compare(now: dict[str, Any], ref: dict[str, Any]) -> list[str]:
                     print(f"    last info {k}: {v} -> {n['last_info'].get(k)}")
         diffs += [f"rollout {case}: {k}" for k in bad]
     for task, summary in now.get("evaluations", {}).items():
-        for label, other in (("reference", ref.get("evaluations", {}).get(task)), ("manifest", _manifest(task))):
+        for label, other in (
+            ("reference", ref.get("evaluations", {}).get(task)),
+            ("manifest", _manifest(task)),
+        ):
             if other is None:
                 continue
             bad = [k for k in SUMMARY_KEYS if k in other and summary.get(k) != other[k]]

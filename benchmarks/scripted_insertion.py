@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.config import override
 from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
-from peg_in_hole.experiments.policies import make_policy
+from peg_in_hole.envs.registry import task
 from peg_in_hole.sim.shapes import SHAPES
 
 CLEARANCES = (1.0, 0.5, 0.3, 0.2, 0.1)
@@ -38,7 +39,7 @@ def run_case(
     }
     env = InsertionEnv(override(InsertionEnvConfig(), changes))
     env.controller.record_penetration = True
-    act = make_policy(policy, env)
+    act = make_policy(task("insertion"), policy, env)
     obs, _ = env.reset(seed=0, options={"offset_mm": (offset, 0.0)})
     peak_pen, peak_force, max_depth = 0.0, 0.0, 0.0
     done, info = False, dict[str, Any]()

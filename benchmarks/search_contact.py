@@ -81,7 +81,7 @@ def main() -> None:
     ):
         changes = {
             "task.observation": "force-position",
-            "tool.stiffness_n_per_m": stiffness,
+            "scene.tool.stiffness_n_per_m": stiffness,
             "task.settle_steps": 10 if stiffness == 5000.0 else 3,  # a softer float loads slower
         }
         env = SearchEnv(override(SearchEnvConfig(), changes))

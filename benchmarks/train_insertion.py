@@ -16,7 +16,7 @@ from pathlib import Path
 
 from peg_in_hole.agents import TrainConfig, train
 from peg_in_hole.config import override
-from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 
 
 def main() -> None:

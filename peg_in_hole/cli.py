@@ -8,10 +8,18 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from peg_in_hole.agents.algorithms import ALGORITHMS
+from peg_in_hole.agents.training import load_train_config, train
 from peg_in_hole.config import override, parse_assignments
-from peg_in_hole.envs.insertion import InsertionEnvConfig
-from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES, SearchEnvConfig
-from peg_in_hole.experiments.policies import ALGORITHMS
+from peg_in_hole.envs.registry import TASKS, TaskSpec, task
+from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES, SearchEnv, SearchEnvConfig
+from peg_in_hole.experiments.bundling import bundle_run
+from peg_in_hole.experiments.paper import TABLE_4, paper_row
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
+from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface, reward_surfaces
+from peg_in_hole.experiments.runner import reproduce
+from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.io import write_json
 from peg_in_hole.rewards import (
     T_NORMS,
     TABLE_1_DY_WIDTH_MM,
@@ -19,15 +27,56 @@ from peg_in_hole.rewards import (
     SearchRewardConfig,
 )
 from peg_in_hole.sim.shapes import SHAPES
+from peg_in_hole.vision.dataset import make_dataset
+from peg_in_hole.vision.training import (
+    VisionTrainConfig,
+    evaluate_unet,
+    format_scores,
+    train_unet,
+)
+
+Flag = tuple[str, str, type, tuple[str, ...] | None, str]
+"""A task's own option: flag, env config key, type, choices, help."""
+TASK_FLAGS: dict[str, list[Flag]] = {
+    "insertion": [
+        ("--clearance", "scene.hole.clearance_mm", float, None, "diametral clearance, mm"),
+        ("--shape", "scene.peg.shape", str, SHAPES, "peg shape"),
+        ("--offset", "task.offset_mm", float, None, "start offset range, mm"),
+        ("--chamfer", "scene.hole.chamfer_mm", float, None, "45° chamfer at the mouth, mm"),
+    ],
+    "search": [
+        ("--observation", "task.observation", str, OBS_MODES, "observation mode of the env"),
+        (
+            "--masks",
+            "task.masks",
+            str,
+            MASK_SOURCES,
+            "where the masks come from (default: unet for the bundled policy, else ground-truth)",
+        ),
+        ("--offset-x", "task.offset_x_mm", float, None, "start offset range on x, mm"),
+        ("--offset-y", "task.offset_y_mm", float, None, "start offset range on y, mm"),
+        ("--max-steps", "task.max_steps", int, None, "step limit"),
+    ],
+}
+"""The command line's shortcuts for a task's env config keys (any key: --set KEY=VALUE)."""
+TRAIN_FLAGS = {"insertion": (), "search": ("--observation", "--masks")}
+"""The task flags ``train`` offers too (as ``env.`` keys)."""
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _env_changes(spec: TaskSpec, args: argparse.Namespace, flags: list[Flag]) -> dict[str, object]:
+    changes: dict[str, object] = {}
+    for flag, key, *_ in flags:
+        value = getattr(args, _dest(flag), None)
+        if value is not None:
+            changes[key] = value
+    return changes
 
 
 def _rewards_surfaces(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.reward_surfaces import (
-        format_surface,
-        plot_surface,
-        reward_surfaces,
-    )
-
     search = SearchRewardConfig()
     if args.literal_dy:
         search = SearchRewardConfig.paper_literal()
@@ -41,84 +90,37 @@ def _rewards_surfaces(args: argparse.Namespace) -> int:
     return 0
 
 
-def _insertion_config(args: argparse.Namespace) -> InsertionEnvConfig:
-    changes: dict[str, object] = {}
-    if args.clearance is not None:
-        changes["scene.hole.clearance_mm"] = args.clearance
-    if args.shape is not None:
-        changes["scene.peg.shape"] = args.shape
-    if args.offset is not None:
-        changes["task.offset_mm"] = args.offset
-    if args.chamfer is not None:
-        changes["scene.hole.chamfer_mm"] = args.chamfer
-    changes.update(parse_assignments(args.set or []))
-    return override(InsertionEnvConfig(), changes)
-
-
-def _evaluate_insertion(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
-
+def _evaluate(args: argparse.Namespace) -> int:
+    spec = task(args.task)
+    changes = _env_changes(spec, args, TASK_FLAGS[spec.name])
+    sets = parse_assignments(args.set or [])
+    if args.policy == "bundled":  # what the shipped policy runs with, unless the user says
+        changes = {**{k: v for k, v in spec.bundled_env.items() if k not in sets}, **changes}
+    changes.update(sets)
     cfg = EvalConfig(
+        task=spec.name,
         policy=args.policy,
         algo=args.algo,
         groups=args.groups,
         trials=args.trials,
         seed=args.seed,
-        env=_insertion_config(args),
+        env=override(spec.config_class(), changes),
     )
     cfg.validate()
-    out = Path(args.out)
-    summary = evaluate(cfg, out=out, json_path=args.json)
-    label = f"{Path(args.policy).stem} {cfg.env.scene.hole.clearance_mm:g} mm"
-    print(format_table([(label, summary)]))
-    print(f"figures and summary.json in {out}")
-    return 0
-
-
-def _evaluate_search(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.evaluate import format_table
-    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
-
-    changes: dict[str, object] = {}
-    for key, name in (
-        ("task.observation", "observation"),
-        ("task.masks", "masks"),
-        ("task.offset_x_mm", "offset_x"),
-        ("task.offset_y_mm", "offset_y"),
-        ("task.max_steps", "max_steps"),
-    ):
-        value = getattr(args, name)
-        if value is not None:
-            changes[key] = value
-    if args.policy == "bundled" and args.masks is None:
-        changes["task.masks"] = "unet"  # the shipped policy sees the U-Net's masks
-    changes.update(parse_assignments(args.set or []))
-    cfg = SearchEvalConfig(
-        policy=args.policy,
-        groups=args.groups,
-        trials=args.trials,
-        seed=args.seed,
-        env=override(SearchEnvConfig(), changes),
-    )
-    cfg.validate()
-    summary = evaluate_search(cfg, out=Path(args.out), json_path=args.json)
-    print(
-        format_table([(f"search {Path(args.policy).stem} ({cfg.env.task.observation})", summary)])
-    )
-    det = summary["detector"]
-    print(
-        f"range violations {summary['range_violations']}; detector: {det['fired']} fired, "
-        f"precision {det['precision']}, recall {det['recall']} over {det['episodes']} episodes"
-    )
+    summary = evaluate(cfg, out=Path(args.out), json_path=args.json)
+    print(format_table([(f"{spec.label_prefix}{Path(args.policy).stem}", summary)]))
+    if "detector" in summary:
+        det = summary["detector"]
+        print(
+            f"range violations {summary['range_violations']}; detector: {det['fired']} fired, "
+            f"precision {det['precision']}, recall {det['recall']} over {det['episodes']} episodes"
+        )
     print(f"figures and summary.json in {args.out}")
     return 0
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
-    from peg_in_hole.experiments.paper import TABLE_4, paper_row
-
-    cfg = EvalConfig(policy="bundled", seed=args.seed)
+    cfg = EvalConfig(task="insertion", policy="bundled", seed=args.seed)
     summary = evaluate(cfg, out=Path(args.out))
     print(
         f"PegInHole-Insertion-v0, bundled PPO policy, 1 mm clearance, ±1 mm offset, "
@@ -131,8 +133,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from peg_in_hole.agents.training import load_train_config, train
-
+    spec = task(args.task)
     if args.resume:
         run = Path(args.resume)
         if not (run / "config.json").is_file():
@@ -147,17 +148,12 @@ def _train(args: argparse.Namespace) -> int:
             value = getattr(args, key)
             if value is not None:
                 changes[key] = value
-        for key, name in (("env.task.observation", "observation"), ("env.task.masks", "masks")):
-            value = getattr(args, name, None)
-            if value is not None:
-                changes[key] = value
+        flags = [f for f in TASK_FLAGS[spec.name] if f[0] in TRAIN_FLAGS[spec.name]]
+        env = _env_changes(spec, args, flags)
+        changes.update({f"env.{k}": v for k, v in env.items()})
         changes.update(parse_assignments(args.set or []))
-        cfg = load_train_config(args.config, changes, task=args.task)
-        name = (
-            f"{cfg.algo}_seed{cfg.seed}"
-            if args.task == "insertion"
-            else f"search_{cfg.algo}_seed{cfg.seed}"
-        )
+        cfg = load_train_config(args.config, changes, task_name=spec.name)
+        name = f"{spec.run_prefix}{cfg.algo}_seed{cfg.seed}"
         out = Path(args.out) if args.out else Path("runs") / "train" / name
     command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
     result = train(cfg, out, resume=bool(args.resume), command=command)
@@ -176,37 +172,14 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _bundle(args: argparse.Namespace) -> int:
-    import json
-
-    from peg_in_hole.agents.bundle import bundle_policy
-    from peg_in_hole.experiments.evaluate import EvalConfig, evaluate, format_table
-    from peg_in_hole.experiments.policies import BUNDLED
-
-    run = Path(args.run)
-    config_file = run / "config.json"
-    if not config_file.is_file():
-        raise ValueError(f"{config_file} is missing: is {run} a training run folder?")
-    task = json.loads(config_file.read_text()).get("task", "insertion")
     command = "peg-in-hole " + " ".join(sys.argv[1:])
-    if task == "search":
-        from peg_in_hole.experiments.search_eval import BUNDLED_SEARCH, bundle_search
-
-        manifest, rows = bundle_search(run, BUNDLED_SEARCH.parent, args.seed, command)
-        print(format_table(rows))
-        print(f"bundled into {BUNDLED_SEARCH.parent} ({manifest})")
-        return 0
-    cfg = EvalConfig(policy=str(run / "best" / "model.zip"), seed=args.seed)
-    summary = evaluate(cfg, out=run / "bundle_eval")
-    print(format_table([(f"{run.name} best", summary)]))
-    manifest = bundle_policy(run, BUNDLED.parent, summary, command)
-    print(f"bundled into {BUNDLED.parent} ({manifest})")
+    manifest, rows = bundle_run(Path(args.run), args.seed, command)
+    print(format_table(rows))
+    print(f"bundled into {manifest.parent} ({manifest})")
     return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from peg_in_hole.experiments.runner import reproduce
-    from peg_in_hole.experiments.specs import SPECS
-
     spec = SPECS[args.result](args.quick)
     out = (
         Path(args.out)
@@ -225,18 +198,16 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _vision_dataset(args: argparse.Namespace) -> int:
-    from peg_in_hole.vision.dataset import make_dataset
-
-    folder = make_dataset(
-        args.n, args.out, seed=args.seed, env_overrides=parse_assignments(args.set or [])
-    )
+    overrides = parse_assignments(args.set or [])
+    changes: dict[str, object] = {"task.observation": "force-position", **overrides}
+    env = SearchEnv(override(SearchEnvConfig(), changes))
+    folder = make_dataset(env, args.n, args.out, seed=args.seed, env_overrides=overrides)
+    env.close()
     print(f"{args.n} samples (2 views each, RGB + labels) in {folder}/data.npz, manifest.json")
     return 0
 
 
 def _vision_train(args: argparse.Namespace) -> int:
-    from peg_in_hole.vision.training import VisionTrainConfig, format_scores, train_unet
-
     cfg = override(VisionTrainConfig(), parse_assignments(args.set or []))
     if args.epochs is not None:
         cfg = replace(cfg, epochs=args.epochs)
@@ -251,9 +222,6 @@ def _vision_train(args: argparse.Namespace) -> int:
 
 
 def _vision_evaluate(args: argparse.Namespace) -> int:
-    from peg_in_hole.io import write_json
-    from peg_in_hole.vision.training import evaluate_unet, format_scores
-
     result = evaluate_unet(args.weights, args.data)
     print(
         f"{result['samples']} samples ({result['frames']} frames) of {args.data}, % (mean of peg and hole):"
@@ -289,70 +257,48 @@ def _build_parser() -> argparse.ArgumentParser:
 
     evaluate = sub.add_parser("evaluate", help="the 5x50 evaluation protocol")
     esub = evaluate.add_subparsers(dest="task", required=True)
-    ins = esub.add_parser("insertion", help="PegInHole-Insertion-v0")
-    ins.add_argument(
-        "--policy",
-        default="bundled",
-        help="bundled (the shipped PPO), zero, scripted, impedance or a model .zip",
-    )
-    ins.add_argument("--algo", default="ppo", choices=ALGORITHMS, help="algorithm of a model")
-    ins.add_argument("--groups", type=int, default=5)
-    ins.add_argument("--trials", type=int, default=50)
-    ins.add_argument("--seed", type=int, default=2024)
-    ins.add_argument("--clearance", type=float, help="diametral clearance, mm")
-    ins.add_argument("--shape", choices=SHAPES, help="peg shape")
-    ins.add_argument("--offset", type=float, help="start offset range, mm")
-    ins.add_argument("--chamfer", type=float, help="45° chamfer at the mouth, mm")
-    ins.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
-    ins.add_argument("--json", help="also write the summary JSON here")
-    ins.add_argument("--out", default="runs/evaluate", help="folder for figures and summary")
-    ins.set_defaults(func=_evaluate_insertion)
-    se = esub.add_parser("search", help="PegInHole-Search-v0")
-    se.add_argument("--policy", default="bundled", help="bundled, spiral, zero or a model .zip")
-    se.add_argument("--groups", type=int, default=5)
-    se.add_argument("--trials", type=int, default=50)
-    se.add_argument("--seed", type=int, default=2024)
-    se.add_argument("--observation", choices=OBS_MODES, help="observation mode of the env")
-    se.add_argument(
-        "--masks",
-        choices=MASK_SOURCES,
-        help="where the masks come from (default: unet for the bundled policy, else ground-truth)",
-    )
-    se.add_argument("--offset-x", type=float, dest="offset_x", help="start offset range on x, mm")
-    se.add_argument("--offset-y", type=float, dest="offset_y", help="start offset range on y, mm")
-    se.add_argument("--max-steps", type=int, dest="max_steps", help="step limit")
-    se.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
-    se.add_argument("--json", help="also write the summary JSON here")
-    se.add_argument("--out", default="runs/evaluate_search", help="folder for figures and summary")
-    se.set_defaults(func=_evaluate_search)
-
-    train = sub.add_parser("train", help="train a policy with Stable-Baselines3")
-    tsub = train.add_subparsers(dest="task", required=True)
-    tr = tsub.add_parser("insertion", help="PegInHole-Insertion-v0")
-    tr.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
-    tr.add_argument("--seed", type=int, help="default 0")
-    tr.add_argument("--timesteps", type=int, help="environment steps, all envs together")
-    tr.add_argument("--n-envs", type=int, dest="n_envs", help="parallel subprocess envs")
-    tr.add_argument("--config", help="JSON file of config keys")
-    tr.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
-    tr.add_argument("--out", help="run folder (default runs/train/ALGO_seedN)")
-    tr.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
-    tr.set_defaults(func=_train)
-    ts = tsub.add_parser("search", help="PegInHole-Search-v0")
-    ts.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
-    ts.add_argument("--seed", type=int, help="default 0")
-    ts.add_argument("--timesteps", type=int, help="environment steps, all envs together")
-    ts.add_argument("--n-envs", type=int, dest="n_envs", help="parallel subprocess envs")
-    ts.add_argument("--observation", choices=OBS_MODES, help="default tri-modal")
-    ts.add_argument("--masks", choices=MASK_SOURCES, help="default ground-truth")
-    ts.add_argument("--config", help="JSON file of config keys")
-    ts.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
-    ts.add_argument("--out", help="run folder (default runs/train/search_ALGO_seedN)")
-    ts.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
-    ts.set_defaults(func=_train)
+    train_p = sub.add_parser("train", help="train a policy with Stable-Baselines3")
+    tsub = train_p.add_subparsers(dest="task", required=True)
+    for spec in TASKS.values():
+        ev = esub.add_parser(spec.name, help=spec.env_id)
+        ev.add_argument(
+            "--policy",
+            default="bundled",
+            help=f"{', '.join(spec.policies)} (bundled: the shipped PPO) or a model .zip",
+        )
+        ev.add_argument("--algo", default="ppo", choices=ALGORITHMS, help="algorithm of a model")
+        ev.add_argument("--groups", type=int, default=5)
+        ev.add_argument("--trials", type=int, default=50)
+        ev.add_argument("--seed", type=int, default=2024)
+        tr = tsub.add_parser(spec.name, help=spec.env_id)
+        tr.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
+        tr.add_argument("--seed", type=int, help="default 0")
+        tr.add_argument("--timesteps", type=int, help="environment steps, all envs together")
+        tr.add_argument("--n-envs", type=int, dest="n_envs", help="parallel subprocess envs")
+        for flag, _key, kind, choices, text in TASK_FLAGS[spec.name]:
+            ev.add_argument(flag, type=kind, choices=choices, dest=_dest(flag), help=text)
+            if flag in TRAIN_FLAGS[spec.name]:
+                tr.add_argument(flag, type=kind, choices=choices, dest=_dest(flag), help=text)
+        for p in (ev, tr):
+            p.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+        ev.add_argument("--json", help="also write the summary JSON here")
+        ev.add_argument(
+            "--out",
+            default=f"runs/evaluate{'_' + spec.name if spec.name != 'insertion' else ''}",
+            help="folder for figures and summary",
+        )
+        ev.set_defaults(func=_evaluate)
+        tr.add_argument("--config", help="JSON file of config keys")
+        tr.add_argument(
+            "--out", help=f"run folder (default runs/train/{spec.run_prefix}ALGO_seedN)"
+        )
+        tr.add_argument(
+            "--resume", metavar="DIR", help="continue the run in DIR from its checkpoint"
+        )
+        tr.set_defaults(func=_train)
 
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
-    rep.add_argument("result", choices=("table4", "fig15", "table5", "table11"))
+    rep.add_argument("result", choices=tuple(SPECS))
     rep.add_argument("--quick", action="store_true", help="shrunk budgets (about 15 minutes)")
     rep.add_argument(
         "--out", help="folder for the table and figures (default runs/reproduce/RESULT)"

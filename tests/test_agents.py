@@ -7,12 +7,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stable_baselines3 import PPO
 
 from peg_in_hole.agents import ALGORITHMS, TrainConfig, load_train_config, train
+from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.export import load_numpy_policy
+from peg_in_hole.agents.policies import ModelPolicy, Policy
+from peg_in_hole.agents.training import default_train_config
 from peg_in_hole.config import override
-from peg_in_hole.experiments.policies import BUNDLED, model_policy
-from peg_in_hole.experiments.search_eval import BUNDLED_SEARCH
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.bundling import bundle_run
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, run_trials
+
+BUNDLED = task("insertion").bundled_model
+BUNDLED_SEARCH = task("search").bundled_model
 
 TINY = {
     "n_envs": 1,
@@ -36,8 +44,9 @@ def tiny(algo: str = "ppo", seed: int = 0, **changes: object) -> TrainConfig:
 
 
 def actions(run: Path, folder: str = "final", algo: str = "ppo") -> np.ndarray:
-    act = model_policy(run / folder / "model.zip", algo)
-    return np.array([act(o) for o in OBS])
+    policy = ModelPolicy.load(run / folder / "model.zip", algo)
+    assert isinstance(policy, Policy)
+    return np.array([policy.act(o) for o in OBS])
 
 
 @pytest.mark.parametrize("algo", ALGORITHMS)
@@ -65,14 +74,13 @@ def test_same_seed_gives_the_same_actions(tmp_path: Path) -> None:
 
 
 def test_save_load_gives_identical_actions_and_the_numpy_export_agrees(tmp_path: Path) -> None:
-    from stable_baselines3 import PPO
-
     train(tiny(), tmp_path, progress=False)
     loaded = actions(tmp_path)
     again = actions(tmp_path)
     assert np.array_equal(loaded, again)
     exported = load_numpy_policy(tmp_path / "final" / "model.zip")
-    numpy_actions = np.array([exported(o) for o in OBS])
+    assert isinstance(exported, Policy)
+    numpy_actions = np.array([exported.act(o) for o in OBS])
     assert np.max(np.abs(numpy_actions - loaded)) < 1e-5
     model = PPO.load(tmp_path / "final" / "model.zip", device="cpu")
     assert exported.layers[0][0].shape == (64, 12)
@@ -80,8 +88,6 @@ def test_save_load_gives_identical_actions_and_the_numpy_export_agrees(tmp_path:
 
 
 def test_resume_continues_from_the_last_checkpoint(tmp_path: Path) -> None:
-    from peg_in_hole.experiments.curves import load_monitor
-
     train(tiny(), tmp_path, progress=False)
     first = json.loads((tmp_path / "last" / "state.json").read_text())["num_timesteps"]
     assert first >= 256
@@ -108,8 +114,6 @@ def test_unknown_keys_are_refused_with_the_valid_ones() -> None:
 
 @pytest.mark.skipif(not BUNDLED.is_file(), reason="the bundled policy is not in this checkout")
 def test_bundled_policy_passes_a_short_evaluation() -> None:
-    from peg_in_hole.experiments.evaluate import EvalConfig, run_trials
-
     trials = run_trials(EvalConfig(policy="bundled", groups=1, trials=20, seed=77), progress=False)
     assert all(t.success for t in trials)
     assert all(t.max_force_n < 150 for t in trials)
@@ -119,27 +123,26 @@ def test_bundled_policy_passes_a_short_evaluation() -> None:
 def test_tiny_search_training_and_its_model_runs_the_search_protocol(
     observation: str, tmp_path: Path
 ) -> None:
-    from peg_in_hole.agents.training import load_train_config, search_train_config
-    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
-
-    cfg = override(search_train_config(), {**TINY, "env.task.observation": observation})
+    cfg = override(default_train_config("search"), {**TINY, "env.task.observation": observation})
     result = train(cfg, tmp_path, progress=False)
     assert result["num_timesteps"] >= 256
     config = json.loads((tmp_path / "config.json").read_text())
     assert config["task"] == "search"
     assert load_train_config(tmp_path / "config.json", {}) == cfg  # the run folder rebuilds it
-    summary = evaluate_search(
-        SearchEvalConfig(
-            policy=str(tmp_path / "best" / "model.zip"), groups=1, trials=2, env=cfg.env
+    summary = evaluate(
+        EvalConfig(
+            task="search",
+            policy=str(tmp_path / "best" / "model.zip"),
+            groups=1,
+            trials=2,
+            env=cfg.env,
         ),
         progress=False,
     )
     assert summary["n_trials"] == 2
     if observation == "force":  # bundling: the selected model and its evaluation, with provenance
-        from peg_in_hole.experiments.search_eval import bundle_search
-
-        manifest, rows = bundle_search(
-            tmp_path, tmp_path / "ship", seed=5, command="t", groups=1, trials=2
+        manifest, rows = bundle_run(
+            tmp_path, seed=5, command="t", groups=1, trials=2, dest=tmp_path / "ship"
         )
         shipped = json.loads(manifest.read_text())
         assert (tmp_path / "ship" / "model.zip").is_file()
@@ -152,12 +155,10 @@ def test_tiny_search_training_and_its_model_runs_the_search_protocol(
     not BUNDLED_SEARCH.is_file(), reason="the bundled search policy is not in this checkout"
 )
 def test_bundled_search_policy_finds_the_hole_with_the_unet_masks() -> None:
-    from peg_in_hole.envs.search import SearchEnvConfig
-    from peg_in_hole.experiments.search_eval import SearchEvalConfig, run_search_trials
-
-    env = override(SearchEnvConfig(), {"task.masks": "unet"})
-    trials = run_search_trials(
-        SearchEvalConfig(policy="bundled", groups=1, trials=20, seed=77, env=env), progress=False
+    env = override(task("search").config_class(), {"task.masks": "unet"})
+    trials = run_trials(
+        EvalConfig(task="search", policy="bundled", groups=1, trials=20, seed=77, env=env),
+        progress=False,
     )
-    assert all(t.trial.success for t in trials)
-    assert not any(t.out_of_range for t in trials)
+    assert all(t.success for t in trials)
+    assert not any(t.fields["out_of_range"] for t in trials)

@@ -2,16 +2,23 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
-from peg_in_hole.config import override
+from peg_in_hole.agents.training import default_train_config
+from peg_in_hole.config import as_dict, legacy_layout, override
+from peg_in_hole.experiments.comparison import trials_by_row, write_comparison
+from peg_in_hole.experiments.protocol import EvalConfig, run_trials
 from peg_in_hole.experiments.runner import Cell, Spec, reproduce, run_cell
 from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.experiments.trials import load_trials, save_trials
 
 TINY = {
     "n_envs": 1,
@@ -163,10 +170,6 @@ def test_two_reproduce_runs_share_cells_and_the_second_waits_for_the_first(
 
 
 def test_saved_trials_read_back_equal(tmp_path: Path) -> None:
-    import numpy as np
-
-    from peg_in_hole.experiments.evaluate import EvalConfig, load_trials, run_trials, save_trials
-
     trials = run_trials(EvalConfig(policy="scripted", groups=2, trials=2, seed=5), progress=False)
     back = load_trials(save_trials(trials, tmp_path / "trials.npz"))
     assert len(back) == len(trials) == 4
@@ -197,8 +200,6 @@ def test_a_cell_killed_before_its_first_checkpoint_starts_over(tmp_path: Path) -
 
 
 def test_comparison_figures_come_from_the_cells_records(tmp_path: Path) -> None:
-    from peg_in_hole.experiments.comparison import trials_by_row, write_comparison
-
     spec = Spec(
         "demo",
         "two rows",
@@ -217,10 +218,8 @@ def test_comparison_figures_come_from_the_cells_records(tmp_path: Path) -> None:
 
 
 def test_a_search_cell_trains_and_runs_the_search_protocol(tmp_path: Path) -> None:
-    from peg_in_hole.agents.training import search_train_config
-
     changes = {**TINY, "env.task.observation": "force-position", "env.task.max_steps": 5}
-    cell = Cell("search", override(search_train_config(), changes), groups=1, trials=2)
+    cell = Cell("search", override(default_train_config("search"), changes), groups=1, trials=2)
     result = run_cell(cell, tmp_path, progress=False)
     summary = result["summary"]
     assert summary["task"] == "search" and summary["n_trials"] == 2
@@ -256,15 +255,30 @@ def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) 
 
 
 def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
-    import hashlib
-    import json
-
-    from peg_in_hole.config import as_dict
-
     cell = Cell("PPO", TrainConfig())
-    data = {k: v for k, v in as_dict(cell).items() if k != "label"}
+    data = {k: v for k, v in as_dict(cell).items() if k != "label" and k != "task"}
+    data["train"]["env"] = legacy_layout(data["train"]["env"], ("tool", "safety"))
     del data["train"]["ppo"]["log_std_init"]  # the config as it was before the option existed
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
     assert changed.key != old
+
+
+RESULTS = Path(__file__).resolve().parent.parent / "results"
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
+    # The cells the committed tables were computed from are found again under today's config
+    # layout (the redesign moved keys: config.MOVED_ENV_KEYS), so their cached results hold.
+    committed = json.loads((RESULTS / name / f"{name}.json").read_text())["cells"]
+    now = [{"label": c.label, "key": c.key} for c in SPECS[name](False).cells]
+    assert now == committed
+
+
+def test_a_moved_key_with_a_new_value_makes_a_new_cell() -> None:
+    cell = Cell("PPO", TrainConfig())
+    floated = Cell("PPO", override(TrainConfig(), {"env.scene.tool.stiffness_n_per_m": 5000.0}))
+    guarded = Cell("PPO", override(TrainConfig(), {"env.control.safety.guard_lateral_n": 30.0}))
+    assert len({cell.key, floated.key, guarded.key}) == 3

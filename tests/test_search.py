@@ -11,7 +11,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
-from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +102,8 @@ def test_spiral_turns_are_one_pitch_apart_and_steps_one_arc_apart() -> None:
 
 
 def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
-    cfg = SearchEvalConfig(
+    cfg = EvalConfig(
+        task="search",
         policy="spiral",
         groups=1,
         trials=2,
@@ -117,7 +118,7 @@ def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
             },
         ),
     )
-    summary = evaluate_search(cfg, progress=False)
+    summary = evaluate(cfg, progress=False)
     assert summary["task"] == "search" and summary["n_trials"] == 2
     assert 0.0 <= summary["success_rate"] <= 1.0
     assert summary["detector"]["episodes"] == 2
@@ -134,21 +135,22 @@ def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
 
 
 def test_motion_stops_on_the_force_signal_and_safety_ignores_one_spike() -> None:
-    env = SearchEnv(**{"task.observation": "force", "safety.guard_lateral_n": 0.0})
+    env = SearchEnv(**{"task.observation": "force", "control.safety.guard_lateral_n": 0.0})
     env.reset(seed=0)
-    watch = env._halt
+    monitor = env.monitor
+    watch = monitor.watch
     held = (0.0, 0.0, 25.0, 0.0, 0.0, 0.0)
     low = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
     spike = (100.0, 0.0, 25.0, 0.0, 4.0, 0.0)  # one 5 ms stick-slip reading
-    env._reset_monitor()
+    monitor.reset()
     assert not any(watch(w) for w in (held, low, low, held, spike, held, held))
-    assert not env._tripped
+    assert not monitor.tripped
     assert [watch(w) for w in (low, low, low)] == [False, False, True]  # the face gave way
-    env._reset_monitor()
+    monitor.reset()
     assert [watch(w) for w in (held, spike, spike, spike)] == [False, False, False, True]
-    assert env._tripped  # a sustained excess is a collision
-    env._reset_monitor()
-    assert not env._tripped
+    assert monitor.tripped  # a sustained excess is a collision
+    monitor.reset()
+    assert not monitor.tripped
     env.close()
 
 
@@ -170,13 +172,14 @@ def test_straight_moves_to_the_hole_succeed_without_tripping(env: SearchEnv) -> 
 def test_the_guard_stops_the_motion_on_a_lateral_force_without_ending_the_episode() -> None:
     env = SearchEnv(**{"task.observation": "force"})  # guard at 30 N across the tool axis
     env.reset(seed=0)
-    watch = env._halt
-    env._reset_monitor()
+    monitor = env.monitor
+    watch = monitor.watch
+    monitor.reset()
     assert not watch((20.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # sliding friction and the arm's push
     assert watch((0.0, 35.0, 25.0, 0.0, 0.0, 0.0))  # the rim caught: stop moving
     assert watch((0.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # and stay stopped for the rest of the step
-    assert not env._tripped
-    env._reset_monitor()
+    assert not monitor.tripped
+    monitor.reset()
     assert not watch((0.0, 0.0, 25.0, 0.0, 0.0, 0.0))  # the next step moves again
     env.close()
 
@@ -184,7 +187,7 @@ def test_the_guard_stops_the_motion_on_a_lateral_force_without_ending_the_episod
 def test_yielding_at_the_halt_moves_the_target_in_the_plane_only() -> None:
     nominal = {}
     for yielding in (False, True):
-        env = SearchEnv(**{"task.observation": "force", "safety.yield_at_halt": yielding})
+        env = SearchEnv(**{"task.observation": "force", "control.safety.yield_at_halt": yielding})
         env.reset(seed=0, options={"offset_mm": (4.0, 1.0)})
         _, _, terminated, _, info = env.step(np.array([-0.4, -0.1], dtype=np.float32))
         assert terminated and info["is_success"]

@@ -7,6 +7,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from stable_baselines3 import DDPG, PPO, SAC, TD3
+from stable_baselines3.common.noise import NormalActionNoise
+
+from peg_in_hole.agents.extractors import policy_for
 
 ALGORITHMS = ("ppo", "sac", "td3", "ddpg")
 """Valid values of ``TrainConfig.algo``."""
@@ -74,9 +78,6 @@ def make_model(
     tensorboard_log: str | None = None,
 ) -> Any:
     """A fresh SB3 model of ``algo`` on the vectorized ``env``."""
-    from stable_baselines3 import DDPG, PPO, SAC, TD3
-    from stable_baselines3.common.noise import NormalActionNoise
-
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
     common: dict[str, Any] = {
@@ -85,8 +86,6 @@ def make_model(
         "device": "cpu",
         "verbose": 0,
     }
-    from peg_in_hole.agents.extractors import policy_for
-
     policy, extra = policy_for(env.observation_space)
     if algo == "ppo":
         return PPO(
@@ -130,8 +129,6 @@ def make_model(
 
 def model_class(algo: str) -> Any:
     """The SB3 class of ``algo``."""
-    from stable_baselines3 import DDPG, PPO, SAC, TD3
-
     classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3, "ddpg": DDPG}
     if algo not in classes:
         raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")

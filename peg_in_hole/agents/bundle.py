@@ -7,7 +7,8 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.io import write_json
+from peg_in_hole.agents.algorithms import model_class
+from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.provenance import provenance
 
 
@@ -59,9 +60,6 @@ def _ship_model(source: Path, target: Path, algo: str) -> None:
     """Save the model with a fresh optimizer: Adam's moment estimates are twice the size of
     the weights (17 of the search policy's 26 MB) and not needed to act. Fine-tuning a shipped
     model starts its moments over."""
-    from peg_in_hole.agents.algorithms import model_class
-    from peg_in_hole.io import atomic_path
-
     model = model_class(algo).load(source, device="cpu")
     policy = model.policy
     if algo == "ppo":

@@ -11,7 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from numpy.typing import NDArray
+from stable_baselines3 import PPO
+
+from peg_in_hole.agents.checkpoints import load_normalizer
+from peg_in_hole.agents.policies import BasePolicy
 
 Array = NDArray[np.float64]
 
@@ -22,12 +27,10 @@ _ACTIVATIONS = {
 }
 
 
-class NumpyPolicy:
+class NumpyPolicy(BasePolicy):
     """Observation normalization + actor MLP + action clipping of an SB3 PPO model."""
 
     def __init__(self, model: Any, normalizer: Any | None = None) -> None:
-        import torch
-
         policy = model.policy
         if not hasattr(policy, "mlp_extractor") or not hasattr(policy, "action_net"):
             raise ValueError("NumpyPolicy exports PPO (actor-critic) policies only")
@@ -57,7 +60,7 @@ class NumpyPolicy:
             self.scale = 1.0 / np.sqrt(normalizer.obs_rms.var + normalizer.epsilon)
             self.clip_obs = float(normalizer.clip_obs)
 
-    def __call__(self, obs: NDArray[Any]) -> NDArray[np.float32]:
+    def act(self, obs: NDArray[Any]) -> NDArray[np.float32]:
         """Deterministic action (6,) for one observation (12,)."""
         x = np.asarray(obs, dtype=np.float64)
         if self.normalized:
@@ -78,9 +81,5 @@ def _linear(module: Any) -> tuple[Array, Array]:
 
 def load_numpy_policy(model_path: str | Path) -> NumpyPolicy:
     """A :class:`NumpyPolicy` from a PPO ``model.zip`` with ``vecnormalize.pkl`` beside it."""
-    from stable_baselines3 import PPO
-
-    from peg_in_hole.agents.training import load_normalizer
-
     model = PPO.load(Path(model_path), device="cpu")
     return NumpyPolicy(model, load_normalizer(model_path))

@@ -18,14 +18,17 @@ checkpoint whole; ``resume`` continues from it to the configured number of steps
 from __future__ import annotations
 
 import json
-import pickle
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
+from tqdm import tqdm
 
 from peg_in_hole.agents.algorithms import (
     ALGORITHMS,
@@ -34,17 +37,27 @@ from peg_in_hole.agents.algorithms import (
     make_model,
     model_class,
 )
-from peg_in_hole.config import as_dict, override
-from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
-from peg_in_hole.envs.search import SearchEnvConfig
-from peg_in_hole.io import atomic_path, write_json
+from peg_in_hole.agents.checkpoints import frozen_copy, load_normalizer, save_policy
+from peg_in_hole.agents.curves import load_monitor, plot_training_curves
+from peg_in_hole.agents.episodes import run_episode, selection_score
+from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.config import as_dict, override, upgrade_keys
+from peg_in_hole.envs.registry import TASKS, task, task_of
+from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
-from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
+
+DEFAULT_TASK = "insertion"
+"""The task a bare ``TrainConfig()`` trains."""
 
 
-def _training_env_default() -> InsertionEnvConfig:
-    # The success completion term keeps Eq. 11 from paying more for hovering than for success.
-    return InsertionEnvConfig(reward=InsertionRewardConfig(success_completion=True))
+def _env_keys(name: str) -> Any:
+    spec = task(name)
+    keys = {k[4:]: v for k, v in spec.train_overrides.items() if k.startswith("env.")}
+    return override(spec.config_class(), keys)
+
+
+def _default_env() -> Any:
+    return _env_keys(DEFAULT_TASK)
 
 
 @dataclass(frozen=True)
@@ -59,8 +72,8 @@ class TrainConfig:
     """Environment steps to train for (all environments together)."""
     n_envs: int = 2
     """Parallel environments, one subprocess each (1: in this process)."""
-    env: InsertionEnvConfig | SearchEnvConfig = field(default_factory=_training_env_default)
-    """The training environment (its config's type picks the task)."""
+    env: Any = field(default_factory=_default_env)
+    """The training environment's config, of a task of the registry (it picks the task)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
@@ -101,21 +114,8 @@ class TrainConfig:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
 
 
-def env_class(cfg: Any) -> Any:
-    """The env a config builds: InsertionEnv for InsertionEnvConfig, SearchEnv for SearchEnvConfig."""
-    from peg_in_hole.envs.search import SearchEnv
-
-    if isinstance(cfg, SearchEnvConfig):
-        return SearchEnv
-    if isinstance(cfg, InsertionEnvConfig):
-        return InsertionEnv
-    raise ValueError(
-        f"env must be an InsertionEnvConfig or a SearchEnvConfig, got {type(cfg).__name__}"
-    )
-
-
 def _make_env(cfg: Any) -> Any:
-    cls = env_class(cfg)
+    cls = task_of(cfg).env_class
 
     def build() -> Any:
         return cls(cfg)
@@ -125,13 +125,6 @@ def _make_env(cfg: Any) -> Any:
 
 def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     """The training environments: subprocesses, episode monitor, normalization."""
-    from stable_baselines3.common.vec_env import (
-        DummyVecEnv,
-        SubprocVecEnv,
-        VecMonitor,
-        VecNormalize,
-    )
-
     fns = [_make_env(cfg.env) for _ in range(cfg.n_envs)]
     venv: Any = (
         SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
@@ -144,8 +137,6 @@ def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
         earlier = len(list(monitor_dir.glob("*.monitor.csv")))
         filename = str(monitor_dir / ("train" if earlier == 0 else f"train_r{earlier:03d}"))
     venv = VecMonitor(venv, filename=filename, info_keywords=("is_success", "max_force_n"))
-    from gymnasium import spaces
-
     # Dict observations (the search's masks + features): normalize the features, not the masks.
     keys = ["features"] if isinstance(venv.observation_space, spaces.Dict) else None
     return VecNormalize(
@@ -161,57 +152,12 @@ def _gamma(cfg: TrainConfig) -> float:
     return cfg.ppo.gamma if cfg.algo == "ppo" else cfg.off_policy.gamma
 
 
-def save_policy(
-    model: Any, normalizer: Any, folder: Path, extra: dict[str, Any] | None = None
-) -> None:
-    """Write ``model.zip`` and ``vecnormalize.pkl`` (and ``state.json``) atomically."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_path(folder / "model.zip") as tmp:
-        model.save(tmp)
-    with atomic_path(folder / "vecnormalize.pkl") as tmp, open(tmp, "wb") as handle:
-        pickle.dump(normalizer, handle)
-    if extra is not None:
-        write_json(folder / "state.json", extra)
-
-
-def load_normalizer(model_path: str | Path) -> Any | None:
-    """The frozen observation normalizer saved beside ``model_path`` by :func:`save_policy`.
-
-    None when the model has none (trained without normalization).
-    """
-    stats = Path(model_path).with_name("vecnormalize.pkl")
-    if not stats.is_file():
-        return None
-    with open(stats, "rb") as handle:
-        normalizer = pickle.load(handle)
-    normalizer.training = False
-    return normalizer
-
-
 def selection_episodes(model: Any, normalizer: Any, env: Any, seeds: list[int]) -> dict[str, float]:
-    """Deterministic episodes from fixed seeds: success rate, mean steps, p95 peak force."""
-    successes, steps, forces, returns = [], [], [], []
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        done, total, peak = False, 0.0, 0.0
-        info: dict[str, Any] = {}
-        while not done:
-            x = normalizer.normalize_obs(obs) if normalizer is not None else obs
-            action, _ = model.predict(x, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total += reward
-            peak = max(peak, info["max_force_n"])
-            done = terminated or truncated
-        successes.append(info["is_success"])
-        steps.append(info["steps"])
-        forces.append(peak)
-        returns.append(total)
-    return {
-        "success_rate": float(np.mean(successes)),
-        "mean_steps": float(np.mean(steps)),
-        "p95_peak_force_n": float(np.percentile(forces, 95)),
-        "mean_return": float(np.mean(returns)),
-    }
+    """Deterministic episodes from fixed seeds through the evaluation's episode loop: success
+    rate, mean steps, p95 peak force, mean return."""
+    policy = ModelPolicy(model, normalizer)
+    trials = [run_episode(env, policy, seed, record_ticks=False) for seed in seeds]
+    return selection_score(trials)
 
 
 def _score(result: dict[str, float]) -> tuple[float, float, float]:
@@ -220,9 +166,7 @@ def _score(result: dict[str, float]) -> tuple[float, float, float]:
 
 
 def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[Any]:
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    eval_env = env_class(cfg.env)(cfg.env)
+    eval_env = task_of(cfg.env).env_class(cfg.env)
     seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None
@@ -237,8 +181,6 @@ def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[A
             self.next_eval = self.next_ckpt = 0
 
         def _on_training_start(self) -> None:
-            from tqdm import tqdm
-
             self.next_eval = (self.num_timesteps // cfg.eval_every + 1) * cfg.eval_every
             self.next_ckpt = (self.num_timesteps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
             self.bar = tqdm(
@@ -261,11 +203,11 @@ def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[A
             if n >= self.next_ckpt:
                 self.next_ckpt += cfg.checkpoint_every
                 save_policy(self.model, venv, out / "last", {"num_timesteps": n})
-                write_curves(out)
+                write_curves(out, cfg.env.control.step_s)
             return True
 
         def _evaluate(self, n: int) -> None:
-            frozen = _frozen_copy(venv)
+            frozen = frozen_copy(venv)
             result = selection_episodes(self.model, frozen, eval_env, seeds)
             for key, value in result.items():
                 self.logger.record(f"selection/{key}", value)
@@ -283,26 +225,13 @@ def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[A
     return [Periodic()]
 
 
-def _frozen_copy(venv: Any) -> Any:
-    """A copy of the normalizer's statistics for use outside training (no updates).
-
-    VecNormalize pickles without its wrapped environments, so a round trip is a detached copy.
-    """
-    frozen = pickle.loads(pickle.dumps(venv))
-    frozen.class_attributes, frozen.returns = {}, np.zeros(1)  # what pickling it again expects
-    frozen.training = False
-    frozen.norm_reward = False
-    return frozen
-
-
-def write_curves(out: Path) -> Path | None:
-    """The run's Fig. 12 from its monitor files, if any episode has ended."""
-    from peg_in_hole.experiments.curves import load_monitor, plot_training_curves
-
+def write_curves(out: Path, step_s: float) -> Path | None:
+    """The run's Fig. 12 from its monitor files, if any episode has ended (``step_s``: the
+    policy step, s)."""
     episodes = load_monitor(out / "monitor")
     if not episodes:
         return None
-    return plot_training_curves(episodes, out / "curves.png", tick_s=0.125)
+    return plot_training_curves(episodes, out / "curves.png", step_s)
 
 
 def train(
@@ -325,14 +254,12 @@ def train(
         write_json(
             out / "config.json",
             {
-                "task": task_of(cfg),
+                "task": task_of(cfg.env).name,
                 "config": as_dict(cfg),
                 "command": command or " ".join(sys.argv),
                 **provenance(),
             },
         )
-    import torch
-
     if cfg.torch_threads > 0:
         torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg, out / "monitor")
@@ -359,7 +286,7 @@ def train(
     save_policy(model, venv, out / "final")
     save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps)})
     venv.close()
-    write_curves(out)
+    write_curves(out, cfg.env.control.step_s)
     previous = (
         json.loads((out / "result.json").read_text()) if (out / "result.json").is_file() else {}
     )
@@ -387,46 +314,30 @@ def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-TASKS = ("insertion", "search")
-"""The tasks ``train`` knows."""
-
-
-def search_train_config() -> TrainConfig:
-    """The search stage's training defaults: the search env with the success completion term
-    (Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in), PPO with
-    shorter rollouts (search episodes last a few steps), model selection on 40 episodes every
-    5,000 steps."""
-    return TrainConfig(
-        env=SearchEnvConfig(reward=SearchRewardConfig(success_completion=True)),
-        timesteps=100_000,
-        ppo=PPOConfig(n_steps=512, batch_size=64, n_epochs=10, net_arch=(64, 64)),
-        eval_every=5_000,
-        checkpoint_every=5_000,
-    )
-
-
-def task_of(cfg: TrainConfig) -> str:
-    """``search`` or ``insertion``, from the env config's type."""
-    return "search" if isinstance(cfg.env, SearchEnvConfig) else "insertion"
+def default_train_config(name: str) -> TrainConfig:
+    """A task's training defaults: its env config with the registry's training overrides."""
+    spec = task(name)
+    return override(TrainConfig(env=spec.config_class()), spec.train_overrides)
 
 
 def load_train_config(
-    path: str | Path | None, changes: dict[str, Any], task: str = "insertion"
+    path: str | Path | None, changes: dict[str, Any], task_name: str = DEFAULT_TASK
 ) -> TrainConfig:
     """A TrainConfig from an optional JSON file, then ``changes`` (dotted keys) on top.
 
     The file holds dotted keys or nested objects, or is a run's ``config.json`` (whose
-    ``task`` entry then decides the task).
+    ``task`` entry then decides the task). Keys of an older layout are read into today's
+    (:func:`peg_in_hole.config.upgrade_keys`).
     """
     data: dict[str, Any] = {}
     if path is not None:
         data = json.loads(Path(path).read_text())
-        task = str(data.get("task", task))
+        task_name = str(data.get("task", task_name))
         if "config" in data and isinstance(data["config"], dict):
             data = data["config"]
-    if task not in TASKS:
-        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
-    cfg = search_train_config() if task == "search" else TrainConfig()
+    if task_name not in TASKS:
+        raise ValueError(f"task must be one of {tuple(TASKS)}, got {task_name!r}")
+    cfg = default_train_config(task_name)
     if data:
-        cfg = override(cfg, _flatten(data))
+        cfg = override(cfg, upgrade_keys(_flatten(data), prefix="env."))
     return override(cfg, changes)

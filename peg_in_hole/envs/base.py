@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -10,7 +9,7 @@ import mujoco
 import numpy as np
 
 from peg_in_hole.control import ComplianceController, ControlConfig
-from peg_in_hole.sim import SceneConfig, build_mjcf, build_model, names
+from peg_in_hole.sim import SceneConfig, build_model, names
 
 HOME_SEED = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 """Joint angles the homing IK starts from: elbow up, wrist down, facing the hole."""
@@ -26,7 +25,6 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         scene: SceneConfig,
         control: ControlConfig,
         render_mode: str | None = None,
-        mjcf_edit: Callable[[str], str] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -35,10 +33,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.scene = scene
         self.render_mode = render_mode
-        if mjcf_edit is None:
-            self.model = build_model(scene)
-        else:  # a task's change to the scene (e.g. the search's tool float)
-            self.model = mujoco.MjModel.from_xml_string(mjcf_edit(build_mjcf(scene)))
+        self.model = build_model(scene)
         self.data = mujoco.MjData(self.model)
         self.controller = ComplianceController(self.model, self.data, control)
         self._mouth_site = self.model.site(names.HOLE_MOUTH_SITE).id

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, StepLog
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
@@ -29,7 +30,7 @@ class InsertionTaskConfig:
     success_depth_mm: float = 10.0
     """Depth of the tip below the mouth that counts as success, mm."""
     max_steps: int = 30
-    """Step limit k_in^m; the registered id truncates there."""
+    """Step limit k_in^m; the env truncates there."""
     max_translation_mm: float = 0.8
     """Largest translation of one action on each axis, mm (paper: Δz ≤ 0.8 mm)."""
     max_rotation_deg: float = 0.5
@@ -111,7 +112,7 @@ class InsertionEnv(MujocoTaskEnv):
 
     **Episode end.** Terminated on success (depth ≥ ``success_depth_mm``), on the force/torque
     limit (|F| > 150 N or |M| > 3 N·m, ``info["force_limit"]``) or on a diverging simulation
-    (``info["sim_unstable"]``). Truncated at ``max_steps`` (30) by the registered time limit.
+    (``info["sim_unstable"]``). Truncated at ``max_steps`` (30) by the env itself.
 
     **Arguments.** ``config``: an :class:`InsertionEnvConfig`; ``render_mode``: None or
     "rgb_array"; any further keyword is a dotted config key (``scene.hole.clearance_mm=0.5``).
@@ -126,8 +127,6 @@ class InsertionEnv(MujocoTaskEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        from peg_in_hole.config import override
-
         config = InsertionEnvConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})

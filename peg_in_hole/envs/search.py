@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -12,11 +10,15 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, ForceControlConfig, StepLog
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
+from peg_in_hole.control.safety import SafetyConfig, SafetyMonitor
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
+from peg_in_hole.sim.scene import ToolConfig
+from peg_in_hole.vision.render import SegmentedCameras
 
 OBS_MODES = ("tri-modal", "force-position", "position", "force")
 """Observation modes: images + force + position (the method), and the ablations of Table 11."""
@@ -46,7 +48,7 @@ class SearchTaskConfig:
     range_y_mm: float = 10.0
     """Search range on y, mm."""
     max_steps: int = 20
-    """Step limit k_se^m; the registered id truncates there."""
+    """Step limit k_se^m; the env truncates there."""
     max_translation_mm: float = 10.0
     """Largest translation of one action on x and on y, mm."""
     start_gap_mm: float = 0.3
@@ -108,70 +110,18 @@ class SearchTaskConfig:
             raise ValueError("task.obs_high must exceed task.obs_low on every entry")
 
 
-@dataclass(frozen=True)
-class ToolFloatConfig:
-    """The search tool's vertical float: a passive spring between the F/T sensor and the peg.
-
-    MuJoCo's convex contact model separates sliding surfaces at a rate of μ × the sliding
-    speed; a peg held rigidly by a stiff position-servoed arm cannot follow that and the face
-    contact chatters (peaks of 77–244 N at 25 N desired, benchmarks/search_contact.py). A
-    float lets the peg ride it out, as the float unit of a real search tool does.
-    """
-
-    stiffness_n_per_m: float = 20_000.0
-    """Spring rate along the tool axis, N/m (25 N compresses it 1.25 mm); 0: a rigid tool."""
-    damping_ratio: float = 1.0
-    """Damping as a ratio of critical at the peg's mass."""
-
-
-@dataclass(frozen=True)
-class SearchSafetyConfig:
-    """The safety monitor of the search, on the F/T signal averaged over a few samples.
-
-    Sliding the peg across the face at up to 80 mm/s gives single-sample spikes (one 5 ms
-    reading of 90–100 N and 5 N·m amid 10–25 N; the contact solver's stick-slip), which a raw
-    monitor takes for a collision: a straight move to the hole tripped in 8 of 40 episodes.
-    F/T safety on a real cell acts on the filtered signal; this one acts on the mean of the
-    last ``samples`` readings, with the raw reading still cut off at ``control``'s limits (four
-    times these).
-    """
-
-    samples: int = 3
-    """Readings averaged, at 200 Hz (3: 15 ms)."""
-    max_force_n: float = 150.0
-    """Limit on |F| of the average, N (the paper's limit)."""
-    max_torque_nm: float = 3.0
-    """Limit on |M| of the average, N·m."""
-    guard_lateral_n: float = 30.0
-    """A guarded move: the step's motion stops when one reading's contact force across the
-    tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
-    rest); 0: off. A peg whose leading edge has dipped into the mouth catches the far rim, and
-    position control in the plane would push on until the safety limit stops the episode."""
-    yield_at_halt: bool = False
-    """When the motion halts, also move the position target in the plane onto where the tip
-    is, so an arm stopped against the bore stops pushing on it (off: the target stays up to a
-    tick's travel past the wall; the shipped policy was trained that way)."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        if not (math.isfinite(self.guard_lateral_n) and self.guard_lateral_n >= 0):
-            raise ValueError(
-                f"safety.guard_lateral_n must be a finite number >= 0, got {self.guard_lateral_n!r}"
-            )
-        if not isinstance(self.samples, int) or self.samples < 1:
-            raise ValueError(f"safety.samples must be an integer >= 1, got {self.samples!r}")
-        for name in ("max_force_n", "max_torque_nm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"safety.{name} must be a finite number > 0, got {value!r}")
-
-
 def _search_scene() -> SceneConfig:
-    # A 1 mm chamfer, as on a real fixture's mouth, and the cameras zoomed on the mouth at the
-    # resolution that keeps perception within the step budget (README, benchmarks/search_step.py).
+    # A 1 mm chamfer, as on a real fixture's mouth, the cameras zoomed on the mouth at the
+    # resolution that keeps perception within the step budget (docs/search.md,
+    # benchmarks/search_step.py), and the search tool's vertical float: MuJoCo's convex contact
+    # separates sliding surfaces at μ × the sliding speed, and a peg held rigidly by a stiff
+    # position-servoed arm cannot follow that (the face contact chatters, peaks of 77-244 N at
+    # 25 N desired, benchmarks/search_contact.py); a 20 kN/m float lets the peg ride it out,
+    # as the float unit of a real search tool does.
     return SceneConfig(
         hole=HoleConfig(chamfer_mm=1.0),
         camera=CameraConfig(fovy_deg=18.0, width=64, height=64),
+        tool=ToolConfig(stiffness_n_per_m=20_000.0, damping_ratio=1.0),
     )
 
 
@@ -180,13 +130,23 @@ def _search_control() -> ControlConfig:
     # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
     # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
     # (40-70 N sideways). The law presses along the tool axis; pose is held otherwise.
-    # The paper's limits apply to the averaged signal (SearchSafetyConfig); the raw cut-off,
-    # four times them, only stops a contact that blows up (single sliding readings reach
-    # 120 N and 6.8 N·m).
+    # Safety: sliding at up to 80 mm/s gives single-sample spikes (one 5 ms reading of 90-100 N
+    # and 5 N·m amid 10-25 N: stick-slip) that a raw monitor takes for a collision (8 of 40
+    # straight moves to the hole tripped), so the paper's 150 N and 3 N·m apply to the wrench
+    # averaged over 15 ms, as on a real cell's filtered F/T signal; the raw cut-off, four times
+    # them, only stops a contact that blows up (sliding readings reach 120 N and 6.8 N·m). The
+    # guarded move stops a step at 30 N across the tool axis (sliding: about 10 N on top of the
+    # arm's 8-9 N): a peg dipped into the mouth catches the far rim and would push on.
     return ControlConfig(
-        max_force_n=600.0,
-        max_torque_nm=12.0,
         force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
+        safety=SafetyConfig(
+            max_force_n=600.0,
+            max_torque_nm=12.0,
+            average_samples=3,
+            average_max_force_n=150.0,
+            average_max_torque_nm=3.0,
+            guard_lateral_n=30.0,
+        ),
     )
 
 
@@ -204,10 +164,6 @@ class SearchEnvConfig:
     """Start, end, action and observation of the MDP."""
     detector: ContactStateConfig = field(default_factory=ContactStateConfig)
     """The drop detector that decides success."""
-    tool: ToolFloatConfig = field(default_factory=ToolFloatConfig)
-    """The tool's vertical float."""
-    safety: SearchSafetyConfig = field(default_factory=SearchSafetyConfig)
-    """The safety monitor on the averaged F/T signal."""
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -234,8 +190,8 @@ class SearchEnv(MujocoTaskEnv):
 
     The features, normalized by Eq. 25: the tip's displacement from where the search started
     (x, y; the estimated hole position) and its height above the top face's plane (z; the
-    estimated hole pose gives the plane), mm, hole frame; its rotation from tool-down, deg; contact force, N, and torque,
-    N·m, tared. The position features say where the peg has gone, not where the hole is:
+    estimated hole pose gives the plane), mm, hole frame; its rotation from tool-down, deg;
+    contact force, N, and torque, N·m, tared. The position features say where the peg has gone, not where the hole is:
     only the images see the hole.
 
     **Rewards.** ``peg_in_hole.rewards.SearchReward`` (Eq. 4–10) on the post-step state: step
@@ -245,7 +201,7 @@ class SearchEnv(MujocoTaskEnv):
 
     **Starting state.** Tip ``start_gap_mm`` above the top face at the offset, tool down, then
     ``settle_steps`` steps of the force law pressing it on through the tool float (a passive
-    spring along the tool axis, ``tool``); the search starts where the tip then is.
+    spring along the tool axis, ``scene.tool``); the search starts where the tip then is.
 
     **Episode end.** Terminated on success, decided by the drop detector from the sensor signals
     (:class:`~peg_in_hole.control.contact_state.DropDetector`: during the step the normal force
@@ -254,9 +210,9 @@ class SearchEnv(MujocoTaskEnv):
     read below that threshold ``detector.halt_samples`` times running, or once below
     ``detector.halt_at_once_fraction`` of the desired force, so the peg is not dragged across
     the mouth; it also stops when the force across the tool axis passes
-    ``safety.guard_lateral_n``); on leaving the search range (|d_x| > ``range_x_mm`` or
-    |d_y| > ``range_y_mm``, a failure); on the force/torque limit (``safety``: the paper's
-    150 N and 3 N·m on the wrench averaged over 15 ms, a failure);
+    ``control.safety.guard_lateral_n``); on leaving the search range (|d_x| > ``range_x_mm`` or
+    |d_y| > ``range_y_mm``, a failure); on the force/torque limit (the paper's
+    150 N and 3 N·m on the wrench averaged over 15 ms, ``control.safety``, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
 
     **Info.** Every reward term; ``offset_mm`` (true d_x, d_y, d_z of the tip from the mouth:
@@ -274,8 +230,6 @@ class SearchEnv(MujocoTaskEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ) -> None:
-        from peg_in_hole.config import override
-
         config = SearchEnvConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
@@ -283,15 +237,7 @@ class SearchEnv(MujocoTaskEnv):
         task.validate()
         reward = replace(config.reward, max_steps=task.max_steps)
         self.config = replace(config, reward=reward)
-        tool, peg_mass = config.tool, config.scene.peg.mass_kg
-        edit = None
-        if tool.stiffness_n_per_m:
-            from peg_in_hole.sim.scene import with_tool_float
-
-            def edit(mjcf: str) -> str:
-                return with_tool_float(mjcf, tool.stiffness_n_per_m, tool.damping_ratio, peg_mass)
-
-        super().__init__(config.scene, config.control, render_mode, mjcf_edit=edit)
+        super().__init__(config.scene, config.control, render_mode)
         self.task = task
         self.reward_fn = SearchReward(reward)
         self.detector = DropDetector(config.detector, config.control.force.desired_wrench[2])
@@ -302,8 +248,6 @@ class SearchEnv(MujocoTaskEnv):
         self._cameras: Any = None
         self._segmenter: Any = None
         if task.observation == "tri-modal":
-            from peg_in_hole.vision.render import SegmentedCameras
-
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
             masks = spaces.Box(0, 2, (len(self._cameras.cameras), h, w), np.uint8)
@@ -322,64 +266,21 @@ class SearchEnv(MujocoTaskEnv):
         self._obs_shift = -1.0 - self._obs_low * self._obs_scale
         self._step_m = task.max_translation_mm * 1e-3
         axis = self.hole_rot[:, 2].copy()
-        self._halt = self._make_monitor(config, axis)
-        self._yield_normal = axis if config.safety.yield_at_halt else None
+        desired = config.control.force.desired_wrench[2]
+        self.monitor = SafetyMonitor(
+            config.control.safety,
+            axis,
+            threshold_n=self.detector.threshold_n,
+            halt_samples=config.detector.halt_samples,
+            floor_n=config.detector.halt_at_once_fraction * desired,
+        )
+        self._yield_normal = axis if config.control.safety.yield_at_halt else None
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step = 0
         self.last_log: StepLog | None = None
 
     # ------------------------------------------------------------------ helpers
-    def _make_monitor(
-        self, config: SearchEnvConfig, axis: np.ndarray
-    ) -> Callable[[tuple[float, ...]], bool]:
-        """The per-tick watch on the F/T samples: it stops the motion when the face gives way
-        (the normal force below the detector's threshold for ``detector.halt_samples``
-        readings running), when the force across the tool axis passes the guard, or when the
-        averaged wrench passes the safety limits (``self._tripped``).
-        """
-        safety = config.safety
-        safety.validate()
-        ax, ay, az = (float(v) for v in axis)
-        threshold = self.detector.threshold_n
-        need = config.detector.halt_samples
-        floor = config.detector.halt_at_once_fraction * config.control.force.desired_wrench[2]
-        window = safety.samples
-        f2, m2 = safety.max_force_n**2, safety.max_torque_nm**2
-        guard2 = safety.guard_lateral_n**2 if safety.guard_lateral_n else math.inf
-        recent: deque[tuple[float, ...]] = deque(maxlen=window)
-        low = 0
-        guarded = False
-
-        def watch(w: tuple[float, ...]) -> bool:
-            nonlocal low, guarded
-            recent.append(w)
-            normal = w[0] * ax + w[1] * ay + w[2] * az
-            low = low + 1 if normal < threshold else 0
-            if normal < floor:
-                low = need
-            if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - normal * normal > guard2:
-                guarded = True
-            if len(recent) == window:
-                mean = [sum(r[i] for r in recent) / window for i in range(6)]
-                if (
-                    mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2 > f2
-                    or mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2 > m2
-                ):
-                    self._tripped = True
-            return self._tripped or guarded or low >= need
-
-        def reset() -> None:
-            nonlocal low, guarded
-            recent.clear()
-            low = 0
-            guarded = False
-            self._tripped = False
-
-        self._reset_monitor = reset
-        self._tripped = False
-        return watch
-
     def _features_raw(
         self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray
     ) -> np.ndarray:
@@ -448,9 +349,9 @@ class SearchEnv(MujocoTaskEnv):
         a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
-        self._reset_monitor()
-        log = self.controller.step(delta, halt=self._halt, yield_normal=self._yield_normal)
-        tripped = bool(log.safety_tripped or self._tripped)
+        self.monitor.reset()
+        log = self.controller.step(delta, halt=self.monitor.watch, yield_normal=self._yield_normal)
+        tripped = bool(log.safety_tripped or self.monitor.tripped)
         self.last_log = log
         self._step += 1
         tip_world = log.final_pos

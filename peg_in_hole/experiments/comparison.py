@@ -12,21 +12,15 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from peg_in_hole.experiments.curves import load_monitor
-from peg_in_hole.experiments.evaluate import load_trials
+from peg_in_hole.agents.curves import load_monitor
+from peg_in_hole.agents.episodes import Trial
+from peg_in_hole.experiments.cells import Spec
 from peg_in_hole.experiments.figures import new_figure, plot_paths
+from peg_in_hole.experiments.trials import load_trials
 from peg_in_hole.io import save_figure
-
-if TYPE_CHECKING:
-    from peg_in_hole.experiments.evaluate import Trial
-    from peg_in_hole.experiments.runner import Spec
-
-STEP_S = 0.125
-"""Simulated seconds per policy step (25 ticks of 5 ms)."""
 
 
 def trials_by_row(spec: Spec, root: Path) -> dict[str, list[Trial]]:
@@ -61,7 +55,9 @@ def training_curves(spec: Spec, root: Path, path: Path, labels: tuple[str, ...])
         x = np.cumsum(length)
         window = max(1, len(episodes) // 50)
         style = "-" if cell.train.seed % 2 else "--"
-        for ax, y in zip(axes, (reward, length, length * STEP_S), strict=True):
+        for ax, y in zip(
+            axes, (reward, length, length * cell.train.env.control.step_s), strict=True
+        ):
             ax.plot(
                 x[window - 1 :],
                 _moving_mean(y, window),

@@ -4,19 +4,17 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
+from peg_in_hole.agents.episodes import Trial
 from peg_in_hole.io import save_figure
 
-if TYPE_CHECKING:
-    from peg_in_hole.experiments.evaluate import Trial
 
-
-def new_figure(width: float, height: float):  # type: ignore[no-untyped-def]
-    from matplotlib.figure import Figure
-
+def new_figure(width: float, height: float) -> Any:
+    """A matplotlib figure with a constrained layout (no pyplot state)."""
     return Figure(figsize=(width, height), layout="constrained")
 
 

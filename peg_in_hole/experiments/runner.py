@@ -17,86 +17,29 @@ process, the others pass over it and come back for its result when they have not
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
 import socket
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.agents.training import TrainConfig, train
+import numpy as np
+from matplotlib.figure import Figure
+from tqdm import tqdm
+
+from peg_in_hole.agents.curves import load_monitor
+from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict
-from peg_in_hole.envs.insertion import InsertionEnvConfig
-from peg_in_hole.experiments.evaluate import EvalConfig, evaluate
-from peg_in_hole.io import write_json, write_text
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.comparison import write_comparison
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.io import save_figure, write_json, write_text
 from peg_in_hole.provenance import provenance
-
-EVAL_SEED = 2024
-"""The evaluation seed of every cell (never used in training or model selection)."""
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One trained-and-evaluated policy of a spec."""
-
-    label: str
-    """Row name in the table, e.g. "PPO"."""
-    train: TrainConfig | None
-    """How to train it; None for a policy that needs no training (``policy`` names it)."""
-    policy: str = ""
-    """For untrained cells: a built-in policy name (``impedance``, ``scripted``, ``zero``)."""
-    groups: int = 5
-    """Evaluation groups."""
-    trials: int = 50
-    """Trials per group."""
-    seed: int = EVAL_SEED
-    """Evaluation seed."""
-
-    @property
-    def key(self) -> str:
-        """Hash of everything that determines the cell's result (not its label).
-
-        Options added after cells were cached (``KEY_ADDED_OPTIONS``) count only when they
-        differ from the value that gives the old behaviour, so adding one keeps every cached
-        cell valid.
-        """
-        data = {k: v for k, v in as_dict(self).items() if k != "label"}
-        for dotted, neutral in KEY_ADDED_OPTIONS.items():
-            *parents, leaf = dotted.split(".")
-            node = data
-            for part in parents:
-                node = node.get(part, {}) if isinstance(node, dict) else {}
-            if isinstance(node, dict) and node.get(leaf, object()) == neutral:
-                del node[leaf]
-        blob = json.dumps(data, sort_keys=True, default=str).encode()
-        return hashlib.sha256(blob).hexdigest()[:16]
-
-
-KEY_ADDED_OPTIONS: dict[str, Any] = {
-    "train.ppo.log_std_init": 0.0,
-    "train.env.safety.yield_at_halt": False,
-    "train.env.detector.halt_at_once_fraction": 0.0,
-}
-"""Config options (dotted, from the cell) added after cells were cached, with the value that
-reproduces what those cells ran; at that value they are left out of the cell's key."""
-
-
-@dataclass(frozen=True)
-class Spec:
-    """A paper result: its cells and the paper's numbers to set beside them."""
-
-    name: str
-    """Command name, e.g. "table4"."""
-    title: str
-    """What it reproduces."""
-    cells: tuple[Cell, ...]
-    """The cells, in table order; cells with the same label are seeds of one row."""
-    paper: dict[str, float] = field(default_factory=dict)
-    """The paper's average success per row label, 0–1."""
 
 
 class CellBusyError(RuntimeError):
@@ -161,10 +104,10 @@ def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
 def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
     done = folder / "result.json"
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
-    algo = "ppo"
-    if cell.train is None:
-        policy, env = cell.policy, EvalConfig().env
-    else:
+    spec = task(cell.task_name)
+    algo, env = "ppo", None
+    policy = cell.policy
+    if cell.train is not None:
         algo = cell.train.algo
         run = folder / "train"
         resume = (run / "last" / "model.zip").is_file()
@@ -173,15 +116,12 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         train(
             cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
         )
-        trained = cell.train.env
         policy = str(run / "best" / "model.zip")
-        if not isinstance(trained, InsertionEnvConfig):
-            return _finish(
-                cell, done, _evaluate_search_cell(cell, trained, policy, folder, progress)
-            )
-        env = replace(trained, reward=EvalConfig().env.reward)  # evaluate outcomes, not reward
+        # Evaluate outcomes, not the training reward: the task's default reward config.
+        env = replace(cell.train.env, reward=spec.config_class().reward)
     summary = evaluate(
         EvalConfig(
+            task=spec.name,
             policy=policy,
             algo=algo,
             groups=cell.groups,
@@ -192,25 +132,9 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         out=folder / "eval",
         progress=progress,
     )
-    return _finish(cell, done, summary)
-
-
-def _finish(cell: Cell, done: Path, summary: dict[str, Any]) -> dict[str, Any]:
     write_json(done, {"label": cell.label, "key": cell.key, "summary": summary})
     result: dict[str, Any] = json.loads(done.read_text())  # the same form a cached read gives
     return result
-
-
-def _evaluate_search_cell(
-    cell: Cell, env: Any, policy: str, folder: Path, progress: bool
-) -> dict[str, Any]:
-    """The search protocol on a trained search cell (same groups, trials and seed)."""
-    from peg_in_hole.experiments.search_eval import SearchEvalConfig, evaluate_search
-
-    cfg = SearchEvalConfig(
-        policy=policy, groups=cell.groups, trials=cell.trials, seed=cell.seed, env=env
-    )
-    return evaluate_search(cfg, out=folder / "eval", progress=progress)
 
 
 def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -247,10 +171,6 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> float | None:
     """Training environment steps until the success rate of the last ``window`` training
     episodes first reached ``level`` (from the run's episode monitor); None if it never did."""
-    import numpy as np
-
-    from peg_in_hole.experiments.curves import load_monitor
-
     episodes = load_monitor(monitor)
     if len(episodes) < window:
         return None
@@ -302,8 +222,6 @@ def reproduce(
     Cells live under ``cells_root/cells`` (default ``out/cells``). A cell another process is
     computing is passed over and its result awaited (polling every ``poll_s``) at the end.
     """
-    from tqdm import tqdm
-
     root = out if cells_root is None else cells_root
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(
@@ -341,8 +259,6 @@ def reproduce(
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
-    from peg_in_hole.experiments.comparison import write_comparison
-
     curves = ("PPO", "DDPG") if spec.name == "table4" else ()
     for figure in write_comparison(spec, root, out, curves):
         table += f"\n![{figure.stem}]({figure.name})\n"
@@ -360,12 +276,6 @@ def reproduce(
 
 def normalized_curves(spec: Spec, root: Path, out: Path) -> Path:
     """Fig. 15: each row's training reward per episode, min-max normalized to [0, 1], one plot."""
-    import numpy as np
-    from matplotlib.figure import Figure
-
-    from peg_in_hole.experiments.curves import load_monitor
-    from peg_in_hole.io import save_figure
-
     fig = Figure(figsize=(6.0, 3.6), layout="constrained")
     ax = fig.add_subplot()
     for cell in spec.cells:

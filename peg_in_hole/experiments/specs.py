@@ -9,10 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from peg_in_hole.agents.training import TrainConfig
+from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
+from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.paper import TABLE_4
-from peg_in_hole.experiments.runner import Cell, Spec
 
 TIMESTEPS = 200_000
 """Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
@@ -120,8 +120,6 @@ def table11(quick: bool = False) -> Spec:
     The paper's force–position row is its full method; ours adds the two camera views
     (tri-modal, the method of §4.1), whose paper figure is Table 3's 100%.
     """
-    from peg_in_hole.agents.training import search_train_config
-
     paper = {"tri-modal": 1.0, "force-position": 1.0, "position": 0.744, "force": 0.637}
     budget = {
         "timesteps": 6_000,
@@ -138,7 +136,7 @@ def table11(quick: bool = False) -> Spec:
             "env.task.observation": mode,
             **(budget if quick else {}),
         }
-        cfg = override(search_train_config(), changes)
+        cfg = override(default_train_config("search"), changes)
         cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
     return Spec(
         "table11", "Paper Table 11 (top rows): search by observation mode", tuple(cells), paper

@@ -14,8 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
+from tqdm import tqdm
 
+from peg_in_hole.provenance import provenance
+from peg_in_hole.vision.dataset import load_dataset
 from peg_in_hole.vision.render import CLASSES
+from peg_in_hole.vision.unet import UNet, UNetConfig, load_weights, save_weights, to_input
 
 PAPER_SCORES = {
     "accuracy": 0.9946,
@@ -30,7 +35,6 @@ PAPER_SCORES = {
 @dataclass(frozen=True)
 class VisionTrainConfig:
     """One U-Net training run."""
-
     epochs: int = 25
     """Passes over the training frames."""
     batch: int = 32
@@ -48,7 +52,6 @@ class VisionTrainConfig:
     """Seed of the split, the initial weights and the batch order."""
     threads: int = 0
     """Torch threads; 0 keeps the default."""
-
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         for name in ("epochs", "batch", "width", "depth"):
@@ -103,10 +106,6 @@ def _split(n: int, cfg: VisionTrainConfig) -> tuple[np.ndarray, np.ndarray]:
 
 def predict(net: Any, rgb: np.ndarray, batch: int = 256) -> np.ndarray:
     """Classes of frames (..., H, W, 3) uint8 → (..., H, W) uint8, in batches."""
-    import torch
-
-    from peg_in_hole.vision.unet import to_input
-
     frames = rgb.reshape(-1, *rgb.shape[-3:])
     out = np.empty(frames.shape[:-1], dtype=np.uint8)
     net.eval()
@@ -120,13 +119,6 @@ def train_unet(
     data: str | Path, out: str | Path, cfg: VisionTrainConfig | None = None, progress: bool = True
 ) -> dict[str, Any]:
     """Train on a dataset folder; write ``out`` (weights with their config, data and scores)."""
-    import torch
-    from tqdm import tqdm
-
-    from peg_in_hole.provenance import provenance
-    from peg_in_hole.vision.dataset import load_dataset
-    from peg_in_hole.vision.unet import UNet, UNetConfig, save_weights, to_input
-
     cfg = VisionTrainConfig() if cfg is None else cfg
     cfg.validate()
     if cfg.threads:
@@ -188,9 +180,6 @@ def train_unet(
 
 def evaluate_unet(weights: str | Path | None, data: str | Path, batch: int = 256) -> dict[str, Any]:
     """Scores of a weights file (default: shipped) on every sample of a dataset folder."""
-    from peg_in_hole.vision.dataset import load_dataset
-    from peg_in_hole.vision.unet import load_weights
-
     net, _ = load_weights(weights)
     rgb, labels = load_dataset(data)
     return {

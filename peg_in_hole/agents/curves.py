@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from peg_in_hole.io import save_figure
 
@@ -44,11 +44,10 @@ def _smooth(x: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def plot_training_curves(
-    episodes: list[dict[str, float]], path: Path, tick_s: float = 0.125, label: str = ""
+    episodes: list[dict[str, float]], path: Path, step_s: float, label: str = ""
 ) -> Path:
-    """Reward, steps and simulated assembly time per episode: smoothed line, raw band."""
-    from matplotlib.figure import Figure
-
+    """Reward, steps and simulated assembly time (steps × ``step_s``, the policy step in s) per
+    episode: smoothed line, raw band."""
     reward = np.array([e["r"] for e in episodes])
     steps = np.array([e["l"] for e in episodes])
     x = np.arange(1, len(episodes) + 1)
@@ -57,7 +56,7 @@ def plot_training_curves(
     axes = fig.subplots(1, 3)
     for ax, y, name in zip(
         axes,
-        (reward, steps, steps * tick_s),
+        (reward, steps, steps * step_s),
         ("reward", "assembly steps", "assembly time [s]"),
         strict=True,
     ):
@@ -67,12 +66,3 @@ def plot_training_curves(
         ax.set(xlabel="episode", ylabel=name, title=f"{label} {name}".strip())
     axes[0].legend(fontsize=7)
     return save_figure(fig, path)
-
-
-def curves_from_run(run: Path) -> Path:
-    """Fig. 12 of a run folder (``monitor/``), written as ``curves.png`` in it."""
-    episodes = load_monitor(run / "monitor")
-    if not episodes:
-        raise ValueError(f"{run}/monitor holds no finished episode")
-    cfg = json.loads((run / "config.json").read_text()).get("config", {})
-    return plot_training_curves(episodes, run / "curves.png", label=str(cfg.get("algo", "")))

@@ -1,0 +1,55 @@
+"""A policy's files on disk: the SB3 model and the observation normalizer saved beside it.
+
+Every checkpoint folder holds ``model.zip`` and ``vecnormalize.pkl`` (SB3's VecNormalize
+statistics), written atomically; evaluation loads the statistics frozen (SB3 #468: a model
+evaluated without its normalizer sees different inputs than it was trained on).
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from peg_in_hole.io import atomic_path, write_json
+
+
+def save_policy(
+    model: Any, normalizer: Any, folder: Path, extra: dict[str, Any] | None = None
+) -> None:
+    """Write ``model.zip`` and ``vecnormalize.pkl`` (and ``state.json``) atomically."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_path(folder / "model.zip") as tmp:
+        model.save(tmp)
+    with atomic_path(folder / "vecnormalize.pkl") as tmp, open(tmp, "wb") as handle:
+        pickle.dump(normalizer, handle)
+    if extra is not None:
+        write_json(folder / "state.json", extra)
+
+
+def load_normalizer(model_path: str | Path) -> Any | None:
+    """The frozen observation normalizer saved beside ``model_path`` by :func:`save_policy`.
+
+    None when the model has none (trained without normalization).
+    """
+    stats = Path(model_path).with_name("vecnormalize.pkl")
+    if not stats.is_file():
+        return None
+    with open(stats, "rb") as handle:
+        normalizer = pickle.load(handle)
+    normalizer.training = False
+    return normalizer
+
+
+def frozen_copy(venv: Any) -> Any:
+    """A copy of the normalizer's statistics for use outside training (no updates).
+
+    VecNormalize pickles without its wrapped environments, so a round trip is a detached copy.
+    """
+    frozen = pickle.loads(pickle.dumps(venv))
+    frozen.class_attributes, frozen.returns = {}, np.zeros(1)  # what pickling it again expects
+    frozen.training = False
+    frozen.norm_reward = False
+    return frozen

@@ -1,0 +1,204 @@
+"""One policy interface for every controller and model: ``reset()`` at an episode's start,
+``act(obs)`` each step (a policy is also callable: ``policy(obs)`` is ``policy.act(obs)``).
+
+- :class:`ZeroPolicy`: force control alone, the action is always zero.
+- :class:`ScriptedInsertion`: a hand-written insertion on the learned policy's observation.
+- :class:`ImpedancePolicy`: adaptive impedance insertion (:mod:`peg_in_hole.control.impedance`).
+- :class:`SpiralPolicy`: the Archimedes-spiral search (:mod:`peg_in_hole.control.spiral`).
+- :class:`ModelPolicy`: a trained Stable-Baselines3 model with its frozen normalizer.
+- :class:`peg_in_hole.agents.export.NumpyPolicy`: a PPO actor exported to NumPy.
+
+The classical controllers are control laws in ``control/``; the adapters here turn the env's
+observation into their inputs and their outputs into the env's action. :func:`make_policy`
+builds a policy by name for a task of the registry.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from peg_in_hole.agents.algorithms import ALGORITHMS, model_class
+from peg_in_hole.agents.checkpoints import load_normalizer
+from peg_in_hole.control.impedance import AdaptiveImpedance, ImpedanceConfig
+from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
+from peg_in_hole.envs.registry import TaskSpec
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the evaluation protocol, model selection and deployment run."""
+
+    def reset(self) -> None:
+        """Start an episode (a stateful policy forgets the last one)."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        """The action for one observation, float32 in the env's action space."""
+
+
+class BasePolicy:
+    """A stateless policy's ``reset`` and the call form ``policy(obs)``."""
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def act(self, obs: Any) -> np.ndarray:
+        raise NotImplementedError
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        return self.act(obs)
+
+
+class ZeroPolicy(BasePolicy):
+    """Force control alone: the action is always zero, the PI law does all the moving."""
+
+    def __init__(self, env: Any, config: None = None) -> None:
+        self._action = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def act(self, obs: Any) -> np.ndarray:
+        return self._action.copy()
+
+
+class ScriptedInsertion(BasePolicy):
+    """A hand-written insertion on the same observation a learned policy sees.
+
+    Laterally it steers the tip toward the hole axis with a proportional law on the observed
+    offset (``gain`` × offset, clipped to one action). Along the axis it holds back
+    (Δz = +``hold`` of the limit, slowing the force law's descent) while the tip is above the
+    mouth and more than a quarter of the radial clearance off the axis, and otherwise lets
+    the force law drive it in at full speed (Δz = −1). It never turns the peg.
+    """
+
+    def __init__(self, env: Any, config: None = None, gain: float = 1.0, hold: float = 0.6) -> None:
+        self.env, self.gain, self.hold = env, gain, hold
+        self._limit_mm = env.task.max_translation_mm
+        self._tolerance_mm = env.config.scene.hole.clearance_mm / 8  # a quarter of the radial
+
+    def act(self, obs: Any) -> np.ndarray:
+        raw = self.env.denormalize(obs)
+        lateral = raw[:2]
+        action = np.zeros(6, dtype=np.float32)
+        action[:2] = np.clip(-self.gain * lateral / self._limit_mm, -1.0, 1.0)
+        outside = raw[2] > -0.2 and float(np.hypot(*lateral)) > self._tolerance_mm
+        action[2] = self.hold if outside else -1.0
+        return action
+
+
+class ImpedancePolicy(BasePolicy):
+    """Adaptive impedance insertion as a policy; it tracks the env's desired axial force."""
+
+    def __init__(self, env: Any, config: ImpedanceConfig | None = None) -> None:
+        self.env = env
+        desired = float(env.config.control.force.desired_wrench[2])
+        self.controller = AdaptiveImpedance(config, desired)
+        self._t = env.task.max_translation_mm
+        self._r = env.task.max_rotation_deg
+
+    def reset(self) -> None:
+        """Back to nominal stiffness and an unshifted reference."""
+        self.controller.reset()
+
+    def act(self, obs: Any) -> np.ndarray:
+        raw = self.env.denormalize(obs)
+        dp, do = self.controller.step(raw[:3], raw[6:])
+        action = np.concatenate((dp / self._t, do / self._r))
+        out: np.ndarray = np.clip(action, -1.0, 1.0).astype(np.float32)
+        return out
+
+
+class SpiralPolicy(BasePolicy):
+    """The Archimedes spiral as a policy on the search env's position features."""
+
+    def __init__(self, env: Any, config: SpiralConfig | None = None) -> None:
+        if env.task.observation not in ("force-position", "position", "tri-modal"):
+            raise ValueError("the spiral needs the position features (task.observation)")
+        self.env = env
+        self.spiral = ArchimedesSpiral(config)
+        self._low = np.array(env.task.obs_low[:2])
+        self._span = np.array(env.task.obs_high[:2]) - self._low
+
+    def reset(self) -> None:
+        """Start a new spiral at the current position."""
+        self.spiral.reset()
+
+    def act(self, obs: Any) -> np.ndarray:
+        features = obs["features"] if isinstance(obs, dict) else obs
+        here = self._low + (np.asarray(features[:2], dtype=np.float64) + 1.0) * 0.5 * self._span
+        target = self.spiral.next()
+        action = (target - here) / self.env.task.max_translation_mm
+        out: np.ndarray = np.clip(action, -1.0, 1.0).astype(np.float32)
+        return out
+
+
+class ModelPolicy(BasePolicy):
+    """A trained Stable-Baselines3 model, deterministic actions, behind its frozen normalizer
+    (``None``: the model was trained without one)."""
+
+    def __init__(self, model: Any, normalizer: Any | None = None) -> None:
+        self.model, self.normalizer = model, normalizer
+
+    @classmethod
+    def load(cls, path: str | Path, algo: str = "ppo") -> ModelPolicy:
+        """The model in ``path`` and the ``vecnormalize.pkl`` beside it."""
+        if algo not in ALGORITHMS:
+            raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"policy {path} is not a model file")
+        return cls(model_class(algo).load(path, device="cpu"), load_normalizer(path))
+
+    def act(self, obs: Any) -> np.ndarray:
+        x = self.normalizer.normalize_obs(obs) if self.normalizer is not None else obs
+        action, _ = self.model.predict(x, deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+
+BUILDERS: dict[str, Callable[[Any, Any], BasePolicy]] = {
+    "zero": ZeroPolicy,
+    "scripted": ScriptedInsertion,
+    "impedance": ImpedancePolicy,
+    "spiral": SpiralPolicy,
+}
+"""The policies that need no file, by name; a task offers those its registry entry names."""
+
+
+def make_policy(
+    spec: TaskSpec,
+    name: str,
+    env: Any,
+    algo: str = "ppo",
+    configs: Mapping[str, Any] | None = None,
+) -> BasePolicy:
+    """The policy ``name`` of the task ``spec`` on ``env``: one of the task's built-in names
+    (``bundled``: its shipped model) or a model file; ``configs`` holds a built-in's config by
+    name (``{"spiral": SpiralConfig(...)}``; missing: its defaults)."""
+    if name == "bundled":
+        if not spec.bundled_model.is_file():
+            raise ValueError(
+                f"no {spec.name} policy ships with this install ({spec.bundled_model} is missing)"
+            )
+        return ModelPolicy.load(spec.bundled_model, "ppo")
+    if name in spec.policies:
+        return BUILDERS[name](env, (configs or {}).get(name))
+    if not Path(name).is_file():
+        raise ValueError(
+            f"policy must be one of {spec.policies} or a model file for the {spec.name} task, "
+            f"got {name!r}"
+        )
+    return ModelPolicy.load(name, algo)
+
+
+__all__ = [
+    "BUILDERS",
+    "BasePolicy",
+    "ImpedancePolicy",
+    "ModelPolicy",
+    "Policy",
+    "ScriptedInsertion",
+    "SpiralPolicy",
+    "ZeroPolicy",
+    "make_policy",
+]

@@ -1,0 +1,172 @@
+"""The task registry: one table from task name to everything the rest of the package needs.
+
+Training, evaluation, bundling, the experiment runner and the command line look a task up here
+(``task("search")``, or ``task_of(env_config)`` for a config in hand); nothing outside this
+module tells the tasks apart by their config's type. The Gymnasium ids registered on
+``import peg_in_hole`` come from this table too.
+
+A task's entry is data: its env and config classes, the built-in policy names it offers (the
+policy adapters themselves live in :mod:`peg_in_hole.agents.policies`), where its shipped
+policy lies, the training defaults it changes, and the fields it adds to the evaluation
+protocol's per-trial record and summary.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.envs.scoring import (
+    search_bundle_evaluations,
+    search_summary_fields,
+    search_trial_fields,
+)
+from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
+
+POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
+"""Package data: the shipped policies, one folder each (model.zip, vecnormalize.pkl, manifest)."""
+
+TrialFields = Callable[[Sequence[Mapping[str, Any]]], dict[str, Any]]
+"""A task's per-trial fields from the episode's step infos, in order."""
+SummaryFields = Callable[[Sequence[Mapping[str, Any]], Any], dict[str, Any]]
+"""A task's summary fields from its trials' records (``success`` plus the trial fields) and
+the evaluated env config."""
+
+
+def _no_fields(infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    return {}
+
+
+def _no_summary(records: Sequence[Mapping[str, Any]], env: Any) -> dict[str, Any]:
+    return {}
+
+
+def _one_evaluation(env: Any) -> dict[str, dict[str, Any]]:
+    return {"evaluation": {}}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One task: what builds it, which policies it offers, what it adds to the protocol."""
+
+    name: str
+    """Task name, as the command line spells it."""
+    env_id: str
+    """Registered Gymnasium id."""
+    env_class: type[Any]
+    """The Gymnasium env."""
+    config_class: type[Any]
+    """Its frozen config dataclass (all defaults: the task's nominal setting)."""
+    policies: tuple[str, ...]
+    """Built-in policy names (no file needed); anything else is a model file."""
+    bundled: str
+    """Folder of the shipped policy under :data:`POLICY_DIR`."""
+    bundled_env: Mapping[str, Any] = field(default_factory=dict)
+    """Env config keys the shipped policy runs with unless the user sets them (the search's
+    shipped policy sees the U-Net's masks)."""
+    train_overrides: Mapping[str, Any] = field(default_factory=dict)
+    """Dotted TrainConfig keys of the task's training defaults, over ``TrainConfig(env=config_class())``."""
+    run_prefix: str = ""
+    """Prefix of the default training run folder name."""
+    label_prefix: str = ""
+    """Prefix of the figures' labels."""
+    trial_fields: TrialFields = _no_fields
+    """The task's own per-trial fields."""
+    summary_fields: SummaryFields = _no_summary
+    """The task's own summary fields."""
+    bundle_evaluations: Callable[[Any], dict[str, dict[str, Any]]] = _one_evaluation
+    """The evaluations a bundled model's manifest records: name → env keys (``evaluation``
+    first, the one the model ships with)."""
+    legacy_absent: tuple[str, ...] = ()
+    """Config subtrees this task's configs did not have before they moved into the shared
+    layout (see :func:`peg_in_hole.config.legacy_layout`)."""
+
+    @property
+    def bundled_model(self) -> Path:
+        """The shipped model file."""
+        return POLICY_DIR / self.bundled / "model.zip"
+
+
+TASKS: dict[str, TaskSpec] = {
+    "insertion": TaskSpec(
+        name="insertion",
+        env_id="PegInHole-Insertion-v0",
+        env_class=InsertionEnv,
+        config_class=InsertionEnvConfig,
+        policies=("bundled", "zero", "scripted", "impedance"),
+        bundled="insertion_ppo",
+        # The success completion term keeps Eq. 11 from paying more for hovering than for success.
+        train_overrides={"env.reward.success_completion": True},
+        legacy_absent=("tool", "safety"),
+    ),
+    "search": TaskSpec(
+        name="search",
+        env_id="PegInHole-Search-v0",
+        env_class=SearchEnv,
+        config_class=SearchEnvConfig,
+        policies=("bundled", "spiral", "zero"),
+        bundled="search_ppo",
+        bundled_env={"task.masks": "unet"},
+        # Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in; search
+        # episodes last a few steps, so shorter rollouts and more frequent model selection.
+        train_overrides={
+            "env.reward.success_completion": True,
+            "timesteps": 100_000,
+            "ppo.n_steps": 512,
+            "ppo.batch_size": 64,
+            "ppo.n_epochs": 10,
+            "ppo.net_arch": (64, 64),
+            "eval_every": 5_000,
+            "checkpoint_every": 5_000,
+        },
+        run_prefix="search_",
+        label_prefix="search ",
+        trial_fields=search_trial_fields,
+        summary_fields=search_summary_fields,
+        bundle_evaluations=search_bundle_evaluations,
+    ),
+}
+"""Every task, by name."""
+
+ENV_IDS = tuple(spec.env_id for spec in TASKS.values())
+"""The registered Gymnasium ids."""
+
+
+def task(name: str) -> TaskSpec:
+    """The task called ``name``; an unknown name is refused with the valid ones."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"task must be one of {tuple(TASKS)}, got {name!r}") from None
+
+
+def task_of(env_config: Any) -> TaskSpec:
+    """The task whose env a config builds (the one place that looks at a config's type)."""
+    for spec in TASKS.values():
+        if type(env_config) is spec.config_class:
+            return spec
+    valid = ", ".join(s.config_class.__name__ for s in TASKS.values())
+    raise ValueError(f"env must be one of {valid}, got {type(env_config).__name__}")
+
+
+def register_envs() -> None:
+    """Register every task's Gymnasium id (once).
+
+    No ``max_episode_steps``: each env truncates itself at its own ``task.max_steps``, so
+    ``gym.make(id, **{"task.max_steps": 50})`` runs 50 steps (a registered limit would cut
+    every episode at the default whatever the config says).
+    """
+    for spec in TASKS.values():
+        if spec.env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=spec.env_id,
+                entry_point=f"{spec.env_class.__module__}:{spec.env_class.__name__}",
+            )
+
+
+__all__ = ["ENV_IDS", "POLICY_DIR", "TASKS", "TaskSpec", "register_envs", "task", "task_of"]

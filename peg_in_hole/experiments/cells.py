@@ -1,0 +1,89 @@
+"""A cell of the experiment grid (one trained-and-evaluated policy) and a spec (a paper result's
+cells beside the paper's numbers); a cell's cache key is the hash of everything that decides
+its result."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from peg_in_hole.agents.training import TrainConfig
+from peg_in_hole.config import as_dict, legacy_layout
+from peg_in_hole.envs.registry import task, task_of
+
+EVAL_SEED = 2024
+"""The evaluation seed of every cell (never used in training or model selection)."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One trained-and-evaluated policy of a spec."""
+
+    label: str
+    """Row name in the table, e.g. "PPO"."""
+    train: TrainConfig | None
+    """How to train it; None for a policy that needs no training (``policy`` names it)."""
+    policy: str = ""
+    """For untrained cells: a built-in policy name (``impedance``, ``scripted``, ``zero``)."""
+    groups: int = 5
+    """Evaluation groups."""
+    trials: int = 50
+    """Trials per group."""
+    seed: int = EVAL_SEED
+    """Evaluation seed."""
+    task: str = "insertion"
+    """The task of an untrained cell's policy (a trained cell's task is its env config's)."""
+
+    @property
+    def task_name(self) -> str:
+        """The cell's task."""
+        return self.task if self.train is None else task_of(self.train.env).name
+
+    @property
+    def key(self) -> str:
+        """Hash of everything that determines the cell's result (not its label).
+
+        Options added after cells were cached (``KEY_ADDED_OPTIONS``) count only when they
+        differ from the value that gives the old behaviour, so adding one keeps every cached
+        cell valid.
+        """
+        data = {k: v for k, v in as_dict(self).items() if k != "label"}
+        if self.train is not None:  # configs as laid out when the cells were first cached
+            data["train"]["env"] = legacy_layout(
+                data["train"]["env"], task(self.task_name).legacy_absent
+            )
+        for dotted, neutral in KEY_ADDED_OPTIONS.items():
+            *parents, leaf = dotted.split(".")
+            node = data
+            for part in parents:
+                node = node.get(part, {}) if isinstance(node, dict) else {}
+            if isinstance(node, dict) and node.get(leaf, object()) == neutral:
+                del node[leaf]
+        blob = json.dumps(data, sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+KEY_ADDED_OPTIONS: dict[str, Any] = {
+    "task": "insertion",
+    "train.ppo.log_std_init": 0.0,
+    "train.env.safety.yield_at_halt": False,
+    "train.env.detector.halt_at_once_fraction": 0.0,
+}
+"""Config options (dotted, from the cell) added after cells were cached, with the value that
+reproduces what those cells ran; at that value they are left out of the cell's key."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A paper result: its cells and the paper's numbers to set beside them."""
+
+    name: str
+    """Command name, e.g. "table4"."""
+    title: str
+    """What it reproduces."""
+    cells: tuple[Cell, ...]
+    """The cells, in table order; cells with the same label are seeds of one row."""
+    paper: dict[str, float] = field(default_factory=dict)
+    """The paper's average success per row label, 0–1."""
