@@ -20,14 +20,17 @@ from numpy.typing import NDArray
 from peg_in_hole.control import (
     ArmKinematics,
     ComplianceController,
+    ControlConfig,
     ForceControlConfig,
     PIForceController,
+    SensorConfig,
 )
 from peg_in_hole.sim import SceneConfig, build_model
 
 Array = NDArray[np.float64]
 
 DEFAULT = ForceControlConfig()
+TICK_S = 0.005  # s, the control tick (ControlConfig.tick_s)
 DESIRED_FZ = 25.0  # N, the default set point
 MAX_STEP = np.array(DEFAULT.max_step)
 MAX_OFFSET = np.array(DEFAULT.max_offset)
@@ -44,7 +47,7 @@ def press(
 
     Returns the controller and, per tick, F_z (n,) N, the integral (n, 6) and the step (n, 6).
     """
-    law = PIForceController(config)
+    law = PIForceController(config, dt=TICK_S)
     wrench = np.zeros(6)
     forces, integrals, steps = [], [], []
     for surface in surface_z:
@@ -70,7 +73,7 @@ def press(
     ],
 )
 def test_first_tick_golden_values(error: float, axis: int, expected: float) -> None:
-    law = PIForceController()
+    law = PIForceController(dt=TICK_S)
     wrench = np.array(DEFAULT.desired_wrench)
     wrench[axis] += error
     step = law.update(wrench)
@@ -151,7 +154,7 @@ def test_output_never_passes_max_offset() -> None:
 
 
 def test_zero_gains_give_zero_output_forever() -> None:
-    law = PIForceController(ForceControlConfig.position_only())
+    law = PIForceController(ForceControlConfig.position_only(), dt=TICK_S)
     rng = np.random.default_rng(3)
     for _ in range(1000):
         step = law.update(rng.normal(0.0, 200.0, 6))
@@ -185,7 +188,6 @@ NAN6 = (math.nan, 0.0, 0.0, 0.0, 0.0, 0.0)
         ({"max_offset": (-0.01,) * 6}, "force.max_offset"),
         ({"rho": -0.001}, "force.rho"),
         ({"rho": math.nan}, "force.rho"),
-        ({"tick_s": 0.0}, "force.tick_s"),
     ],
 )
 def test_invalid_config_is_refused_with_the_field_named(
@@ -193,10 +195,25 @@ def test_invalid_config_is_refused_with_the_field_named(
 ) -> None:
     config = replace(DEFAULT, **changes)  # type: ignore[arg-type]
     with pytest.raises(ValueError) as refused:
-        PIForceController(config)
+        PIForceController(config, dt=TICK_S)
     message = str(refused.value)
     assert message.startswith("force.")
     assert field in message
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.005, math.nan, math.inf])
+def test_a_bad_tick_is_refused(dt: float) -> None:
+    with pytest.raises(ValueError, match=r"control\.tick_s"):
+        PIForceController(dt=dt)
+
+
+def test_the_law_takes_its_tick_from_the_control_config() -> None:
+    config = ControlConfig(tick_s=0.01, sensor=SensorConfig(rate_hz=300.0))
+    model = build_model()
+    controller = ComplianceController(model, mujoco.MjData(model), config)
+    assert controller.force.dt == 0.01
+    assert ControlConfig().step_s == 0.125  # 25 ticks of 5 ms
+    assert config.step_s == 25 * 0.01
 
 
 def test_press_on_the_hole_block_top_face() -> None:

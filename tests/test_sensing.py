@@ -146,8 +146,10 @@ def test_read_holds_the_sample() -> None:
     data = at_rest(FREE_CONFIGS[0])
     sensor = ForceTorqueSensor(MODEL, SensorConfig(bias=(1.0,) * 6))
     held = sensor.read(data)
-    assert held is sensor.wrench  # the held reading, a view
+    assert held.tolist() == list(sensor.values) == sensor.wrench.tolist()  # the held reading
     np.testing.assert_allclose(sensor.wrench, np.ones(6), rtol=0, atol=1e-9)
+    sensor.wrench[:] = 0.0  # a copy: the held reading stays
+    assert held.tolist() == sensor.wrench.tolist()
 
 
 @pytest.mark.parametrize(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import itertools
 from typing import Any
 
 import mujoco
@@ -18,6 +19,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control import tickloop
 from peg_in_hole.control.controller import StepLog
 from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.sim import names
 
 
 def test_the_install_built_the_compiled_loop() -> None:
@@ -79,7 +81,7 @@ def test_compiled_and_python_loops_give_the_same_bits(changes: dict[str, Any]) -
 
 
 def test_a_safety_trip_stops_both_loops_at_the_same_tick() -> None:
-    changes = {"control.max_force_n": 40.0}
+    changes = {"control.safety.max_force_n": 40.0}
     fast = _episode_logs(True, changes, 12)
     slow = _episode_logs(False, changes, 12)
     tripped = [i for i, log in enumerate(fast) if log.safety_tripped]
@@ -109,19 +111,28 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
     assert ext is not None and symbols is not None
     step, hook = symbols
     scratch = np.zeros(32)  # stands in for ctrl, qpos, sensordata and the site frame
-    addresses = np.array(
-        [
-            step,
-            m._address,
-            d._address,
-            *(scratch.ctypes.data + 8 * k for k in (0, 6, 12, 21)),
-            hook,
-        ],
-        dtype=np.uint64,
-    )
+    places = {
+        "step": step,
+        "model": m._address,
+        "data": d._address,
+        "ctrl": scratch.ctypes.data,
+        "qpos": scratch.ctypes.data + 8 * 6,
+        "sensor": scratch.ctypes.data + 8 * 12,
+        "xmat": scratch.ctypes.data + 8 * 21,
+        "error_hook": hook,
+    }
+    addresses = np.zeros(ext.ADDRESSES, dtype=np.uint64)
+    for name, value in places.items():
+        addresses[ext.ADDRESS_LAYOUT[name][0]] = value
     params = np.zeros(ext.PARAMS)
-    params[18:30] = 1.0  # displacement and step limits
-    params[43:45] = 1e30  # no safety trip
+    for name, value in (
+        ("max_offset", 1.0),  # displacement and step limits
+        ("max_step", 1.0),
+        ("max_force_sq", 1e30),  # no safety trip
+        ("max_torque_sq", 1e30),
+    ):
+        offset, length = ext.PARAM_LAYOUT[name]
+        params[offset : offset + length] = value
     state = np.zeros(ext.STATE)
     noise = 0  # none
     shares, ik_map = np.zeros((1, 6)), np.eye(6)
@@ -144,6 +155,75 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
                 *(log.ctypes.data for log in logs),
             )
     assert ctypes.c_void_p.from_address(hook).value == before
+
+
+@pytest.mark.parametrize(
+    ("layout", "fields", "count"),
+    [
+        ("PARAM_LAYOUT", tickloop.PARAM_FIELDS, "PARAMS"),
+        ("STATE_LAYOUT", tickloop.STATE_FIELDS, "STATE"),
+        ("ADDRESS_LAYOUT", tickloop.ADDRESS_FIELDS, "ADDRESSES"),
+    ],
+)
+def test_python_fills_the_layouts_the_extension_reports(
+    layout: str, fields: dict[str, int], count: str
+) -> None:
+    ext = tickloop._extension()
+    assert ext is not None
+    reported: dict[str, tuple[int, int]] = getattr(ext, layout)
+    # Python fills exactly the extension's fields, at their lengths, and they tile the array.
+    assert {name: length for name, (_, length) in reported.items()} == fields
+    places = sorted(reported.values())
+    assert places[0][0] == 0
+    assert all(a + n == b for (a, n), (b, _) in itertools.pairwise(places))
+    assert places[-1][0] + places[-1][1] == getattr(ext, count)
+    with pytest.raises(RuntimeError, match="rebuild"):
+        tickloop.layout_slices({**reported, "extra": (99, 1)}, fields, "test")
+
+
+def test_the_loop_sees_each_value_where_the_layout_puts_it() -> None:
+    env = InsertionEnv()
+    env.reset(seed=2)
+    ctl = env.controller
+    compiled = ctl._compiled
+    assert compiled is not None
+    env.step(np.zeros(6, dtype=np.float32))
+    ext = tickloop._extension()
+    assert ext is not None
+
+    def param(name: str) -> list[float]:
+        offset, length = ext.PARAM_LAYOUT[name]
+        return compiled.params[offset : offset + length].tolist()  # type: ignore[no-any-return]
+
+    def state(name: str) -> list[float]:
+        offset, length = ext.STATE_LAYOUT[name]
+        return compiled.state[offset : offset + length].tolist()  # type: ignore[no-any-return]
+
+    cfg = ctl.config
+    assert param("desired") == list(cfg.force.desired_wrench)
+    assert param("ki") == list(cfg.force.ki)
+    assert param("kp") == [cfg.force.rho * k for k in cfg.force.ki]
+    assert param("max_offset") == list(cfg.force.max_offset)
+    assert param("max_step") == list(cfg.force.max_step)
+    assert param("dt") == [cfg.tick_s]
+    assert param("weight") == ctl.sensor.weight
+    assert param("com") == ctl.sensor.com
+    assert param("bias") == list(cfg.sensor.bias)
+    assert param("max_force_sq") == [cfg.safety.max_force_n**2]
+    assert param("max_torque_sq") == [cfg.safety.max_torque_nm**2]
+    # The state after the step is what the controller took back.
+    assert state("output") == ctl.force.displacement
+    assert state("integral") == ctl.force.integral.tolist()
+    assert tuple(state("values")) == ctl.sensor.values
+    assert state("q") == ctl.ik.q.tolist()
+    assert state("force_sq") == [ctl.sensor.force_sq]
+    assert state("torque_sq") == [ctl.sensor.torque_sq]
+    address = {name: int(compiled.addresses[o]) for name, (o, _) in ext.ADDRESS_LAYOUT.items()}
+    assert address["data"] == env.data._address
+    assert address["model"] == env.model._address
+    assert address["ctrl"] == env.data.ctrl.ctypes.data + 8 * int(
+        env.model.actuator(names.JOINTS[0]).id
+    )
 
 
 def test_a_deep_copied_env_steps_its_own_data() -> None:

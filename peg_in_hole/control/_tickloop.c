@@ -23,7 +23,7 @@
 typedef void (*step_fn)(const void *model, void *data);
 typedef void (*error_hook)(const char *msg);
 
-/* Layout of the parameter array (doubles), built by controller.py's _TickKernel. */
+/* Layout of the parameter array (doubles), filled by tickloop.py by name (PARAM_LAYOUT). */
 enum {
   P_DESIRED = 0,   /* desired wrench (6) */
   P_KP = 6,        /* K_p (6) */
@@ -39,7 +39,7 @@ enum {
   P_COUNT = 45
 };
 
-/* Layout of the state array (doubles), copied in and out by the caller. */
+/* Layout of the state array (doubles), copied in and out by the caller (STATE_LAYOUT). */
 enum {
   S_INTEGRAL = 0,  /* integral of the force error (6) */
   S_OUTPUT = 6,    /* compliant displacement P_s (6) */
@@ -51,7 +51,7 @@ enum {
   S_COUNT = 32
 };
 
-/* Layout of the address array (uint64). */
+/* Layout of the address array (uint64; ADDRESS_LAYOUT). */
 enum {
   A_STEP = 0,      /* mj_step */
   A_MODEL,         /* const mjModel* */
@@ -62,6 +62,33 @@ enum {
   A_XMAT,          /* &d->site_xmat[9 * sensor site] */
   A_ERROR_HOOK,    /* &mju_user_error */
   A_COUNT
+};
+
+/* The layouts as the module reports them: name, offset, length; in offset order, tiling the
+ * array (checked when the module loads). */
+typedef struct {
+  const char *name;
+  int offset;
+  int length;
+} slot;
+
+static const slot param_layout[] = {
+    {"desired", P_DESIRED, 6}, {"kp", P_KP, 6},          {"ki", P_KI, 6},
+    {"max_offset", P_OFFSET, 6}, {"max_step", P_STEP, 6}, {"dt", P_DT, 1},
+    {"weight", P_WEIGHT, 3},   {"com", P_COM, 3},        {"bias", P_BIAS, 6},
+    {"max_force_sq", P_F2, 1}, {"max_torque_sq", P_M2, 1},
+};
+
+static const slot state_layout[] = {
+    {"integral", S_INTEGRAL, 6}, {"output", S_OUTPUT, 6}, {"change", S_CHANGE, 6},
+    {"values", S_VALUES, 6},     {"q", S_Q, 6},           {"force_sq", S_FORCE_SQ, 1},
+    {"torque_sq", S_TORQUE_SQ, 1},
+};
+
+static const slot address_layout[] = {
+    {"step", A_STEP, 1},   {"model", A_MODEL, 1},   {"data", A_DATA, 1},
+    {"ctrl", A_CTRL, 1},   {"qpos", A_QPOS, 1},     {"sensor", A_SENSOR, 1},
+    {"xmat", A_XMAT, 1},   {"error_hook", A_ERROR_HOOK, 1},
 };
 
 static jmp_buf error_jump;
@@ -196,7 +223,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"run", run, METH_VARARGS, "Run the ticks of one policy step (see controller.py)."},
+    {"run", run, METH_VARARGS, "Run the ticks of one policy step (see tickloop.py)."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -208,12 +235,50 @@ static struct PyModuleDef module = {
     .m_methods = methods,
 };
 
+/* Add the layout as a dict name -> (offset, length), after checking that it tiles the array. */
+static int add_layout(PyObject *mod, const char *attr, const slot *slots, size_t n, int count) {
+  PyObject *dict = PyDict_New();
+  if (dict == NULL) return -1;
+  int end = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (slots[i].offset != end) {
+      PyErr_Format(PyExc_SystemError, "%s: %s starts at %d, expected %d", attr, slots[i].name,
+                   slots[i].offset, end);
+      Py_DECREF(dict);
+      return -1;
+    }
+    end = slots[i].offset + slots[i].length;
+    PyObject *place = Py_BuildValue("(ii)", slots[i].offset, slots[i].length);
+    if (place == NULL || PyDict_SetItemString(dict, slots[i].name, place) < 0) {
+      Py_XDECREF(place);
+      Py_DECREF(dict);
+      return -1;
+    }
+    Py_DECREF(place);
+  }
+  if (end != count) {
+    PyErr_Format(PyExc_SystemError, "%s ends at %d, the array holds %d", attr, end, count);
+    Py_DECREF(dict);
+    return -1;
+  }
+  if (PyModule_AddObject(mod, attr, dict) < 0) {
+    Py_DECREF(dict);
+    return -1;
+  }
+  return 0;
+}
+
+#define LENGTH(array) (sizeof(array) / sizeof((array)[0]))
+
 PyMODINIT_FUNC PyInit__tickloop(void) {
   PyObject *mod = PyModule_Create(&module);
   if (mod == NULL) return NULL;
   if (PyModule_AddIntConstant(mod, "PARAMS", P_COUNT) < 0 ||
       PyModule_AddIntConstant(mod, "STATE", S_COUNT) < 0 ||
-      PyModule_AddIntConstant(mod, "ADDRESSES", A_COUNT) < 0) {
+      PyModule_AddIntConstant(mod, "ADDRESSES", A_COUNT) < 0 ||
+      add_layout(mod, "PARAM_LAYOUT", param_layout, LENGTH(param_layout), P_COUNT) < 0 ||
+      add_layout(mod, "STATE_LAYOUT", state_layout, LENGTH(state_layout), S_COUNT) < 0 ||
+      add_layout(mod, "ADDRESS_LAYOUT", address_layout, LENGTH(address_layout), A_COUNT) < 0) {
     Py_DECREF(mod);
     return NULL;
   }

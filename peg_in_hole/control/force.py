@@ -56,8 +56,6 @@ class ForceControlConfig:
         0.05,
     )
     """Largest compliant displacement from the policy's target: m, m, m, rad, rad, rad."""
-    tick_s: float = 0.005
-    """Control tick, s (200 Hz)."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
@@ -74,8 +72,6 @@ class ForceControlConfig:
                 raise ValueError(
                     f"force.{name} must be > 0 on every axis, got {getattr(self, name)!r}"
                 )
-        if not self.tick_s > 0:
-            raise ValueError(f"force.tick_s must be > 0, got {self.tick_s!r}")
 
     @classmethod
     def position_only(cls) -> ForceControlConfig:
@@ -84,22 +80,25 @@ class ForceControlConfig:
 
 
 class PIForceController:
-    """Discrete PI force law; :meth:`update` once per control tick.
+    """Discrete PI force law; :meth:`update` once per control tick of ``dt`` seconds (the
+    control layer's ``ControlConfig.tick_s``).
 
     The per-tick arithmetic runs on Python floats over the six axes: on 6-vectors that is about
     three times cheaper than NumPy's per-call overhead (benchmarks/sim_throughput.py).
     """
 
-    def __init__(self, config: ForceControlConfig | None = None) -> None:
+    def __init__(self, config: ForceControlConfig | None = None, *, dt: float) -> None:
         config = ForceControlConfig() if config is None else config
         config.validate()
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"the force law's dt (control.tick_s) must be > 0, got {dt!r}")
         self.config = config
         self._desired = [float(v) for v in config.desired_wrench]
         self._ki = [float(v) for v in config.ki]
         self._kp = [config.rho * k for k in self._ki]
         self._max_step = [float(v) for v in config.max_step]
         self._max_offset = [float(v) for v in config.max_offset]
-        self.dt = config.tick_s
+        self.dt = dt
         """Control tick, s."""
         self._build_axes()
         self._integral = [0.0] * 6  # ∫e dt, N·s and N·m·s

@@ -34,8 +34,6 @@ Array = NDArray[np.float64]
 class ImpedanceConfig:
     """Gains and adaptation rates of the adaptive impedance insertion."""
 
-    desired_force_n: float = 25.0
-    """F_d, the axial contact force the reference adaptation tracks, N."""
     eta: float = 1.0
     """η, the reference adaptation rate (dimensionless, 0 < η ≤ 1 for a stable update)."""
     damping_n_per_mm: float = 40.0
@@ -58,7 +56,6 @@ class ImpedanceConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         for name in (
-            "desired_force_n",
             "damping_n_per_mm",
             "free_descent_mm",
             "stiffness_nominal",
@@ -82,12 +79,22 @@ class ImpedanceConfig:
 
 
 class AdaptiveImpedance:
-    """The controller's state (stiffness, reference) and its per-step law."""
+    """The controller's state (stiffness, reference) and its per-step law.
 
-    def __init__(self, config: ImpedanceConfig | None = None) -> None:
+    ``desired_force_n`` is F_d, the axial contact force the reference adaptation tracks, N:
+    the caller's desired wrench along the insertion axis (the force law's set point).
+    """
+
+    def __init__(self, config: ImpedanceConfig | None, desired_force_n: float) -> None:
         config = ImpedanceConfig() if config is None else config
         config.validate()
+        if not (math.isfinite(desired_force_n) and desired_force_n > 0):
+            raise ValueError(
+                f"the impedance's desired force must be a finite number > 0, got {desired_force_n!r}"
+            )
         self.config = config
+        self.desired_force_n = float(desired_force_n)
+        """F_d, N."""
         self.stiffness = config.stiffness_nominal
         self.reference_shift_mm = 0.0  # accumulated axial reference change, mm (negative: deeper)
 
@@ -114,7 +121,7 @@ class AdaptiveImpedance:
         if fz <= 0.5:  # free motion: no axial contact felt
             dz = -c.free_descent_mm
         else:  # Jung et al.: the reference follows the force error
-            dz = -c.eta * (c.desired_force_n - fz) / c.damping_n_per_mm
+            dz = -c.eta * (self.desired_force_n - fz) / c.damping_n_per_mm
         self.reference_shift_mm += dz
         dp[2] = dz
         do = c.rotational_compliance_deg_per_nm * np.asarray(wrench[3:], dtype=np.float64)

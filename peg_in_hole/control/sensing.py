@@ -85,14 +85,18 @@ class ForceTorqueSensor:
         self._std = np.array(config.noise_std, dtype=np.float64)
         self.noisy = bool(self._std.any())
         self.rng = np.random.default_rng(seed)
-        self.wrench = np.zeros(6)  # the held reading
-        self.values: tuple[float, ...] = (0.0,) * 6  # the same, as floats
+        self.values: tuple[float, ...] = (0.0,) * 6  # the held reading, as floats
         self.force_sq = 0.0  # |F|² of the held reading, N²
         self.torque_sq = 0.0  # |M|² of the held reading, N²·m²
 
+    @property
+    def wrench(self) -> NDArray[np.float64]:
+        """The held reading (6,): N, N·m, world axes (a new array of :attr:`values`)."""
+        return np.array(self.values)
+
     def read(self, data: mujoco.MjData) -> NDArray[np.float64]:
-        """Take a sample now and hold it; returns the held wrench (6,), a view."""
-        self.wrench[:] = self.read_floats(data)
+        """Take a sample now and hold it; returns the held wrench (6,)."""
+        self.read_floats(data)
         return self.wrench
 
     def draw_noise(self, samples: int) -> NDArray[np.float64]:
@@ -104,8 +108,7 @@ class ForceTorqueSensor:
     def read_floats(
         self, data: mujoco.MjData, noise: list[float] | None = None
     ) -> tuple[float, ...]:
-        """:meth:`read` as six floats (the control tick's fast path); :attr:`wrench` is not
-        updated, :attr:`values` is. ``noise`` (six floats, from :meth:`draw_noise`) replaces
+        """:meth:`read` as six floats (the control tick's fast path). ``noise`` (six floats, from :meth:`draw_noise`) replaces
         the draw of a noisy sensor."""
         r0, r1, r2, r3, r4, r5, r6, r7, r8 = data.site_xmat[self.site].tolist()  # site → world
         fx, fy, fz, mx, my, mz = data.sensordata[self.adr : self.adr + 6].tolist()
@@ -136,5 +139,5 @@ class ForceTorqueSensor:
         return self.values
 
     def load_values(self, values: tuple[float, ...], force_sq: float, torque_sq: float) -> None:
-        """Hold a reading taken by the compiled tick loop (:attr:`wrench` is not updated)."""
+        """Hold a reading taken by the compiled tick loop."""
         self.values, self.force_sq, self.torque_sq = values, force_sq, torque_sq

@@ -1,10 +1,14 @@
 """The compiled tick loop (``_tickloop.c``) and what it needs from Python.
 
-``ComplianceController.step`` runs its ticks in C when the extension was built at install and
-the step needs nothing the C loop lacks (a halt callback, penetration records);
-otherwise it runs the same loop in Python. Both give bit-identical results (tests/test_tickloop.py).
+``ComplianceController.step`` runs its ticks in C when the arm is a ``MujocoArm``, the extension
+was built at install and the step needs nothing the C loop lacks (a halt callback, penetration
+records); otherwise it runs the same loop in Python, through the arm backend. Both give bit-identical results (tests/test_tickloop.py).
 The C loop calls MuJoCo's ``mj_step`` directly, through the address of the function in the
 ``libmujoco`` that the ``mujoco`` package loaded, so one policy step is one call from Python.
+
+The extension reports the layouts of the arrays it shares with Python (``PARAM_LAYOUT``,
+``STATE_LAYOUT``, ``ADDRESS_LAYOUT``: name → (offset, length), built from its enums); this
+module fills and reads them by name.
 
 Set ``PEG_IN_HOLE_TICKLOOP=python`` to run the Python loop everywhere.
 """
@@ -21,8 +25,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from peg_in_hole.control.backend import MujocoArm
 from peg_in_hole.control.force import PIForceController
-from peg_in_hole.control.sensing import ForceTorqueSensor
 
 Array = NDArray[np.float64]
 
@@ -70,29 +74,80 @@ def available() -> bool:
     return _extension() is not None and _mujoco_symbols() is not None
 
 
+PARAM_FIELDS = {
+    "desired": 6,  # desired wrench
+    "kp": 6,
+    "ki": 6,
+    "max_offset": 6,  # largest displacement
+    "max_step": 6,  # largest change per tick
+    "dt": 1,  # tick, s
+    "weight": 3,  # peg weight, world
+    "com": 3,  # peg centre of mass from the sensor site, site frame
+    "bias": 6,  # sensor bias
+    "max_force_sq": 1,  # |F|² limit
+    "max_torque_sq": 1,  # |M|² limit
+}
+"""What Python puts in the loop's parameter array: name → length."""
+STATE_FIELDS = {
+    "integral": 6,  # ∫e dt of the force law
+    "output": 6,  # compliant displacement P_s
+    "change": 6,  # last change of P_s
+    "values": 6,  # held F/T reading
+    "q": 6,  # commanded joints
+    "force_sq": 1,  # |F|² of the held reading
+    "torque_sq": 1,
+}
+"""What Python copies in and out of the loop's state array: name → length."""
+ADDRESS_FIELDS = dict.fromkeys(
+    ("step", "model", "data", "ctrl", "qpos", "sensor", "xmat", "error_hook"), 1
+)
+"""The addresses the loop reads: name → count."""
+
+
+def layout_slices(
+    layout: dict[str, tuple[int, int]], fields: dict[str, int], what: str
+) -> dict[str, slice]:
+    """Each field's place in one of the loop's arrays, from the layout the extension reports;
+    a layout that does not hold exactly these fields, at these lengths, is refused."""
+    if set(layout) != set(fields) or any(layout[k][1] != n for k, n in fields.items()):
+        raise RuntimeError(
+            f"the compiled tick loop's {what} layout {layout} does not match the fields "
+            f"{fields} of tickloop.py; rebuild the extension (setup.py build_ext)"
+        )
+    return {name: slice(offset, offset + length) for name, (offset, length) in layout.items()}
+
+
 class CompiledTicks:
     """Feeds one controller's state to the C loop and back, one policy step per call."""
 
     def __init__(
-        self,
-        model: mujoco.MjModel,
-        data: mujoco.MjData,
-        act: slice,
-        qpos: slice,
-        sensor: ForceTorqueSensor,
-        force: PIForceController,
-        max_force_n: float,
-        max_torque_nm: float,
+        self, arm: MujocoArm, force: PIForceController, max_force_n: float, max_torque_nm: float
     ) -> None:
         ext, symbols = _extension(), _mujoco_symbols()
         if ext is None or symbols is None:
             raise RuntimeError("the compiled tick loop is not available here")
+        if not (isinstance(arm.act, slice) and isinstance(arm.qpos_index, slice)):
+            raise ValueError(
+                "the compiled tick loop needs the arm's actuators and joints contiguous"
+            )
         self._run = ext.run
         self._symbols = symbols
         # The loop holds raw addresses: keep what they point into alive with it.
-        self._model, self._data, self._act, self._qpos = model, data, act, qpos
-        self._sensor, self._force = sensor, force
+        self._arm, self._force = arm, force
         self._limits = (max_force_n**2, max_torque_nm**2)
+        self._p = layout_slices(ext.PARAM_LAYOUT, PARAM_FIELDS, "parameter")
+        self._s = layout_slices(ext.STATE_LAYOUT, STATE_FIELDS, "state")
+        self._a = layout_slices(ext.ADDRESS_LAYOUT, ADDRESS_FIELDS, "address")
+        s = self._s
+        self._state_slices = (
+            s["integral"],
+            s["output"],
+            s["change"],
+            s["values"],
+            s["q"],
+            s["force_sq"].start,
+            s["torque_sq"].start,
+        )
         self.addresses = np.zeros(ext.ADDRESSES, dtype=np.uint64)
         self.params = np.zeros(ext.PARAMS)
         self._params_for: object = None
@@ -101,18 +156,20 @@ class CompiledTicks:
 
     def _bind(self) -> None:
         """Take the addresses of the step function, model, data and this object's arrays."""
-        data, sensor = self._data, self._sensor
+        arm = self._arm
+        data, sensor = arm.data, arm.sensor
         step, hook = self._symbols
-        self.addresses[:] = [
-            step,
-            self._model._address,
-            data._address,
-            data.ctrl[self._act].ctypes.data,
-            data.qpos[self._qpos].ctypes.data,
-            data.sensordata[sensor.adr : sensor.adr + 6].ctypes.data,
-            data.site_xmat[sensor.site].ctypes.data,
-            hook,
-        ]
+        a = self._a
+        values = [0] * len(self.addresses)
+        values[a["step"]] = [step]
+        values[a["model"]] = [arm.model._address]
+        values[a["data"]] = [data._address]
+        values[a["ctrl"]] = [data.ctrl[arm.act].ctypes.data]
+        values[a["qpos"]] = [data.qpos[arm.qpos_index].ctypes.data]
+        values[a["sensor"]] = [data.sensordata[sensor.adr : sensor.adr + 6].ctypes.data]
+        values[a["xmat"]] = [data.site_xmat[sensor.site].ctypes.data]
+        values[a["error_hook"]] = [hook]
+        self.addresses[:] = values
         self._ptr = (
             int(self.addresses.ctypes.data),
             int(self.params.ctypes.data),
@@ -125,44 +182,56 @@ class CompiledTicks:
         self._bind()
 
     def _refresh_params(self) -> None:
-        force, sensor = self._force, self._sensor
+        force, sensor = self._force, self._arm.sensor
         axes = force.axes
         if axes is self._params_for:
             return
         desired, kp, ki, offset, step = (list(col) for col in zip(*axes, strict=True))
-        self.params[:] = [
-            *desired,
-            *kp,
-            *ki,
-            *offset,
-            *step,
-            force.dt,
-            *sensor.weight,
-            *sensor.com,
-            *sensor.bias,
-            *self._limits,
-        ]
+        p = self._p
+        values = [0.0] * len(self.params)
+        values[p["desired"]] = desired
+        values[p["kp"]] = kp
+        values[p["ki"]] = ki
+        values[p["max_offset"]] = offset
+        values[p["max_step"]] = step
+        values[p["dt"]] = [force.dt]
+        values[p["weight"]] = sensor.weight
+        values[p["com"]] = sensor.com
+        values[p["bias"]] = sensor.bias
+        values[p["max_force_sq"]] = [self._limits[0]]
+        values[p["max_torque_sq"]] = [self._limits[1]]
+        self.params[:] = values
         self._params_for = axes
 
     def run(
         self,
         q: list[float],
-        noise: Array | None,
         shares: Array,
         per_tick: bool,
         ik_map: Array,
-        firsts: NDArray[np.int64],
-        steps_per_tick: int,
         logs: tuple[Array, Array, Array],
     ) -> tuple[int, bool, list[float]]:
-        """Run the step's ticks; returns (ticks run, tripped, commanded joints).
+        """Run the step's ticks (after the arm's ``begin_step``); returns (ticks run, tripped,
+        commanded joints).
 
-        ``noise`` (ticks, 6) is added to the readings (None: a noiseless sensor); ``logs`` are
+        ``shares`` (ticks or 1, 6) are the joint increments of the policy's shares; ``logs`` are
         (ticks, 6) arrays the loop fills: joints, held wrench, compliance.
         """
         self._refresh_params()
-        force, sensor, state = self._force, self._sensor, self.state
-        state[:] = [*force.state_floats(), *sensor.values, *q, sensor.force_sq, sensor.torque_sq]
+        arm, force = self._arm, self._force
+        sensor, state = arm.sensor, self.state
+        integral, output, change, held, commanded, force_sq, torque_sq = self._state_slices
+        values = [0.0] * len(state)
+        forces = force.state_floats()
+        values[integral] = forces[0:6]
+        values[output] = forces[6:12]
+        values[change] = forces[12:18]
+        values[held] = sensor.values
+        values[commanded] = q
+        values[force_sq] = sensor.force_sq
+        values[torque_sq] = sensor.torque_sq
+        state[:] = values
+        noise, firsts = arm.step_noise, arm.step_firsts
         qlog, wlog, clog = logs
         try:
             ran, tripped = self._run(
@@ -173,14 +242,15 @@ class CompiledTicks:
                 ik_map.ctypes.data,
                 firsts.ctypes.data,
                 len(firsts),
-                steps_per_tick,
+                arm.steps_per_tick,
                 qlog.ctypes.data,
                 wlog.ctypes.data,
                 clog.ctypes.data,
             )
         except RuntimeError as err:  # a MuJoCo error: what the bindings would have raised
             raise mujoco.FatalError(str(err)) from None
+        arm.count_ticks(ran)
         out = state.tolist()
-        force.load_state(out[0:6], out[6:12], out[12:18])
-        sensor.load_values(tuple(out[18:24]), out[30], out[31])
-        return ran, tripped, out[24:30]
+        force.load_state(out[integral], out[output], out[change])
+        sensor.load_values(tuple(out[held]), out[force_sq], out[torque_sq])
+        return ran, tripped, out[commanded]

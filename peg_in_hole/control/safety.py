@@ -1,0 +1,155 @@
+"""Safety in the control layer: raw F/T limits, an averaged monitor, a guarded move, drop halts.
+
+Two levels act on the F/T readings, tick by tick:
+
+- **Raw limits** (``max_force_n``, ``max_torque_nm``): ``ComplianceController.step`` cuts the
+  step short at the first reading past either and flags it (``StepLog.safety_tripped``), in
+  either tick loop.
+- **A monitor** (:class:`SafetyMonitor`, the step's ``halt`` callback): the mean of the last
+  ``average_samples`` readings against its own limits (:attr:`SafetyMonitor.tripped`), a
+  guarded move on the force across the tool axis, and the search's drop halt (the normal force
+  below a threshold for some readings running, or below a floor once). When it fires, the rest
+  of the step's motion is dropped (the force law goes on).
+
+A task builds one monitor and, each step::
+
+    monitor.reset()
+    log = controller.step(delta, halt=monitor.watch, yield_normal=monitor.yield_normal)
+    tripped = log.safety_tripped or monitor.tripped
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Force/torque limits of the control layer and the per-tick monitor's settings."""
+
+    max_force_n: float = 150.0
+    """Safety limit on |F|, N; above it the step is cut short and flagged."""
+    max_torque_nm: float = 3.0
+    """Safety limit on |M|, N·m."""
+    average_samples: int = 0
+    """Readings averaged by the monitor, at 200 Hz (3: 15 ms); 0: no averaged monitor (the
+    search uses 3). Sliding the peg across the face gives single-sample spikes (the contact
+    solver's stick-slip) that a raw limit takes for a collision; F/T safety on a real cell acts
+    on the filtered signal."""
+    average_max_force_n: float = 150.0
+    """Limit on |F| of the average, N (the paper's limit)."""
+    average_max_torque_nm: float = 3.0
+    """Limit on |M| of the average, N·m."""
+    guard_lateral_n: float = 0.0
+    """A guarded move: the step's motion stops when one reading's contact force across the
+    tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
+    rest); 0: off (the search uses 30). A peg whose leading edge has dipped into the mouth
+    catches the far rim, and position control in the plane would push on until the safety
+    limit stops the episode."""
+    yield_at_halt: bool = False
+    """When the motion halts, also move the position target in the plane onto where the tip
+    is, so an arm stopped against the bore stops pushing on it (off: the target stays up to a
+    tick's travel past the wall; the shipped policy was trained that way)."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in (
+            "max_force_n",
+            "max_torque_nm",
+            "average_max_force_n",
+            "average_max_torque_nm",
+        ):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"control.safety.{name} must be a finite number > 0, got {value!r}"
+                )
+        samples = self.average_samples
+        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
+            raise ValueError(
+                f"control.safety.average_samples must be an integer >= 0, got {samples!r}"
+            )
+        if not (math.isfinite(self.guard_lateral_n) and self.guard_lateral_n >= 0):
+            raise ValueError(
+                "control.safety.guard_lateral_n must be a finite number >= 0, "
+                f"got {self.guard_lateral_n!r}"
+            )
+        if not isinstance(self.yield_at_halt, bool):
+            raise ValueError(
+                f"control.safety.yield_at_halt must be true or false, got {self.yield_at_halt!r}"
+            )
+
+
+class SafetyMonitor:
+    """The per-tick watch on the F/T readings of one policy step (a ``halt`` callback).
+
+    ``axis`` is the tool axis (the hole's axis), a unit vector, world. The drop halt: the motion
+    stops once the force along ``axis`` has read below ``threshold_n`` for ``halt_samples``
+    readings running, or at the first reading below ``floor_n`` (the defaults turn it off).
+    """
+
+    def __init__(
+        self,
+        config: SafetyConfig,
+        axis: Array,
+        *,
+        threshold_n: float = -math.inf,
+        halt_samples: int = 1,
+        floor_n: float = -math.inf,
+    ) -> None:
+        config.validate()
+        if not isinstance(halt_samples, int) or halt_samples < 1:
+            raise ValueError(f"halt_samples must be an integer >= 1, got {halt_samples!r}")
+        self.config = config
+        self._ax, self._ay, self._az = (float(v) for v in axis)
+        self._threshold = threshold_n
+        self._need = halt_samples
+        self._floor = floor_n
+        self._window = config.average_samples
+        self._f2 = config.average_max_force_n**2
+        self._m2 = config.average_max_torque_nm**2
+        guard = config.guard_lateral_n
+        self._guard2 = guard**2 if guard else math.inf
+        self._recent: deque[tuple[float, ...]] = deque(maxlen=self._window)
+        self._low = 0
+        self._guarded = False
+        self.tripped = False
+        """The averaged wrench passed its limits during this step (a failure, like the raw
+        limit's ``StepLog.safety_tripped``)."""
+        self.yield_normal: Array | None = (
+            np.array([self._ax, self._ay, self._az]) if config.yield_at_halt else None
+        )
+        """The step's ``yield_normal``: the axis where ``yield_at_halt`` is set, else None."""
+
+    def reset(self) -> None:
+        """Start a policy step: forget the readings, the counts and the trip."""
+        self._recent.clear()
+        self._low = 0
+        self._guarded = False
+        self.tripped = False
+
+    def watch(self, w: tuple[float, ...]) -> bool:
+        """Take one reading (F N, M N·m, world axes); True: stop the step's motion."""
+        recent, window = self._recent, self._window
+        recent.append(w)
+        normal = w[0] * self._ax + w[1] * self._ay + w[2] * self._az
+        self._low = self._low + 1 if normal < self._threshold else 0
+        if normal < self._floor:
+            self._low = self._need
+        if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - normal * normal > self._guard2:
+            self._guarded = True
+        if window and len(recent) == window:
+            mean = [sum(r[i] for r in recent) / window for i in range(6)]
+            if (
+                mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2 > self._f2
+                or mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2 > self._m2
+            ):
+                self.tripped = True
+        return self.tripped or self._guarded or self._low >= self._need
