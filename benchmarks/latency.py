@@ -19,11 +19,12 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 
+from peg_in_hole.agents.checkpoints import load_normalizer
 from peg_in_hole.agents.export import NumpyPolicy
-from peg_in_hole.agents.training import load_normalizer
+from peg_in_hole.control import ControlConfig
 from peg_in_hole.envs import InsertionEnv
+from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.paper import LATENCY_MS
-from peg_in_hole.experiments.policies import BUNDLED
 
 
 def best_us(fn: Callable[[], object], number: int, repeat: int) -> float:
@@ -34,7 +35,9 @@ def best_us(fn: Callable[[], object], number: int, repeat: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument(
-        "--policy", default=str(BUNDLED), help="PPO model.zip (vecnormalize.pkl beside)"
+        "--policy",
+        default=str(task("insertion").bundled_model),
+        help="PPO model.zip (vecnormalize.pkl beside)",
     )
     parser.add_argument("--repeat", type=int, default=7)
     args = parser.parse_args()
@@ -117,7 +120,10 @@ def main() -> None:
     for name, us, paper_ms in rows:
         print(f"{name:<54}{us / 1000:>11.4f} ms{paper_ms:>9.3f} ms")
     print(f"largest |NumPy − SB3| action difference over 200 observations: {same:.2e}")
-    print("execution and cycle are one policy step (0.125 s simulated) from a fresh start")
+    print(
+        f"execution and cycle are one policy step ({ControlConfig().step_s:g} s simulated) "
+        "from a fresh start"
+    )
 
 
 if __name__ == "__main__":

@@ -170,5 +170,6 @@ def main() -> None:
             f"{r['contacts']:>6.0f}{'yes' if r['identical'] else 'NO':>6}"
         )
 
+
 if __name__ == "__main__":
     main()

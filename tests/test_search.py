@@ -81,7 +81,7 @@ def test_position_features_start_at_zero_and_follow_the_motion(env: SearchEnv) -
         ({"task.observation": "vision"}, "task.observation must be one of"),
         ({"task.masks": "sam"}, "task.masks must be one of"),
         ({"task.offset_x_mm": 30.0}, "inside the search range"),
-        ({"tool.stiffness_n_per_m": -1.0}, "tool.stiffness_n_per_m"),
+        ({"scene.tool.stiffness_n_per_m": -1.0}, "scene.tool.stiffness_n_per_m must be"),
     ],
 )
 def test_bad_search_configuration_names_the_field(

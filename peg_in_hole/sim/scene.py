@@ -177,12 +177,12 @@ class SceneConfig:
             raise ValueError("peg.length_mm must exceed half the hole depth")
         if not (math.isfinite(t.stiffness_n_per_m) and t.stiffness_n_per_m >= 0):
             raise ValueError(
-                "tool.stiffness_n_per_m must be a finite number >= 0 (0: a rigid tool), "
+                "scene.tool.stiffness_n_per_m must be a finite number >= 0 (0: a rigid tool), "
                 f"got {t.stiffness_n_per_m!r}"
             )
         if not (math.isfinite(t.damping_ratio) and t.damping_ratio >= 0):
             raise ValueError(
-                f"tool.damping_ratio must be a finite number >= 0, got {t.damping_ratio!r}"
+                f"scene.tool.damping_ratio must be a finite number >= 0, got {t.damping_ratio!r}"
             )
 
 

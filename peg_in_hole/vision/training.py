@@ -35,6 +35,7 @@ PAPER_SCORES = {
 @dataclass(frozen=True)
 class VisionTrainConfig:
     """One U-Net training run."""
+
     epochs: int = 25
     """Passes over the training frames."""
     batch: int = 32
@@ -52,6 +53,7 @@ class VisionTrainConfig:
     """Seed of the split, the initial weights and the batch order."""
     threads: int = 0
     """Torch threads; 0 keeps the default."""
+
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         for name in ("epochs", "batch", "width", "depth"):
