@@ -1,6 +1,6 @@
 """Same behaviour before and after a change of structure: compiled models, rollouts, evaluations.
 
-Three checks against ``benchmarks/reference/equivalence.json`` (captured from the tree before
+Four checks against ``benchmarks/reference/equivalence.json`` (captured from the tree before
 the redesign of issue 12, with the pinned versions of ``constraints.txt``):
 
 - ``models``: every numeric array of the compiled MuJoCo model, per scene case, hashed field by
@@ -9,10 +9,13 @@ the redesign of issue 12, with the pinned versions of ``constraints.txt``):
   observations, rewards, flags, every info entry the reference recorded, the final joint state;
 - ``evaluations`` (``--evaluations``, about two minutes): the shipped insertion and search
   policies, 5 groups × 50 trials on seed 2024 through ``peg-in-hole evaluate``, summary key by
-  key, against the reference and against the policies' manifests.
+  key, against the reference and against the policies' manifests;
+- ``cells`` (``--cells``): the committed tables' untrained cells (adaptive impedance, force
+  control alone) recomputed, against the committed rows.
 
     python benchmarks/equivalence.py                  # models and rollouts
     python benchmarks/equivalence.py --evaluations    # and the two 5×50 evaluations
+    python benchmarks/equivalence.py --cells          # and the tables' untrained cells
     python benchmarks/equivalence.py --capture FILE   # write a new reference
 
 Exit status 1 when anything differs.
@@ -20,10 +23,13 @@ Exit status 1 when anything differs.
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless, before mujoco is imported
+
 import argparse
 import hashlib
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -36,6 +42,9 @@ import numpy as np
 
 import peg_in_hole
 from peg_in_hole.config import override
+from peg_in_hole.experiments.runner import _rows, run_cell
+from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.sim import SceneConfig, build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT / "benchmarks" / "reference" / "equivalence.json"
@@ -118,8 +127,6 @@ def model_fields(model: mujoco.MjModel) -> dict[str, str]:
 
 
 def _scene(changes: dict[str, Any]) -> Any:
-    from peg_in_hole.sim import SceneConfig, build_model
-
     return build_model(override(SceneConfig(), changes))
 
 
@@ -276,9 +283,38 @@ def compare(now: dict[str, Any], ref: dict[str, Any]) -> list[str]:
     return diffs
 
 
+def untrained_cells() -> list[str]:
+    """Every spec's cells that need no training, computed afresh (5×50 each) and set against
+    the row the committed table holds for them: their cached results hold only if today's code
+    evaluates them to the same summary. Trained cells are checked through their cache keys
+    (tests/test_runner.py); recomputing them means retraining."""
+    diffs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, build in SPECS.items():
+            spec = build(False)
+            committed = json.loads((ROOT / "results" / name / f"{name}.json").read_text())
+            rows = {r["label"]: r for r in committed["rows"]}
+            for cell in spec.cells:
+                if cell.train is not None:
+                    continue
+                result = {**run_cell(cell, Path(tmp), progress=False), "label": cell.label}
+                (now,) = _rows(spec, [{**result, "trained": False}])
+                keys = ("success_per_seed", "median_steps", "mean_time_s", "p95_peak_force_n")
+                bad = [k for k in keys if now[k] != rows[cell.label][k]]
+                print(
+                    f"cell {name} / {cell.label:<36} "
+                    f"{'same as committed' if not bad else 'DIFFERENT: ' + ', '.join(bad)}"
+                )
+                diffs += [f"cell {name} {cell.label}: {k}" for k in bad]
+    return diffs
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--evaluations", action="store_true", help="also the two 5x50 runs")
+    parser.add_argument(
+        "--cells", action="store_true", help="also the untrained cells of the committed tables"
+    )
     parser.add_argument("--capture", help="write the measurement here as a new reference")
     args = parser.parse_args()
     reference = None if args.capture else json.loads(REFERENCE.read_text())
@@ -291,6 +327,8 @@ def main() -> int:
     assert reference is not None
     print(f"versions now {now['versions']}, reference {reference['versions']}")
     diffs = compare(now, reference)
+    if args.cells:
+        diffs += untrained_cells()
     print("no difference" if not diffs else f"{len(diffs)} differences")
     return 0 if not diffs else 1
 
