@@ -20,6 +20,7 @@ from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.io import write_json
+from peg_in_hole.locks import LockBusyError
 from peg_in_hole.rewards import (
     T_NORMS,
     TABLE_1_DY_WIDTH_MM,
@@ -61,6 +62,10 @@ TASK_FLAGS: dict[str, list[Flag]] = {
 """The command line's shortcuts for a task's env config keys (any key: --set KEY=VALUE)."""
 TRAIN_FLAGS = {"insertion": (), "search": ("--observation", "--masks")}
 """The task flags ``train`` offers too (as ``env.`` keys)."""
+
+
+RESUME_FIXED = ("algo", "seed", "n_envs", "config", "out", "observation", "masks")
+"""``train`` options a resumed run takes from its own config.json."""
 
 
 def _dest(flag: str) -> str:
@@ -105,6 +110,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         trials=args.trials,
         seed=args.seed,
         env=override(spec.config_class(), changes),
+        unnormalized=args.unnormalized,
     )
     cfg.validate()
     summary = evaluate(cfg, out=Path(args.out), json_path=args.json)
@@ -136,6 +142,12 @@ def _train(args: argparse.Namespace) -> int:
     spec = task(args.task)
     if args.resume:
         run = Path(args.resume)
+        fixed = [f"--{k.replace('_', '-')}" for k in RESUME_FIXED if getattr(args, k, None)]
+        if fixed:
+            raise ValueError(
+                f"--resume continues the run as its config.json records it; {', '.join(fixed)} "
+                "cannot change it (only --timesteps extends it): start a new run with --out"
+            )
         if not (run / "config.json").is_file():
             raise ValueError(f"--resume {run}: no training run there (config.json is missing)")
         cfg = load_train_config(run / "config.json", parse_assignments(args.set or []))
@@ -267,6 +279,11 @@ def _build_parser() -> argparse.ArgumentParser:
             help=f"{', '.join(spec.policies)} (bundled: the shipped PPO) or a model .zip",
         )
         ev.add_argument("--algo", default="ppo", choices=ALGORITHMS, help="algorithm of a model")
+        ev.add_argument(
+            "--unnormalized",
+            action="store_true",
+            help="run a model whose vecnormalize.pkl is missing on raw observations, on purpose",
+        )
         ev.add_argument("--groups", type=int, default=5)
         ev.add_argument("--trials", type=int, default=50)
         ev.add_argument("--seed", type=int, default=2024)
@@ -355,6 +372,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except LockBusyError as err:
+        print(f"busy: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted: finished results and the last checkpoint are kept", file=sys.stderr)
         return 130

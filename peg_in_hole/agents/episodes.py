@@ -47,6 +47,9 @@ class Trial:
     """Largest per-step ``info["max_force_n"]`` (model selection's force figure), N."""
     fields: dict[str, Any] = field(default_factory=dict)
     """The task's own per-trial fields (the search: range violation, detector outcome)."""
+    tick_loop: str = ""
+    """Which control tick loop ran the episode's steps: ``compiled``, ``python`` or ``both``
+    (``""``: not recorded)."""
 
 
 def trial_seeds(seed: int, count: int) -> list[int]:
@@ -69,6 +72,7 @@ def run_episode(
     ``to_hole``). Without ``record_ticks`` the peaks come from the step infos alone and the
     tick arrays stay empty (model selection needs no trajectory).
     """
+    before = dict(env.controller.loop_steps)
     obs, info = env.reset(seed=seed)
     policy.reset()
     offset = info["start_offset_mm"]
@@ -116,7 +120,13 @@ def run_episode(
         episode_return=total,
         step_peak_force_n=step_peak,
         fields={} if trial_fields is None else trial_fields(infos),
+        tick_loop=_loop_used(before, env.controller.loop_steps),
     )
+
+
+def _loop_used(before: dict[str, int], after: dict[str, int]) -> str:
+    ran = [name for name in ("compiled", "python") if after[name] > before[name]]
+    return "both" if len(ran) == 2 else (ran[0] if ran else "")
 
 
 def selection_score(trials: list[Trial]) -> dict[str, float]:

@@ -141,14 +141,26 @@ class ModelPolicy(BasePolicy):
         self.model, self.normalizer = model, normalizer
 
     @classmethod
-    def load(cls, path: str | Path, algo: str = "ppo") -> ModelPolicy:
-        """The model in ``path`` and the ``vecnormalize.pkl`` beside it."""
+    def load(cls, path: str | Path, algo: str = "ppo", unnormalized: bool = False) -> ModelPolicy:
+        """The model in ``path`` and the ``vecnormalize.pkl`` beside it.
+
+        Every training run saves the normalizer beside each checkpoint, so a missing one is an
+        error (the model would see other inputs than it was trained on) unless
+        ``unnormalized`` says to run the model on raw observations on purpose.
+        """
         if algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"policy {path} is not a model file")
-        return cls(model_class(algo).load(path, device="cpu"), load_normalizer(path))
+        normalizer = None if unnormalized else load_normalizer(path)
+        if normalizer is None and not unnormalized:
+            raise ValueError(
+                f"{path.with_name('vecnormalize.pkl')} is missing: the model's observation "
+                "normalizer; restore it, or pass --unnormalized to run the model on raw "
+                "observations on purpose"
+            )
+        return cls(model_class(algo).load(path, device="cpu"), normalizer)
 
     def act(self, obs: Any) -> np.ndarray:
         x = self.normalizer.normalize_obs(obs) if self.normalizer is not None else obs
@@ -171,16 +183,18 @@ def make_policy(
     env: Any,
     algo: str = "ppo",
     configs: Mapping[str, Any] | None = None,
+    unnormalized: bool = False,
 ) -> BasePolicy:
     """The policy ``name`` of the task ``spec`` on ``env``: one of the task's built-in names
     (``bundled``: its shipped model) or a model file; ``configs`` holds a built-in's config by
-    name (``{"spiral": SpiralConfig(...)}``; missing: its defaults)."""
+    name (``{"spiral": SpiralConfig(...)}``; missing: its defaults); ``unnormalized`` runs a
+    model without its normalizer on purpose (:meth:`ModelPolicy.load`)."""
     if name == "bundled":
         if not spec.bundled_model.is_file():
             raise ValueError(
                 f"no {spec.name} policy ships with this install ({spec.bundled_model} is missing)"
             )
-        return ModelPolicy.load(spec.bundled_model, "ppo")
+        return ModelPolicy.load(spec.bundled_model, "ppo", unnormalized)
     if name in spec.policies:
         return BUILDERS[name](env, (configs or {}).get(name))
     if not Path(name).is_file():
@@ -188,7 +202,7 @@ def make_policy(
             f"policy must be one of {spec.policies} or a model file for the {spec.name} task, "
             f"got {name!r}"
         )
-    return ModelPolicy.load(name, algo)
+    return ModelPolicy.load(name, algo, unnormalized)
 
 
 __all__ = [

@@ -18,6 +18,7 @@ checkpoint whole; ``resume`` continues from it to the configured number of steps
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -44,6 +45,7 @@ from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.config import as_dict, override, upgrade_keys
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.io import write_json
+from peg_in_hole.locks import locked
 from peg_in_hole.provenance import provenance
 
 DEFAULT_TASK = "insertion"
@@ -241,25 +243,63 @@ def train(
     progress: bool = True,
     command: str | None = None,
 ) -> dict[str, Any]:
-    """Train (or, with ``resume``, continue) into the run folder ``out``; returns the result."""
+    """Train (or, with ``resume``, continue) into the run folder ``out``; returns the result.
+
+    One process at a time trains in a folder (``out/lock``, :mod:`peg_in_hole.locks`). A
+    resumed run continues the configuration its ``config.json`` records: only ``timesteps``
+    may change (the run is extended), each resume is recorded there; any other change is
+    refused. A run killed before its first checkpoint resumes from the start.
+    """
     cfg.validate()
     out = Path(out)
-    last = out / "last"
-    if resume and not (last / "model.zip").is_file():
-        raise ValueError(f"--resume {out}: no checkpoint at {last}/model.zip")
     if not resume and (out / "config.json").is_file():
         raise ValueError(f"--out {out} already holds a run; pass --resume {out} or another --out")
+    if resume and not (out / "config.json").is_file():
+        raise ValueError(f"--resume {out}: no training run there (config.json is missing)")
     out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        write_json(
-            out / "config.json",
-            {
-                "task": task_of(cfg.env).name,
-                "config": as_dict(cfg),
-                "command": command or " ".join(sys.argv),
-                **provenance(),
-            },
+    command = command or " ".join(sys.argv)
+    with locked(out / "lock", f"run folder {out}"):
+        if resume:
+            _record_resume(cfg, out, command)
+            if not (out / "last" / "model.zip").is_file():  # killed before its first checkpoint
+                for partial in ("monitor", "tb", "best", "final"):
+                    shutil.rmtree(out / partial, ignore_errors=True)
+        else:
+            write_json(
+                out / "config.json",
+                {
+                    "task": task_of(cfg.env).name,
+                    "config": as_dict(cfg),
+                    "command": command,
+                    **provenance(),
+                },
+            )
+        return _run(cfg, out, resume and (out / "last" / "model.zip").is_file(), progress)
+
+
+def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
+    """Refuse a resume that changes the run's configuration (but for ``timesteps``); record
+    the resume in ``config.json``."""
+    record = json.loads((out / "config.json").read_text())
+    stored = as_dict(load_train_config(out / "config.json", {}))
+    asked = as_dict(cfg)
+    changed = [
+        k
+        for k, v in _flatten(asked).items()
+        if k != "timesteps" and _flatten(stored).get(k, v) != v
+    ]
+    if changed:
+        raise ValueError(
+            f"--resume {out}: the run was trained with other values of {', '.join(changed)}; "
+            "a resumed run keeps its configuration (only --timesteps may change): start a new "
+            "run with --out for another configuration"
         )
+    resumes = [*record.get("resumes", []), {"timesteps": cfg.timesteps, "command": command}]
+    write_json(out / "config.json", {**record, "resumes": resumes})
+
+
+def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str, Any]:
+    last = out / "last"
     if cfg.torch_threads > 0:
         torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg, out / "monitor")

@@ -23,6 +23,7 @@ from peg_in_hole.sim import names
 Array = NDArray[np.float64]
 
 _BAD_STATE = (
+    mujoco.mjtWarning.mjWARN_BADCTRL,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
     mujoco.mjtWarning.mjWARN_BADQACC,

@@ -181,6 +181,8 @@ class ComplianceController:
             )
         self.use_compiled = self._compiled is not None
         """Run the ticks in C (``_tickloop.c``) where the step allows; same results either way."""
+        self.loop_steps = {"compiled": 0, "python": 0}
+        """Policy steps each tick loop has run (results record which loop made them)."""
 
     @property
     def sensor(self) -> ForceTorqueSensor:
@@ -263,7 +265,9 @@ class ComplianceController:
             )
             moved = ran
             qlog, wrench_log, comp_log = (log[:ran] for log in logs)
+            self.loop_steps["compiled"] += 1
         else:
+            self.loop_steps["python"] += 1
             q, ran, moved, tripped, qlog, wrench_log, comp_log = self._python_ticks(
                 shares, share_dq, halt, yield_normal, pen
             )

@@ -31,8 +31,23 @@ from peg_in_hole.control.force import PIForceController
 Array = NDArray[np.float64]
 
 
+TICKLOOPS = ("", "compiled", "python")
+"""Values of ``PEG_IN_HOLE_TICKLOOP``: unset, empty or ``compiled`` (the C loop where it was
+built), ``python`` (the Python loop everywhere)."""
+
+
+def requested_loop() -> str:
+    """The loop ``PEG_IN_HOLE_TICKLOOP`` asks for; any other value is refused in one line."""
+    value = os.environ.get("PEG_IN_HOLE_TICKLOOP", "").lower()
+    if value not in TICKLOOPS:
+        raise ValueError(
+            f"PEG_IN_HOLE_TICKLOOP must be one of {TICKLOOPS[1:]} (or unset), got {value!r}"
+        )
+    return value or "compiled"
+
+
 def _extension() -> ModuleType | None:
-    if os.environ.get("PEG_IN_HOLE_TICKLOOP", "").lower() == "python":
+    if requested_loop() == "python":
         return None
     try:
         from peg_in_hole.control import _tickloop  # type: ignore[attr-defined]

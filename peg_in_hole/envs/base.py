@@ -42,6 +42,18 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self.hole_rot = self.data.site_xmat[self._mouth_site].reshape(3, 3).copy()  # hole → world
         self._renderer: Any = None
 
+    def check_action(self, action: Any) -> np.ndarray:
+        """The action as float64 clipped to [-1, 1]; one clear ``ValueError`` for a wrong shape
+        or a value that is not finite (it must never reach the controller)."""
+        a = np.asarray(action, dtype=np.float64)
+        shape = self.action_space.shape
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        out: np.ndarray = np.clip(a, -1.0, 1.0)
+        return out
+
     def to_hole(self, world_points: np.ndarray) -> np.ndarray:
         """World points (..., 3) in m → hole-frame coordinates (..., 3) in m."""
         out: np.ndarray = (world_points - self.mouth) @ self.hole_rot

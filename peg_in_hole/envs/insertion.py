@@ -205,8 +205,7 @@ class InsertionEnv(MujocoTaskEnv):
         return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        delta = a * self._action_scale
+        delta = self.check_action(action) * self._action_scale
         delta[:3] = self.hole_rot @ delta[:3]
         delta[3:] = self.hole_rot @ delta[3:]
         log = self.controller.step(delta)

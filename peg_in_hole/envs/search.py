@@ -346,7 +346,7 @@ class SearchEnv(MujocoTaskEnv):
         return self._observe(raw), info
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[:2], -1.0, 1.0)
+        a = self.check_action(action)
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
         self.monitor.reset()

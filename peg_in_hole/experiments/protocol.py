@@ -54,6 +54,9 @@ class EvalConfig:
     """The spiral search baseline's geometry (policy ``spiral``)."""
     impedance: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     """The adaptive impedance baseline's gains (policy ``impedance``)."""
+    unnormalized: bool = False
+    """Run a model file whose ``vecnormalize.pkl`` is missing on raw observations, on purpose
+    (without it a missing normalizer is an error)."""
 
     def __post_init__(self) -> None:
         spec = task(self.task)
@@ -84,7 +87,7 @@ def run_trials(cfg: EvalConfig, progress: bool = True) -> list[Trial]:
     spec = task(cfg.task)
     env = spec.env_class(cfg.env)
     configs = {"spiral": cfg.spiral, "impedance": cfg.impedance}
-    policy = make_policy(spec, cfg.policy, env, cfg.algo, configs)
+    policy = make_policy(spec, cfg.policy, env, cfg.algo, configs, cfg.unnormalized)
     seeds = trial_seeds(cfg.seed, cfg.groups * cfg.trials)
     desc = f"{spec.name} {cfg.policy}"
     trials = []
@@ -95,6 +98,11 @@ def run_trials(cfg: EvalConfig, progress: bool = True) -> list[Trial]:
         trials.append(trial)
     env.close()
     return trials
+
+
+LOOPS = ("compiled", "python", "both")
+"""How a trial's steps ran: all in the C tick loop, all in Python, or some of each (the
+search's steps halt per tick, so they run in Python; its settle steps in C)."""
 
 
 def _stats(values: list[float], keys: tuple[str, ...]) -> dict[str, float | None]:
@@ -132,6 +140,7 @@ def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
         "max_torque_nm": _stats([t.max_torque_nm for t in trials], ("median", "p95", "max")),
         "force_limit_trials": sum(t.force_limit for t in trials),
         "sim_unstable_trials": sum(t.sim_unstable for t in trials),
+        "tick_loop_trials": {k: sum(t.tick_loop == k for t in trials) for k in LOOPS},
         **spec.summary_fields(records, cfg.env),
         "config": as_dict(cfg),
         **provenance(),

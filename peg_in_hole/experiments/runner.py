@@ -18,9 +18,7 @@ process, the others pass over it and come back for its result when they have not
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import socket
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -39,46 +37,24 @@ from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.io import save_figure, write_json, write_text
+from peg_in_hole.locks import LockBusyError, acquire
 from peg_in_hole.provenance import provenance
 
 
-class CellBusyError(RuntimeError):
+class CellBusyError(LockBusyError):
     """Another live process is computing this cell."""
 
 
 def _lock(folder: Path) -> Path:
-    """Take the cell's lock file, or raise CellBusyError if a live process on this host holds it.
-
-    A lock left by a process that died (killed run) is taken over.
-    """
-    folder.mkdir(parents=True, exist_ok=True)
+    """Take the cell's lock file, or raise CellBusyError naming the live process that holds it
+    (:mod:`peg_in_hole.locks`: a lock left by a dead process, or by a process id now reused by
+    another process, is taken over)."""
     lock = folder / "lock"
-    me = f"{socket.gethostname()} {os.getpid()}"
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            host, _, pid = lock.read_text().partition(" ")
-            if host == socket.gethostname() and pid.strip().isdigit() and _alive(int(pid)):
-                raise CellBusyError(
-                    f"cell {folder.name} is being computed by process {pid.strip()}"
-                ) from None
-            lock.unlink(missing_ok=True)  # stale: its process is gone
-            continue
-        with os.fdopen(fd, "w") as handle:
-            handle.write(me)
-        return lock
-    raise CellBusyError(f"cell {folder.name}: could not take its lock")
-
-
-def _alive(pid: int) -> bool:
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        acquire(lock, f"cell {folder.name}")
+    except LockBusyError as why:
+        raise CellBusyError(str(why)) from None
+    return lock
 
 
 def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
@@ -216,11 +192,13 @@ def reproduce(
     on_cell: Callable[[int, int], None] | None = None,
     cells_root: Path | None = None,
     poll_s: float = 30.0,
+    max_wait_s: float = 6 * 3600.0,
 ) -> dict[str, Any]:
     """Run every cell of ``spec`` (cached), write ``<name>.md``, ``<name>.json`` and figures.
 
     Cells live under ``cells_root/cells`` (default ``out/cells``). A cell another process is
-    computing is passed over and its result awaited (polling every ``poll_s``) at the end.
+    computing is passed over and its result awaited (polling every ``poll_s``) at the end, for
+    at most ``max_wait_s`` with nothing else to do; then CellBusyError names the holder.
     """
     root = out if cells_root is None else cells_root
     results: dict[int, dict[str, Any]] = {}
@@ -228,8 +206,10 @@ def reproduce(
         total=len(spec.cells), desc=f"reproduce {spec.name}", unit="cell", disable=not progress
     )
     pending = list(range(len(spec.cells)))
+    waited = 0.0
     while pending:
-        busy = []
+        busy: list[int] = []
+        last_busy = ""
         for k in pending:
             try:
                 # A cached cell may come from another spec: this spec's label names its row.
@@ -244,13 +224,21 @@ def reproduce(
                 }
             except CellBusyError as why:
                 busy.append(k)
+                last_busy = str(why)
                 bar.write(f"{why}; coming back to it")
                 continue
             bar.update()
             if on_cell is not None:
                 on_cell(len(results), len(spec.cells))
         if busy and busy == pending:
+            if waited >= max_wait_s:
+                bar.close()
+                raise CellBusyError(
+                    f"gave up after waiting {waited:.0f} s for cells held by other processes: "
+                    f"{last_busy}"
+                )
             time.sleep(poll_s)
+            waited += poll_s
         pending = busy
     bar.close()
     ordered = [results[k] for k in range(len(spec.cells))]

@@ -1,0 +1,172 @@
+"""Bad input and faults (issue 13): one clear line for bad input, no silent wrong result, no
+wait without a limit, no two processes in one run folder or cell."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.agents.training import TrainConfig, train
+from peg_in_hole.cli import main
+from peg_in_hole.config import as_dict, override
+from peg_in_hole.envs import InsertionEnv, SearchEnv
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.runner import CellBusyError, reproduce, run_cell
+from peg_in_hole.locks import LockBusyError, acquire, holder, process_start
+
+TINY = {
+    "n_envs": 1,
+    "timesteps": 256,
+    "ppo.n_steps": 128,
+    "ppo.n_epochs": 1,
+    "eval_every": 128,
+    "eval_episodes": 2,
+    "checkpoint_every": 128,
+}
+
+
+@pytest.fixture
+def sleeper() -> Iterator[subprocess.Popen[bytes]]:
+    """A live process that is neither a training nor a reproduce run."""
+    process = subprocess.Popen(["sleep", "60"])
+    yield process
+    process.kill()
+    process.wait()
+
+
+def _lock_for(path: Path, pid: int, start: str | None) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"host": socket.gethostname(), "pid": pid, "start": start}))
+
+
+@pytest.mark.parametrize(
+    ("env_class", "action", "message"),
+    [
+        (InsertionEnv, [np.nan, 0, 0, 0, 0, 0], r"action must be finite, got \[nan"),
+        (InsertionEnv, [0, 0, np.inf, 0, 0, 0], "action must be finite"),
+        (InsertionEnv, [0.0, 0.0, 0.0], r"action must have shape \(6,\), got \(3,\)"),
+        (SearchEnv, [np.nan, 0.0], "action must be finite"),
+        (SearchEnv, [0.0, 0.0, 0.0], r"action must have shape \(2,\), got \(3,\)"),
+        (SearchEnv, [[0.0, 0.0], [0.0, 0.0]], r"action must have shape \(2,\), got \(2, 2\)"),
+    ],
+)
+def test_an_action_that_is_not_finite_or_of_the_wrong_shape_never_reaches_the_controller(
+    env_class: type, action: list[float], message: str
+) -> None:
+    env = env_class(**({} if env_class is InsertionEnv else {"task.observation": "force"}))
+    env.reset(seed=0)
+    time_before = env.data.time
+    with pytest.raises(ValueError, match=message):
+        env.step(np.array(action))
+    assert env.data.time == time_before  # nothing was simulated
+    env.close()
+
+
+@pytest.mark.parametrize("loop", ["", "python"])
+def test_a_non_finite_joint_target_is_a_diverged_simulation(
+    loop: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # MuJoCo answers a NaN control with a warning and a reset of the control: the step must
+    # say the simulation diverged, never hand on the reset state as a result.
+    monkeypatch.setenv("PEG_IN_HOLE_TICKLOOP", loop)
+    env = InsertionEnv()
+    env.reset(seed=0)
+    log = env.controller.step(np.array([np.nan, 0, 0, 0, 0, 0]))
+    assert log.unstable
+    assert env.data.warning[int(mujoco.mjtWarning.mjWARN_BADCTRL)].number > 0
+
+
+def test_an_unknown_tick_loop_setting_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PEG_IN_HOLE_TICKLOOP", "bogus")
+    with pytest.raises(
+        ValueError, match=r"PEG_IN_HOLE_TICKLOOP must be one of \('compiled', 'python'\)"
+    ):
+        InsertionEnv()
+
+
+def test_a_model_without_its_normalizer_is_refused_unless_asked(tmp_path: Path) -> None:
+    shutil.copyfile(task("insertion").bundled_model, tmp_path / "model.zip")
+    with pytest.raises(ValueError, match=r"vecnormalize\.pkl is missing.*--unnormalized"):
+        ModelPolicy.load(tmp_path / "model.zip")
+    assert ModelPolicy.load(tmp_path / "model.zip", unnormalized=True).normalizer is None
+    code = main(["evaluate", "insertion", "--policy", str(tmp_path / "model.zip"), "--trials", "1"])
+    assert code == 2
+
+
+def test_a_resume_that_changes_the_config_is_refused_and_a_resume_is_recorded(
+    tmp_path: Path,
+) -> None:
+    cfg = override(TrainConfig(), TINY)
+    train(cfg, tmp_path, progress=False)
+    changed = override(cfg, {"env.scene.hole.clearance_mm": 0.3, "seed": 4})
+    with pytest.raises(ValueError, match=r"other values of seed, env\.scene\.hole\.clearance_mm"):
+        train(changed, tmp_path, resume=True, progress=False)
+    train(override(cfg, {"timesteps": 384}), tmp_path, resume=True, progress=False, command="x")
+    record = json.loads((tmp_path / "config.json").read_text())
+    assert record["config"]["env"]["scene"]["hole"]["clearance_mm"] == 1.0
+    assert record["resumes"] == [{"timesteps": 384, "command": "x"}]
+    assert main(["train", "insertion", "--resume", str(tmp_path), "--seed", "9"]) == 2
+    assert not (tmp_path / "lock").exists()
+
+
+def test_a_run_killed_before_its_first_checkpoint_resumes_from_the_start(tmp_path: Path) -> None:
+    cfg = override(TrainConfig(), TINY)
+    (tmp_path / "monitor").mkdir(parents=True)
+    (tmp_path / "monitor" / "train.monitor.csv").write_text('#{"t_start": 0}\nr,l,t\n1,2,3\n')
+    (tmp_path / "config.json").write_text(json.dumps({"task": "insertion", "config": as_dict(cfg)}))
+    result = train(cfg, tmp_path, resume=True, progress=False)
+    assert result["num_timesteps"] >= 256
+    assert len(list((tmp_path / "monitor").glob("*.monitor.csv"))) == 1  # the stale one is gone
+
+
+def test_a_run_folder_held_by_a_live_process_is_refused(
+    tmp_path: Path, sleeper: subprocess.Popen[bytes]
+) -> None:
+    _lock_for(tmp_path / "lock", sleeper.pid, process_start(sleeper.pid))
+    with pytest.raises(LockBusyError, match=f"process {sleeper.pid}"):
+        train(override(TrainConfig(), TINY), tmp_path, progress=False)
+    assert not (tmp_path / "config.json").exists()
+
+
+def test_a_lock_naming_a_reused_process_id_is_stale(
+    tmp_path: Path, sleeper: subprocess.Popen[bytes]
+) -> None:
+    start = process_start(sleeper.pid)
+    if start is None:
+        pytest.skip("no /proc here: only a process's existence can be checked")
+    _lock_for(tmp_path / "lock", sleeper.pid, str(int(start) + 1))  # another process, same id
+    assert holder(tmp_path / "lock") is None
+    acquire(tmp_path / "lock", "test")
+    assert json.loads((tmp_path / "lock").read_text())["pid"] == os.getpid()
+
+
+def test_reproduce_takes_over_a_cell_lock_of_a_reused_id_and_waits_no_longer_than_its_limit(
+    tmp_path: Path, sleeper: subprocess.Popen[bytes]
+) -> None:
+    cell = Cell("B", None, policy="zero", groups=1, trials=1)
+    start = process_start(sleeper.pid)
+    if start is not None:  # pid 1 is alive but is not the cell's holder: its start time differs
+        _lock_for(tmp_path / "cells" / cell.key / "lock", 1, str(int(start) + 12345))
+        assert run_cell(cell, tmp_path, progress=False)["label"] == "B"
+    other = Cell("C", None, policy="zero", groups=1, trials=2)
+    _lock_for(tmp_path / "cells" / other.key / "lock", sleeper.pid, start)
+    with pytest.raises(CellBusyError, match="gave up after waiting"):
+        reproduce(
+            Spec("s", "t", (other,)),
+            tmp_path / "o",
+            progress=False,
+            cells_root=tmp_path,
+            poll_s=0.05,
+            max_wait_s=0.2,
+        )
