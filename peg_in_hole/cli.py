@@ -19,7 +19,7 @@ from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface, reward_surfaces
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
-from peg_in_hole.io import write_json
+from peg_in_hole.io import check_writable, write_json
 from peg_in_hole.locks import LockBusyError
 from peg_in_hole.rewards import (
     T_NORMS,
@@ -113,6 +113,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         unnormalized=args.unnormalized,
     )
     cfg.validate()
+    check_writable(args.out, args.json)
     summary = evaluate(cfg, out=Path(args.out), json_path=args.json)
     print(format_table([(f"{spec.label_prefix}{Path(args.policy).stem}", summary)]))
     if "detector" in summary:
@@ -127,6 +128,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 def _demo(args: argparse.Namespace) -> int:
     cfg = EvalConfig(task="insertion", policy="bundled", seed=args.seed)
+    check_writable(args.out)
     summary = evaluate(cfg, out=Path(args.out))
     print(
         f"PegInHole-Insertion-v0, bundled PPO policy, 1 mm clearance, ±1 mm offset, "
@@ -173,6 +175,11 @@ def _train(args: argparse.Namespace) -> int:
     print(
         f"trained {cfg.algo} for {result['num_timesteps']} steps in {result['wall_time_s']:.0f} s"
     )
+    if result["num_timesteps"] > cfg.timesteps:
+        print(
+            f"note: {result['num_timesteps']} steps, not {cfg.timesteps}: the algorithm collects "
+            "whole rollouts (PPO: ppo.n_steps per env before each update)"
+        )
     if best:
         print(
             f"best on the selection seeds: success {100 * best['success_rate']:.1f}%, "
@@ -185,7 +192,7 @@ def _train(args: argparse.Namespace) -> int:
 
 def _bundle(args: argparse.Namespace) -> int:
     command = "peg-in-hole " + " ".join(sys.argv[1:])
-    manifest, rows = bundle_run(Path(args.run), args.seed, command)
+    manifest, rows = bundle_run(Path(args.run), args.seed, command, force=args.force)
     print(format_table(rows))
     print(f"bundled into {manifest.parent} ({manifest})")
     return 0
@@ -350,6 +357,11 @@ def _build_parser() -> argparse.ArgumentParser:
     bundle = sub.add_parser("bundle", help="evaluate a run's selected model and ship it")
     bundle.add_argument("run", help="a finished training run folder")
     bundle.add_argument("--seed", type=int, default=2024, help="evaluation seed (never trained on)")
+    bundle.add_argument(
+        "--force",
+        action="store_true",
+        help="ship the model even if it evaluates worse than the policy shipped now",
+    )
     bundle.set_defaults(func=_bundle)
 
     rewards = sub.add_parser("rewards", help="inspect the reward functions")

@@ -30,6 +30,37 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             os.unlink(tmp)
 
 
+def read_json(path: str | os.PathLike[str], what: str = "file") -> Any:
+    """A JSON file's content, or one ``ValueError`` naming the file and what is wrong."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as err:
+        raise ValueError(f"{what} {path} cannot be read ({err.strerror})") from None
+    except ValueError as err:
+        raise ValueError(f"{what} {path} is not valid JSON ({err})") from None
+
+
+def check_writable(
+    folder: str | os.PathLike[str] | None, file: str | os.PathLike[str] | None = None
+) -> None:
+    """Before long work: ``folder`` can be made and written in, and ``file`` can be created
+    beside its parent; one ``ValueError`` naming the path otherwise (nothing computed is lost
+    to an output that could never be written)."""
+    targets = [] if folder is None else [Path(folder)]
+    if file is not None:
+        if Path(file).is_dir():
+            raise ValueError(f"{file} is a folder; name a file to write the JSON to")
+        targets.append(Path(file).parent)
+    for target in targets:
+        try:
+            target.mkdir(parents=True, exist_ok=True)
+            fd, probe = tempfile.mkstemp(prefix=".write-check.", dir=target)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as err:
+            raise ValueError(f"cannot write to {target} ({err.strerror})") from None
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[str]], object]) -> Path:
     """Write a text file atomically with ``write(handle)``; return the final path."""
     with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as handle:

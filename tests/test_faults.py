@@ -15,15 +15,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from peg_in_hole.agents.policies import ModelPolicy
-from peg_in_hole.agents.training import TrainConfig, train
+from peg_in_hole.agents.policies import ModelPolicy, make_policy
+from peg_in_hole.agents.training import TrainConfig, load_train_config, train
 from peg_in_hole.cli import main
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs import InsertionEnv, SearchEnv
 from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.bundling import _check_not_worse, _keep_previous
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.runner import CellBusyError, reproduce, run_cell
 from peg_in_hole.locks import LockBusyError, acquire, holder, process_start
+from peg_in_hole.vision.unet import load_weights
 
 TINY = {
     "n_envs": 1,
@@ -170,3 +172,93 @@ def test_reproduce_takes_over_a_cell_lock_of_a_reused_id_and_waits_no_longer_tha
             poll_s=0.05,
             max_wait_s=0.2,
         )
+
+
+def _shipped_copy(tmp_path: Path, name: str = "insertion") -> Path:
+    folder = tmp_path / name
+    folder.mkdir()
+    for file in ("model.zip", "vecnormalize.pkl"):
+        shutil.copyfile(task(name).bundled_model.with_name(file), folder / file)
+    return folder / "model.zip"
+
+
+def test_broken_files_get_one_line_naming_the_file(tmp_path: Path) -> None:
+    model = _shipped_copy(tmp_path)
+    model.write_bytes(model.read_bytes()[:1000])  # truncated
+    with pytest.raises(ValueError, match=r"model\.zip is not a readable ppo model"):
+        ModelPolicy.load(model)
+    (tmp_path / "b").mkdir()
+    model = _shipped_copy(tmp_path / "b")
+    pkl = model.with_name("vecnormalize.pkl")
+    pkl.write_bytes(pkl.read_bytes()[:50])
+    with pytest.raises(ValueError, match=r"vecnormalize\.pkl is not a readable normalizer"):
+        ModelPolicy.load(model)
+    weights = tmp_path / "unet.pt"
+    weights.write_text("not weights")
+    with pytest.raises(ValueError, match=r"unet\.pt is not a U-Net weights file"):
+        load_weights(weights)
+    bad = tmp_path / "bad.json"
+    bad.write_text("{ timesteps: 5")
+    assert main(["train", "insertion", "--config", str(bad), "--out", str(tmp_path / "r")]) == 2
+    with pytest.raises(ValueError, match=r"config file .*bad\.json is not valid JSON"):
+        load_train_config(bad, {})
+
+
+def test_a_model_of_another_task_is_refused(tmp_path: Path) -> None:
+    model = _shipped_copy(tmp_path, "insertion")
+    code = main(
+        [
+            "evaluate",
+            "search",
+            "--policy",
+            str(model),
+            "--trials",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+        ]
+    )
+    assert code == 2
+    env = SearchEnv(**{"task.observation": "force-position"})
+    with pytest.raises(ValueError, match="trained on another action space"):
+        make_policy(task("search"), str(model), env)
+    env.close()
+
+
+def test_a_corrupt_cell_result_names_the_cell(tmp_path: Path) -> None:
+    cell = Cell("B", None, policy="zero", groups=1, trials=1)
+    (tmp_path / "cells" / cell.key).mkdir(parents=True)
+    (tmp_path / "cells" / cell.key / "result.json").write_text('{"label": "B", "summ')
+    with pytest.raises(
+        ValueError, match=r"the result of cell 'B' .*result\.json is not valid JSON"
+    ):
+        run_cell(cell, tmp_path, progress=False)
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_the_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    args = ["evaluate", "insertion", "--policy", "zero", "--groups", "1", "--trials", "1"]
+    assert main([*args, "--out", str(blocked / "sub")]) == 2
+    assert "cannot write to" in capsys.readouterr().err
+    assert main([*args, "--out", str(tmp_path / "o"), "--json", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "summary.json").exists()  # nothing ran
+
+
+def test_bundle_refuses_a_worse_model_unless_forced_and_keeps_the_one_it_replaces(
+    tmp_path: Path,
+) -> None:
+    shipped = task("insertion").bundled_model.parent
+    dest = tmp_path / "ship"
+    shutil.copytree(shipped, dest)
+    old = json.loads((dest / "manifest.json").read_text())["evaluation"]
+    worse = {**old, "success_rate": old["success_rate"] - 0.1}
+    with pytest.raises(ValueError, match=r"evaluates worse.*--force"):
+        _check_not_worse(dest, worse, force=False)
+    _check_not_worse(dest, worse, force=True)
+    _check_not_worse(dest, old, force=False)  # as good: fine
+    _keep_previous(dest)
+    assert (dest / "previous" / "model.zip").read_bytes() == (shipped / "model.zip").read_bytes()

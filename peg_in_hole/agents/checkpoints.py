@@ -37,8 +37,16 @@ def load_normalizer(model_path: str | Path) -> Any | None:
     stats = Path(model_path).with_name("vecnormalize.pkl")
     if not stats.is_file():
         return None
-    with open(stats, "rb") as handle:
-        normalizer = pickle.load(handle)
+    try:
+        with open(stats, "rb") as handle:
+            normalizer = pickle.load(handle)
+    except Exception as err:  # a truncated pickle raises many kinds
+        raise ValueError(
+            f"{stats} is not a readable normalizer file ({type(err).__name__}); "
+            "restore it from the run's checkpoint"
+        ) from None
+    if not hasattr(normalizer, "normalize_obs"):
+        raise ValueError(f"{stats} holds no observation normalizer ({type(normalizer).__name__})")
     normalizer.training = False
     return normalizer
 

@@ -66,3 +66,12 @@ def plot_training_curves(
         ax.set(xlabel="episode", ylabel=name, title=f"{label} {name}".strip())
     axes[0].legend(fontsize=7)
     return save_figure(fig, path)
+
+
+def write_curves(out: Path, step_s: float) -> Path | None:
+    """The run's Fig. 12 from its monitor files, if any episode has ended (``step_s``: the
+    policy step, s)."""
+    episodes = load_monitor(out / "monitor")
+    if not episodes:
+        return None
+    return plot_training_curves(episodes, out / "curves.png", step_s)

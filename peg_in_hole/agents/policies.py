@@ -160,7 +160,24 @@ class ModelPolicy(BasePolicy):
                 "normalizer; restore it, or pass --unnormalized to run the model on raw "
                 "observations on purpose"
             )
-        return cls(model_class(algo).load(path, device="cpu"), normalizer)
+        try:
+            model = model_class(algo).load(path, device="cpu")
+        except Exception as err:  # SB3 and zipfile raise many kinds
+            raise ValueError(
+                f"{path} is not a readable {algo} model ({type(err).__name__}); "
+                f"is it a Stable-Baselines3 {algo.upper()} model.zip? (--algo names the algorithm)"
+            ) from None
+        return cls(model, normalizer)
+
+    def check_spaces(self, env: Any, where: str) -> None:
+        """Refuse a model made for other observations or actions than ``env``'s."""
+        for name in ("observation_space", "action_space"):
+            mine, theirs = getattr(self.model, name), getattr(env, name)
+            if mine != theirs:
+                raise ValueError(
+                    f"{where} was trained on another {name.replace('_', ' ')} ({mine}) than "
+                    f"this env's ({theirs}): a model of another task or observation mode"
+                )
 
     def act(self, obs: Any) -> np.ndarray:
         x = self.normalizer.normalize_obs(obs) if self.normalizer is not None else obs
@@ -194,7 +211,9 @@ def make_policy(
             raise ValueError(
                 f"no {spec.name} policy ships with this install ({spec.bundled_model} is missing)"
             )
-        return ModelPolicy.load(spec.bundled_model, "ppo", unnormalized)
+        policy = ModelPolicy.load(spec.bundled_model, "ppo", unnormalized)
+        policy.check_spaces(env, str(spec.bundled_model))
+        return policy
     if name in spec.policies:
         return BUILDERS[name](env, (configs or {}).get(name))
     if not Path(name).is_file():
@@ -202,7 +221,9 @@ def make_policy(
             f"policy must be one of {spec.policies} or a model file for the {spec.name} task, "
             f"got {name!r}"
         )
-    return ModelPolicy.load(name, algo, unnormalized)
+    policy = ModelPolicy.load(name, algo, unnormalized)
+    policy.check_spaces(env, name)
+    return policy
 
 
 __all__ = [

@@ -27,9 +27,7 @@ from typing import Any
 
 import torch
 from gymnasium import spaces
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
-from tqdm import tqdm
 
 from peg_in_hole.agents.algorithms import (
     ALGORITHMS,
@@ -38,13 +36,12 @@ from peg_in_hole.agents.algorithms import (
     make_model,
     model_class,
 )
-from peg_in_hole.agents.checkpoints import frozen_copy, load_normalizer, save_policy
-from peg_in_hole.agents.curves import load_monitor, plot_training_curves
-from peg_in_hole.agents.episodes import run_episode, selection_score
-from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.agents.checkpoints import load_normalizer, save_policy
+from peg_in_hole.agents.curves import write_curves
+from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, override, upgrade_keys
 from peg_in_hole.envs.registry import TASKS, task, task_of
-from peg_in_hole.io import write_json
+from peg_in_hole.io import read_json, write_json
 from peg_in_hole.locks import locked
 from peg_in_hole.provenance import provenance
 
@@ -154,88 +151,6 @@ def _gamma(cfg: TrainConfig) -> float:
     return cfg.ppo.gamma if cfg.algo == "ppo" else cfg.off_policy.gamma
 
 
-def selection_episodes(model: Any, normalizer: Any, env: Any, seeds: list[int]) -> dict[str, float]:
-    """Deterministic episodes from fixed seeds through the evaluation's episode loop: success
-    rate, mean steps, p95 peak force, mean return."""
-    policy = ModelPolicy(model, normalizer)
-    trials = [run_episode(env, policy, seed, record_ticks=False) for seed in seeds]
-    return selection_score(trials)
-
-
-def _score(result: dict[str, float]) -> tuple[float, float, float]:
-    """Higher is better: success first, then fewer steps, then lower peak force."""
-    return (result["success_rate"], -result["mean_steps"], -result["p95_peak_force_n"])
-
-
-def _callbacks(cfg: TrainConfig, out: Path, venv: Any, progress: bool) -> list[Any]:
-    eval_env = task_of(cfg.env).env_class(cfg.env)
-    seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
-    previous = out / "best" / "eval.json"
-    best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None
-
-    class Periodic(BaseCallback):
-        """Checkpoints, model selection and the progress bar, on environment-step counts."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.best = best_score
-            self.bar: Any = None
-            self.next_eval = self.next_ckpt = 0
-
-        def _on_training_start(self) -> None:
-            self.next_eval = (self.num_timesteps // cfg.eval_every + 1) * cfg.eval_every
-            self.next_ckpt = (self.num_timesteps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
-            self.bar = tqdm(
-                total=cfg.timesteps,
-                initial=self.num_timesteps,
-                unit="step",
-                desc=f"train {cfg.algo}",
-                mininterval=5.0,
-                disable=not progress,
-                file=sys.stderr,
-            )
-
-        def _on_step(self) -> bool:
-            n = self.num_timesteps
-            if self.bar is not None:
-                self.bar.update(n - self.bar.n)
-            if n >= self.next_eval:
-                self.next_eval += cfg.eval_every
-                self._evaluate(n)
-            if n >= self.next_ckpt:
-                self.next_ckpt += cfg.checkpoint_every
-                save_policy(self.model, venv, out / "last", {"num_timesteps": n})
-                write_curves(out, cfg.env.control.step_s)
-            return True
-
-        def _evaluate(self, n: int) -> None:
-            frozen = frozen_copy(venv)
-            result = selection_episodes(self.model, frozen, eval_env, seeds)
-            for key, value in result.items():
-                self.logger.record(f"selection/{key}", value)
-            if self.best is None or _score(result) > self.best:
-                self.best = _score(result)
-                save_policy(self.model, frozen, out / "best")
-                write_json(
-                    out / "best" / "eval.json", {**result, "num_timesteps": n, "seeds": seeds}
-                )
-
-        def _on_training_end(self) -> None:
-            if self.bar is not None:
-                self.bar.close()
-
-    return [Periodic()]
-
-
-def write_curves(out: Path, step_s: float) -> Path | None:
-    """The run's Fig. 12 from its monitor files, if any episode has ended (``step_s``: the
-    policy step, s)."""
-    episodes = load_monitor(out / "monitor")
-    if not episodes:
-        return None
-    return plot_training_curves(episodes, out / "curves.png", step_s)
-
-
 def train(
     cfg: TrainConfig,
     out: str | Path,
@@ -298,6 +213,19 @@ def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
     write_json(out / "config.json", {**record, "resumes": resumes})
 
 
+def _wall_so_far(out: Path, resume: bool) -> float:
+    """Training time of the run's earlier segments, s: from the last checkpoint (which a kill
+    after it keeps), else from the last finished segment's result."""
+    if not resume:
+        return 0.0
+    for path in (out / "last" / "state.json", out / "result.json"):
+        if path.is_file():
+            value = read_json(path).get("wall_time_s")
+            if isinstance(value, (int, float)):
+                return float(value)
+    return 0.0
+
+
 def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str, Any]:
     last = out / "last"
     if cfg.torch_threads > 0:
@@ -313,23 +241,25 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
         )
     else:
         model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
+    prior = _wall_so_far(out, resume)
     start = time.perf_counter()
+
+    def clock() -> float:  # the run's training time so far, all segments, s
+        return prior + time.perf_counter() - start
+
     remaining = cfg.timesteps - model.num_timesteps
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
-            callback=_callbacks(cfg, out, venv, progress),
+            callback=callbacks(cfg, out, venv, progress, clock),
             reset_num_timesteps=not resume,
             tb_log_name=cfg.algo,
         )
-    wall = time.perf_counter() - start
+    wall = clock()
     save_policy(model, venv, out / "final")
-    save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps)})
+    save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps), "wall_time_s": wall})
     venv.close()
     write_curves(out, cfg.env.control.step_s)
-    previous = (
-        json.loads((out / "result.json").read_text()) if (out / "result.json").is_file() else {}
-    )
     best = (
         json.loads((out / "best" / "eval.json").read_text())
         if (out / "best" / "eval.json").is_file()
@@ -337,7 +267,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
     )
     result = {
         "num_timesteps": int(model.num_timesteps),
-        "wall_time_s": float(previous.get("wall_time_s", 0.0)) + wall,
+        "wall_time_s": wall,
         "best_selection": best,
     }
     write_json(out / "result.json", result)
@@ -371,7 +301,9 @@ def load_train_config(
     """
     data: dict[str, Any] = {}
     if path is not None:
-        data = json.loads(Path(path).read_text())
+        data = read_json(path, "config file")
+        if not isinstance(data, dict):
+            raise ValueError(f"config file {path} must hold a JSON object of config keys")
         task_name = str(data.get("task", task_name))
         if "config" in data and isinstance(data["config"], dict):
             data = data["config"]

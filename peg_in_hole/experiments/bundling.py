@@ -4,6 +4,7 @@ evaluated it on a seed it never trained on."""
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ from peg_in_hole.agents.training import load_train_config
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import POLICY_DIR, task, task_of
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.io import read_json
 
 
 def bundle_run(
@@ -22,13 +24,17 @@ def bundle_run(
     groups: int = 5,
     trials: int = 50,
     dest: str | Path | None = None,
+    force: bool = False,
 ) -> tuple[Path, list[tuple[str, dict[str, Any]]]]:
     """Evaluate ``run/best/model.zip`` (groups × trials on ``seed``) and copy it into ``dest``
     (default: the task's package-data folder) with a manifest of how it was made.
 
     The env evaluated is the run's training env with the task's default reward; a task may
     ask for more than one evaluation of the model (the search: with the U-Net's masks, how it
-    ships, and with the simulator's). Returns the manifest's path and the table rows.
+    ships, and with the simulator's). A model that evaluates worse than the one shipped now
+    (lower success, or the same success at a higher p95 peak force) is refused unless
+    ``force``; the one it replaces is kept in ``dest/previous/``. Returns the manifest's path
+    and the table rows.
     """
     run = Path(run)
     config_file = run / "config.json"
@@ -54,5 +60,37 @@ def bundle_run(
     first, *others = summaries
     target = Path(dest) if dest is not None else POLICY_DIR / spec.bundled
     extra = {label: summaries[label] for label in others}
+    _check_not_worse(target, summaries[first], force)
+    _keep_previous(target)
     manifest = bundle_policy(run, target, summaries[first], command, extra=extra)
     return manifest, rows
+
+
+def _check_not_worse(target: Path, new: dict[str, Any], force: bool) -> None:
+    manifest = target / "manifest.json"
+    if force or not manifest.is_file():
+        return
+    old = read_json(manifest, "the shipped policy's manifest")["evaluation"]
+    worse = new["success_rate"] < old["success_rate"] or (
+        new["success_rate"] == old["success_rate"]
+        and new["max_force_n"]["p95"] > old["max_force_n"]["p95"]
+    )
+    if worse:
+        raise ValueError(
+            f"the run evaluates worse than the policy shipped in {target} (success "
+            f"{100 * new['success_rate']:.1f}% against {100 * old['success_rate']:.1f}%, p95 peak "
+            f"force {new['max_force_n']['p95']:.2f} N against {old['max_force_n']['p95']:.2f} N); "
+            "pass --force to ship it anyway"
+        )
+
+
+def _keep_previous(target: Path) -> None:
+    """Move the shipped files aside to ``target/previous/`` (one generation back)."""
+    if not (target / "model.zip").is_file():
+        return
+    previous = target / "previous"
+    shutil.rmtree(previous, ignore_errors=True)
+    previous.mkdir(parents=True)
+    for name in ("model.zip", "vecnormalize.pkl", "manifest.json"):
+        if (target / name).is_file():
+            shutil.copy2(target / name, previous / name)

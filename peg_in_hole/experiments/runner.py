@@ -36,7 +36,7 @@ from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
-from peg_in_hole.io import save_figure, write_json, write_text
+from peg_in_hole.io import read_json, save_figure, write_json, write_text
 from peg_in_hole.locks import LockBusyError, acquire
 from peg_in_hole.provenance import provenance
 
@@ -65,12 +65,12 @@ def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
     folder = root / "cells" / cell.key
     done = folder / "result.json"
     if done.is_file():
-        cached: dict[str, Any] = json.loads(done.read_text())
+        cached: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
         return cached
     lock = _lock(folder)
     try:
         if done.is_file():  # finished by another process between the check and the lock
-            again: dict[str, Any] = json.loads(done.read_text())
+            again: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
             return again
         return _compute(cell, folder, progress)
     finally:

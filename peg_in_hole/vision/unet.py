@@ -108,9 +108,15 @@ def load_weights(path: str | Path | None = None) -> tuple[UNet, dict[str, Any]]:
     path = SHIPPED if path is None else Path(path)
     if not path.is_file():
         raise ValueError(f"no U-Net weights at {path} (train them with `peg-in-hole vision train`)")
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    net = UNet(UNetConfig(**blob["config"]))
-    net.load_state_dict(blob["state_dict"])
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+        net = UNet(UNetConfig(**blob["config"]))
+        net.load_state_dict(blob["state_dict"])
+    except Exception as err:  # torch raises many kinds for a bad file
+        raise ValueError(
+            f"{path} is not a U-Net weights file written by `peg-in-hole vision train` "
+            f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'unreadable'})"
+        ) from None
     net.eval()
     return net, dict(blob.get("extra", {}))
 
