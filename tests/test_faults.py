@@ -3,8 +3,10 @@ wait without a limit, no two processes in one run folder or cell."""
 
 from __future__ import annotations
 
+import copy
 import json
 import os
+import pickle
 import shutil
 import socket
 import subprocess
@@ -23,7 +25,13 @@ from peg_in_hole.envs import InsertionEnv, SearchEnv
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.bundling import _check_not_worse, _keep_previous
 from peg_in_hole.experiments.cells import Cell, Spec
-from peg_in_hole.experiments.runner import CellBusyError, reproduce, run_cell
+from peg_in_hole.experiments.runner import (
+    NO_RECORD,
+    CellBusyError,
+    reproduce,
+    run_cell,
+    steps_to_success,
+)
 from peg_in_hole.locks import LockBusyError, acquire, holder, process_start
 from peg_in_hole.vision.unet import load_weights
 
@@ -262,3 +270,24 @@ def test_bundle_refuses_a_worse_model_unless_forced_and_keeps_the_one_it_replace
     _check_not_worse(dest, old, force=False)  # as good: fine
     _keep_previous(dest)
     assert (dest / "previous" / "model.zip").read_bytes() == (shipped / "model.zip").read_bytes()
+
+
+def test_a_cell_without_its_training_record_says_so_instead_of_never(tmp_path: Path) -> None:
+    assert steps_to_success(tmp_path / "missing") == NO_RECORD
+    (tmp_path / "empty").mkdir()
+    assert steps_to_success(tmp_path / "empty") == NO_RECORD
+
+
+def test_a_copied_or_pickled_search_env_steps_like_the_original() -> None:
+    env = SearchEnv()  # tri-modal: the cameras' GL context is made again in the copy
+    env.reset(seed=0)
+    action = np.array([0.1, 0.0], dtype=np.float32)
+    copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    first = env.step(action)
+    for other in copies:
+        again = other.step(action)
+        np.testing.assert_array_equal(again[0]["masks"], first[0]["masks"])
+        np.testing.assert_array_equal(again[0]["features"], first[0]["features"])
+        assert again[1] == first[1]
+        other.close()
+    env.close()

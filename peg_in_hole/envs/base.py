@@ -54,6 +54,10 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         out: np.ndarray = np.clip(a, -1.0, 1.0)
         return out
 
+    def __getstate__(self) -> dict[str, Any]:
+        # A renderer belongs to this process's GL context: a copy makes its own on first use.
+        return {**self.__dict__, "_renderer": None}
+
     def to_hole(self, world_points: np.ndarray) -> np.ndarray:
         """World points (..., 3) in m → hole-frame coordinates (..., 3) in m."""
         out: np.ndarray = (world_points - self.mouth) @ self.hole_rot

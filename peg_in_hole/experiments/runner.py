@@ -144,9 +144,17 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> float | None:
+NO_RECORD = "no record"
+"""What a trained cell reports as its steps to 90% when its episode monitor is gone (a
+missing record is not a run that never learned)."""
+
+
+def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> float | str | None:
     """Training environment steps until the success rate of the last ``window`` training
-    episodes first reached ``level`` (from the run's episode monitor); None if it never did."""
+    episodes first reached ``level`` (from the run's episode monitor); None if it never did,
+    :data:`NO_RECORD` if the monitor holds no file."""
+    if not any(monitor.glob("*.monitor.csv")):
+        return NO_RECORD
     episodes = load_monitor(monitor)
     if len(episodes) < window:
         return None
@@ -155,6 +163,12 @@ def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> fl
     rolling = np.convolve(success, np.ones(window) / window, mode="valid")
     hit = np.flatnonzero(rolling >= level)
     return float(done[hit[0] + window - 1]) if hit.size else None
+
+
+def _reach(value: float | str | None) -> str:
+    if value is None:
+        return "never"
+    return value if isinstance(value, str) else f"{value / 1000:.0f}k"
 
 
 def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
@@ -176,7 +190,7 @@ def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
         steps = "–" if r["median_steps"] is None else f"{r['median_steps']:g}"
         time_s = "–" if r["mean_time_s"] is None else f"{r['mean_time_s']:.3f}"
         reach = r.get("steps_to_90_per_seed") or []
-        learn = ", ".join("never" if v is None else f"{v / 1000:.0f}k" for v in reach) or "–"
+        learn = ", ".join(_reach(v) for v in reach) or "–"
         lines.append(
             f"| {r['label']} | {r['seeds']} | {each} | {100 * r['success']:.1f}% | {paper} | {diff} "
             f"| {steps} | {time_s} | {r['p95_peak_force_n']:.2f} | {learn} |"

@@ -55,6 +55,14 @@ class SegmentedCameras:
         self._camera_ids = [model.camera(c).id for c in cameras]
         self._gl: Any = None
 
+    _GL_STATE = ("_gl", "_scene", "_context", "_option", "_perturb", "_camera", "_rect", "_pixels")
+    """What belongs to this process's GL context: not copied or pickled, made again on use."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = {k: v for k, v in self.__dict__.items() if k not in self._GL_STATE}
+        state["_gl"] = None
+        return state
+
     @property
     def shape(self) -> tuple[int, int]:
         """(height, width) of every frame."""
