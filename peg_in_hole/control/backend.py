@@ -22,7 +22,9 @@ from peg_in_hole.sim import names
 
 Array = NDArray[np.float64]
 
-_BAD_STATE = (
+_BAD_STATE = (  # a step after any of these is not physics to score
+    mujoco.mjtWarning.mjWARN_CONTACTFULL,
+    mujoco.mjtWarning.mjWARN_CNSTRFULL,
     mujoco.mjtWarning.mjWARN_BADCTRL,
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
