@@ -170,6 +170,7 @@ def _train(args: argparse.Namespace) -> int:
         name = f"{spec.run_prefix}{cfg.algo}_seed{cfg.seed}"
         out = Path(args.out) if args.out else Path("runs") / "train" / name
     command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
+    check_writable(out)
     result = train(cfg, out, resume=bool(args.resume), command=command)
     best = result["best_selection"]
     print(
@@ -210,6 +211,8 @@ def _reproduce(args: argparse.Namespace) -> int:
             "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
         )
     cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
+    check_writable(out)
+    check_writable(cells)
     reproduce(spec, out, quick=args.quick, cells_root=cells)
     print((out / f"{spec.name}.md").read_text())
     print(f"table and JSON in {out}/ (cells cached under {cells}/cells/)")
@@ -218,6 +221,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _vision_dataset(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.set or [])
+    check_writable(args.out)
     changes: dict[str, object] = {"task.observation": "force-position", **overrides}
     env = SearchEnv(override(SearchEnvConfig(), changes))
     folder = make_dataset(env, args.n, args.out, seed=args.seed, env_overrides=overrides)
@@ -387,6 +391,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LockBusyError as err:
         print(f"busy: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # a file the command had to read or write
+        print(f"error: {err.strerror or err}: {err.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted: finished results and the last checkpoint are kept", file=sys.stderr)
         return 130

@@ -291,3 +291,22 @@ def test_a_copied_or_pickled_search_env_steps_like_the_original() -> None:
         assert again[1] == first[1]
         other.close()
     env.close()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["train", "insertion", "--timesteps", "64", "--out", "{blocked}/run"],
+        ["reproduce", "table4", "--quick", "--out", "{blocked}/out"],
+        ["vision", "dataset", "--n", "2", "--out", "{blocked}/data"],
+        ["evaluate", "search", "--policy", "zero", "--trials", "1", "--out", "{blocked}/o"],
+    ],
+)
+def test_every_command_refuses_an_output_it_cannot_write_before_it_starts(
+    args: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    assert main([a.format(blocked=blocked) for a in args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: cannot write to"), err
