@@ -40,6 +40,7 @@ from peg_in_hole.agents.checkpoints import load_normalizer, save_policy
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, override, upgrade_keys
+from peg_in_hole.control.tickloop import available, requested_loop
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.io import read_json, write_json
 from peg_in_hole.locks import locked
@@ -186,6 +187,11 @@ def train(
                     "task": task_of(cfg.env).name,
                     "config": as_dict(cfg),
                     "command": command,
+                    # The training envs' steps: the C loop where built (the search halts per
+                    # tick and runs its steps in Python either way).
+                    "tick_loop": "compiled"
+                    if requested_loop() == "compiled" and available()
+                    else "python",
                     **provenance(),
                 },
             )
