@@ -60,12 +60,9 @@ TASK_FLAGS: dict[str, list[Flag]] = {
     ],
 }
 """The command line's shortcuts for a task's env config keys (any key: --set KEY=VALUE)."""
-TRAIN_FLAGS = {"insertion": (), "search": ("--observation", "--masks")}
-"""The task flags ``train`` offers too (as ``env.`` keys)."""
-
-
+TRAIN_FLAGS = {"insertion": (), "search": ("--observation", "--masks")}  # train's too (env.*)
+# train's options a resumed run takes from its own config.json:
 RESUME_FIXED = ("algo", "seed", "n_envs", "config", "out", "observation", "masks")
-"""``train`` options a resumed run takes from its own config.json."""
 
 
 def _dest(flag: str) -> str:
