@@ -15,6 +15,7 @@ builds a policy by name for a task of the registry.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -39,14 +40,15 @@ class Policy(Protocol):
         """The action for one observation, float32 in the env's action space."""
 
 
-class BasePolicy:
-    """A stateless policy's ``reset`` and the call form ``policy(obs)``."""
+class BasePolicy(ABC):
+    """A stateless policy's ``reset`` and the call form ``policy(obs)``; subclasses give ``act``."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 (stateless by default; stateful policies override it)
         """Nothing to forget."""
 
+    @abstractmethod
     def act(self, obs: Any) -> np.ndarray:
-        raise NotImplementedError
+        """The action for one observation, float32 in the env's action space."""
 
     def __call__(self, obs: Any) -> np.ndarray:
         return self.act(obs)
