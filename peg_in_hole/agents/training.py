@@ -202,13 +202,9 @@ def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
     """Refuse a resume that changes the run's configuration (but for ``timesteps``); record
     the resume in ``config.json``."""
     record = json.loads((out / "config.json").read_text())
-    stored = as_dict(load_train_config(out / "config.json", {}))
-    asked = as_dict(cfg)
-    changed = [
-        k
-        for k, v in _flatten(asked).items()
-        if k != "timesteps" and _flatten(stored).get(k, v) != v
-    ]
+    stored = _flatten(as_dict(load_train_config(out / "config.json", {})))
+    asked = _flatten(as_dict(cfg))
+    changed = [k for k, v in asked.items() if k != "timesteps" and stored.get(k, v) != v]
     if changed:
         raise ValueError(
             f"--resume {out}: the run was trained with other values of {', '.join(changed)}; "
