@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import peg_in_hole
+from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.episodes import run_episode, selection_score
 from peg_in_hole.agents.policies import BUILDERS, Policy, make_policy
 from peg_in_hole.agents.training import TrainConfig, default_train_config
@@ -19,8 +20,18 @@ from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 SMALL: dict[str, dict[str, Any]] = {
     "insertion": {},
     "search": {"task.observation": "force-position"},
+    "assembly": {},
+    "assembly-insertion": {},
 }
-"""Per task, env keys that keep a test cheap (no rendering)."""
+"""Per task, env keys that keep a test cheap (no rendering where the task allows)."""
+SINGLE = ("insertion", "search")
+"""The one-stage tasks (their config has a ``task`` section)."""
+ZERO = {"assembly": "spiral+zero", "assembly-insertion": "zero"}
+"""A policy of each task that needs no file."""
+
+
+def _env(name: str) -> Any:
+    return make_env(override(task(name).config_class(), SMALL[name]))
 
 
 @pytest.mark.parametrize("name", sorted(TASKS))
@@ -28,18 +39,26 @@ def test_every_task_is_found_by_name_by_config_and_by_gym_id(name: str) -> None:
     spec = task(name)
     assert spec.name == name
     assert task_of(spec.config_class()) is spec
-    assert spec.env_id in gym.registry and spec.env_id in peg_in_hole.ENV_IDS
-    env = gym.make(spec.env_id, **SMALL[name])
-    assert isinstance(env.unwrapped, spec.env_class)
-    env.close()
+    if spec.registered:
+        assert spec.env_id in gym.registry and spec.env_id in peg_in_hole.ENV_IDS
+        env = gym.make(spec.env_id, **SMALL[name])
+        assert isinstance(env.unwrapped, spec.env_class)
+        env.close()
+    else:  # it needs its search policy: built by make_env, not by gym.make
+        assert spec.env_id not in gym.registry and spec.env_id not in peg_in_hole.ENV_IDS
     assert spec.policies[0] == "bundled"
-    assert set(spec.policies[1:]) <= set(BUILDERS)
+    if spec.stages:  # A+B: one built-in or shipped policy per stage
+        for combo in spec.policies[1:]:
+            for part, stage in zip(combo.split("+"), spec.stages, strict=True):
+                assert part in task(stage).policies
+    else:
+        assert set(spec.policies[1:]) <= set(BUILDERS)
     assert task_of(default_train_config(name).env) is spec
 
 
 def test_unknown_tasks_and_configs_are_refused_with_the_valid_ones() -> None:
-    with pytest.raises(ValueError, match=r"task must be one of \('insertion', 'search'\)"):
-        task("assembly")
+    with pytest.raises(ValueError, match=r"task must be one of \('insertion', 'search', 'assem"):
+        task("welding")
     with pytest.raises(ValueError, match="env must be one of InsertionEnvConfig, SearchEnvConfig"):
         task_of(TrainConfig())
 
@@ -49,7 +68,7 @@ def test_a_bare_train_config_is_the_insertion_tasks_training_default() -> None:
     assert TrainConfig().env.reward.success_completion
 
 
-@pytest.mark.parametrize("name", sorted(TASKS))
+@pytest.mark.parametrize("name", SINGLE)
 def test_the_time_limit_is_the_tasks_own_max_steps(name: str) -> None:
     # An action that never succeeds: pull the peg up (insertion), stand still (search).
     env = gym.make(task(name).env_id, **SMALL[name], **{"task.max_steps": 7})
@@ -81,7 +100,7 @@ def test_a_longer_limit_than_the_default_is_not_cut_at_the_default() -> None:
 )
 def test_every_built_in_policy_has_the_one_interface(name: str, policy: str) -> None:
     spec = task(name)
-    env = spec.env_class(**SMALL[name])
+    env = _env(name)
     built = make_policy(spec, policy, env)
     assert isinstance(built, Policy)
     obs, _ = env.reset(seed=3)
@@ -102,8 +121,9 @@ def test_a_policy_the_task_does_not_offer_is_refused_with_its_valid_ones() -> No
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_one_protocol_evaluates_every_task(name: str) -> None:
     env = task(name).config_class()
+    policy = ZERO.get(name, "zero")
     cfg = EvalConfig(
-        task=name, policy="zero", groups=2, trials=2, seed=11, env=override(env, SMALL[name])
+        task=name, policy=policy, groups=2, trials=2, seed=11, env=override(env, SMALL[name])
     )
     summary = evaluate(cfg, progress=False)
     assert summary["task"] == name and summary["n_trials"] == 4 and len(summary["groups"]) == 2
@@ -111,6 +131,7 @@ def test_one_protocol_evaluates_every_task(name: str) -> None:
         assert key in summary
     # The task adds its own fields, nothing else does.
     assert ("detector" in summary) == (name == "search")
+    assert ("handoff" in summary) == (name == "assembly")
     if name == "search":
         assert summary["detector"]["episodes"] == 4 and "range_violations" in summary
 

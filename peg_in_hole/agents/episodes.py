@@ -65,16 +65,20 @@ def run_episode(
     index: int = 0,
     record_ticks: bool = True,
     trial_fields: TrialFields | None = None,
+    recorder: Any = None,
 ) -> Trial:
     """One episode from the start drawn by ``seed`` with ``policy`` (reset, act).
 
     ``env`` is an unwrapped task env (it keeps ``last_log``, the step's tick log, and
     ``to_hole``). Without ``record_ticks`` the peaks come from the step infos alone and the
-    tick arrays stay empty (model selection needs no trajectory).
+    tick arrays stay empty (model selection needs no trajectory). A ``recorder`` (a video)
+    sees the start (``start(title)``) and every step's info (``step(info)``).
     """
     before = dict(env.controller.loop_steps)
     obs, info = env.reset(seed=seed)
     policy.reset()
+    if recorder is not None:
+        recorder.start(f"trial {group + 1}.{index + 1}")
     offset = info["start_offset_mm"]
     times, positions, wrenches = [], [], []
     infos: list[dict[str, Any]] = []
@@ -86,6 +90,8 @@ def run_episode(
         total += reward
         step_peak = max(step_peak, info["max_force_n"])
         infos.append(info)
+        if recorder is not None:
+            recorder.step(info)
         log = env.last_log
         if record_ticks and log is not None:
             times.append(log.time_s)

@@ -26,7 +26,7 @@ from peg_in_hole.agents.algorithms import ALGORITHMS, model_class
 from peg_in_hole.agents.checkpoints import load_normalizer
 from peg_in_hole.control.impedance import AdaptiveImpedance, ImpedanceConfig
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
-from peg_in_hole.envs.registry import TaskSpec
+from peg_in_hole.envs.registry import TaskSpec, task
 
 
 @runtime_checkable
@@ -187,6 +187,29 @@ class ModelPolicy(BasePolicy):
         return np.asarray(action, dtype=np.float32)
 
 
+class StagedPolicy(BasePolicy):
+    """One policy per stage of the assembly, switched by the observation's stage feature:
+    the search policy on the search's observation (its action padded to the assembly's six),
+    then the insertion policy on the insertion's (phased learning's two skills, or the
+    classical spiral then impedance)."""
+
+    def __init__(self, search: BasePolicy, insertion: BasePolicy) -> None:
+        self.search, self.insertion = search, insertion
+
+    def reset(self) -> None:
+        """Both stages start over."""
+        self.search.reset()
+        self.insertion.reset()
+
+    def act(self, obs: Any) -> np.ndarray:
+        features = obs["features"]
+        if features[-1] < 0:  # the search stage
+            out = np.zeros(6, dtype=np.float32)
+            out[:2] = self.search.act({"masks": obs["masks"], "features": features[:-1]})
+            return out
+        return np.asarray(self.insertion.act(features[:-1]), dtype=np.float32)
+
+
 BUILDERS: dict[str, Callable[[Any, Any], BasePolicy]] = {
     "zero": ZeroPolicy,
     "scripted": ScriptedInsertion,
@@ -207,7 +230,19 @@ def make_policy(
     """The policy ``name`` of the task ``spec`` on ``env``: one of the task's built-in names
     (``bundled``: its shipped model) or a model file; ``configs`` holds a built-in's config by
     name (``{"spiral": SpiralConfig(...)}``; missing: its defaults); ``unnormalized`` runs a
-    model without its normalizer on purpose (:meth:`ModelPolicy.load`)."""
+    model without its normalizer on purpose (:meth:`ModelPolicy.load`).
+
+    A staged task (``spec.stages``) takes ``A+B``: A on its first stage's env, B on its second's
+    (``bundled`` alone: each stage's shipped policy); a single model file is one policy on the
+    whole task (the unphased ablation)."""
+    if spec.stages and (name == "bundled" or "+" in name):
+        parts = ("bundled", "bundled") if name == "bundled" else tuple(name.split("+", 1))
+        stage_envs = (env.search, env.insertion)
+        policies = [
+            make_policy(task(stage), part, stage_env, algo, configs, unnormalized)
+            for stage, part, stage_env in zip(spec.stages, parts, stage_envs, strict=True)
+        ]
+        return StagedPolicy(*policies)
     if name == "bundled":
         if not spec.bundled_model.is_file():
             raise ValueError(
@@ -216,8 +251,9 @@ def make_policy(
         policy = ModelPolicy.load(spec.bundled_model, "ppo", unnormalized)
         policy.check_spaces(env, str(spec.bundled_model))
         return policy
-    if name in spec.policies:
-        return BUILDERS[name](env, (configs or {}).get(name))
+    if name in spec.policies and name in BUILDERS:
+        # An env that shows another env's observation names it (``stage_env``).
+        return BUILDERS[name](getattr(env, "stage_env", env), (configs or {}).get(name))
     if not Path(name).is_file():
         raise ValueError(
             f"policy must be one of {spec.policies} or a model file for the {spec.name} task, "
@@ -236,6 +272,7 @@ __all__ = [
     "Policy",
     "ScriptedInsertion",
     "SpiralPolicy",
+    "StagedPolicy",
     "ZeroPolicy",
     "make_policy",
 ]

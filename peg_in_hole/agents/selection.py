@@ -16,9 +16,10 @@ from tqdm import tqdm
 
 from peg_in_hole.agents.checkpoints import frozen_copy, save_policy
 from peg_in_hole.agents.curves import write_curves
+from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.episodes import run_episode, selection_score
 from peg_in_hole.agents.policies import ModelPolicy
-from peg_in_hole.envs.registry import task_of
+from peg_in_hole.envs.registry import step_seconds
 from peg_in_hole.io import write_json
 
 
@@ -38,7 +39,7 @@ def _score(result: dict[str, float]) -> tuple[float, float, float]:
 def callbacks(
     cfg: Any, out: Path, venv: Any, progress: bool, clock: Callable[[], float]
 ) -> list[Any]:
-    eval_env = task_of(cfg.env).env_class(cfg.env)
+    eval_env = make_env(cfg.env)
     seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None
@@ -76,7 +77,7 @@ def callbacks(
                 self.next_ckpt += cfg.checkpoint_every
                 state = {"num_timesteps": n, "wall_time_s": clock()}
                 save_policy(self.model, venv, out / "last", state)
-                write_curves(out, cfg.env.control.step_s)
+                write_curves(out, step_seconds(cfg.env))
             return True
 
         def _evaluate(self, n: int) -> None:

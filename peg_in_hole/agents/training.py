@@ -38,10 +38,11 @@ from peg_in_hole.agents.algorithms import (
 )
 from peg_in_hole.agents.checkpoints import load_normalizer, save_policy
 from peg_in_hole.agents.curves import write_curves
+from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, override, upgrade_keys
 from peg_in_hole.control.tickloop import available, requested_loop
-from peg_in_hole.envs.registry import TASKS, task, task_of
+from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
 from peg_in_hole.io import read_json, write_json
 from peg_in_hole.locks import locked
 from peg_in_hole.provenance import provenance
@@ -115,10 +116,10 @@ class TrainConfig:
 
 
 def _make_env(cfg: Any) -> Any:
-    cls = task_of(cfg).env_class
+    task_of(cfg)  # refuse a config of no task here, not in a subprocess
 
     def build() -> Any:
-        return cls(cfg)
+        return make_env(cfg)
 
     return build
 
@@ -261,7 +262,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
     save_policy(model, venv, out / "final")
     save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps), "wall_time_s": wall})
     venv.close()
-    write_curves(out, cfg.env.control.step_s)
+    write_curves(out, step_seconds(cfg.env))
     best = (
         json.loads((out / "best" / "eval.json").read_text())
         if (out / "best" / "eval.json").is_file()

@@ -206,6 +206,18 @@ class ComplianceController:
         self.ik.reset(q)
         self._prev_action[:] = 0.0
 
+    def take_over(self, other: ComplianceController) -> None:
+        """Go on from where ``other`` leaves the arm they share, with no reset (a stage
+        hand-off): the same commanded joints, and as pose target the one ``other`` was
+        commanding (its nominal plus its law's compliant displacement), so the arm does not
+        move at the switch; this controller's force law starts with its integrator at zero."""
+        if other.arm is not self.arm:
+            raise ValueError("take_over needs a controller of the same arm")
+        self.nominal[:] = other.nominal + np.asarray(other.force.output, dtype=np.float64)
+        self.force.reset()
+        self.ik.reset(other.ik.q)
+        self._prev_action[:] = 0.0
+
     def target_quat(self, rotvec: Array) -> Array:
         """Orientation quaternion of a rotation vector relative to the reference."""
         out = np.zeros(4)

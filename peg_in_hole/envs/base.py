@@ -16,7 +16,11 @@ HOME_SEED = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]
 
 
 class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
-    """A Gymnasium env over one scene and the compliance controller; tasks add the MDP."""
+    """A Gymnasium env over one scene and the compliance controller; tasks add the MDP.
+
+    ``share``: another task env whose model, data and arm this one runs on (a later stage of
+    one assembly, with its own control configuration on the same hardware).
+    """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}  # noqa: RUF012 (gymnasium API)
 
@@ -25,6 +29,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         scene: SceneConfig,
         control: ControlConfig,
         render_mode: str | None = None,
+        share: MujocoTaskEnv | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -33,9 +38,21 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.scene = scene
         self.render_mode = render_mode
-        self.model = build_model(scene)
-        self.data = mujoco.MjData(self.model)
-        self.controller = ComplianceController(self.model, self.data, control)
+        if share is None:
+            self.model = build_model(scene)
+            self.data = mujoco.MjData(self.model)
+            self.controller = ComplianceController(self.model, self.data, control)
+        else:
+            # Another stage on the same hardware: its model, data and arm (one sensor).
+            mine, theirs = control, share.controller.config
+            if mine.tick_s != theirs.tick_s or mine.sensor != theirs.sensor:
+                raise ValueError(
+                    "stages share one arm and sensor: control.tick_s and control.sensor must "
+                    "match the first stage's"
+                )
+            self.model, self.data = share.model, share.data
+            self.controller = ComplianceController(self.model, share.controller.arm, control)
+            self.controller.loop_steps = share.controller.loop_steps
         self._mouth_site = self.model.site(names.HOLE_MOUTH_SITE).id
         mujoco.mj_kinematics(self.model, self.data)
         self.mouth = self.data.site_xpos[self._mouth_site].copy()  # world, m

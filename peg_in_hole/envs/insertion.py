@@ -125,6 +125,7 @@ class InsertionEnv(MujocoTaskEnv):
         self,
         config: InsertionEnvConfig | None = None,
         render_mode: str | None = None,
+        share: MujocoTaskEnv | None = None,
         **overrides: Any,
     ) -> None:
         config = InsertionEnvConfig() if config is None else config
@@ -141,7 +142,7 @@ class InsertionEnv(MujocoTaskEnv):
             task.success_depth_mm
         )
         self.config = replace(config, reward=reward)
-        super().__init__(config.scene, config.control, render_mode)
+        super().__init__(config.scene, config.control, render_mode, share)
         self.task = task
         self.reward_fn = InsertionReward(reward)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
@@ -157,6 +158,7 @@ class InsertionEnv(MujocoTaskEnv):
         )
         self._step = 0
         self._depth_mm = 0.0
+        self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
 
     # ------------------------------------------------------------------ helpers
@@ -179,7 +181,7 @@ class InsertionEnv(MujocoTaskEnv):
 
     def _raw_obs(self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray) -> np.ndarray:
         raw = np.empty(12)
-        raw[:3] = self.to_hole(tip_world) * 1e3
+        raw[:3] = self.to_hole(tip_world) * 1e3 - self._origin_mm
         raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
         raw[6:] = wrench
         return raw
@@ -198,11 +200,28 @@ class InsertionEnv(MujocoTaskEnv):
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)
         self.controller.reset(q, start)
+        self._origin_mm = np.zeros(3)
         self._step = 0
         self.last_log = None
         raw = self._raw_obs(start, np.zeros(3), self.controller.sensor.wrench)
         self._depth_mm = float(-raw[2])  # the first step's progress counts from the start height
         return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
+
+    def take_over(self, before: MujocoTaskEnv) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode from where the stage ``before`` (sharing this env's arm) left the
+        peg, with no reset: the physics state goes on, this stage's controller takes over
+        (:meth:`~peg_in_hole.control.ComplianceController.take_over`). The lateral position
+        counts from where the tip is now (after a search, the best estimate of the hole's
+        axis); the height, as always, from the mouth's plane. Returns ``reset``'s pair."""
+        self.controller.take_over(before.controller)
+        pos, rotvec = self.controller.tcp_pose()
+        tip = self.to_hole(pos) * 1e3
+        self._origin_mm = np.array([tip[0], tip[1], 0.0])
+        self._step = 0
+        self.last_log = None
+        raw = self._raw_obs(pos, rotvec, self.controller.wrench)
+        self._depth_mm = float(-raw[2])
+        return self.normalize(raw), {"start_offset_mm": (0.0, 0.0), "depth_mm": self._depth_mm}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         delta = self.check_action(action) * self._action_scale

@@ -14,14 +14,18 @@ protocol's per-trial record and summary.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import gymnasium
 
+from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
+from peg_in_hole.envs.handoff import HandoffInsertionConfig, HandoffInsertionEnv
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
 from peg_in_hole.envs.scoring import (
+    assembly_summary_fields,
+    assembly_trial_fields,
     search_bundle_evaluations,
     search_summary_fields,
     search_trial_fields,
@@ -85,6 +89,11 @@ class TaskSpec:
     legacy_absent: tuple[str, ...] = ()
     """Config subtrees this task's configs did not have before they moved into the shared
     layout (see :func:`peg_in_hole.config.legacy_layout`)."""
+    stages: tuple[str, ...] = ()
+    """For a staged task: the tasks whose policies run its stages, in order (a policy
+    ``A+B`` runs A in the first stage and B in the second)."""
+    registered: bool = True
+    """Registered with Gymnasium (an env that needs more than its config to be built is not)."""
 
     @property
     def bundled_model(self) -> Path:
@@ -130,10 +139,60 @@ TASKS: dict[str, TaskSpec] = {
         summary_fields=search_summary_fields,
         bundle_evaluations=search_bundle_evaluations,
     ),
+    "assembly": TaskSpec(
+        name="assembly",
+        env_id="PegInHole-Assembly-v0",
+        env_class=AssemblyEnv,
+        config_class=AssemblyEnvConfig,
+        policies=(
+            "bundled",
+            "spiral+impedance",
+            "spiral+bundled",
+            "bundled+impedance",
+            "spiral+zero",
+        ),
+        bundled="",
+        bundled_env={"search.task.masks": "unet"},
+        # The unphased ablation: one policy on the whole assembly, the search's PPO settings.
+        train_overrides={
+            "env.search.reward.success_completion": True,
+            "env.insertion.reward.success_completion": True,
+            "ppo.n_steps": 512,
+            "ppo.batch_size": 64,
+            "ppo.n_epochs": 10,
+            "ppo.net_arch": (64, 64),
+            "eval_every": 5_000,
+            "checkpoint_every": 5_000,
+        },
+        run_prefix="assembly_",
+        label_prefix="assembly ",
+        trial_fields=assembly_trial_fields,
+        summary_fields=assembly_summary_fields,
+        stages=("search", "assembly-insertion"),
+    ),
+    "assembly-insertion": TaskSpec(
+        name="assembly-insertion",
+        env_id="PegInHole-AssemblyInsertion-v0",
+        env_class=HandoffInsertionEnv,
+        config_class=HandoffInsertionConfig,
+        policies=("bundled", "zero", "scripted", "impedance"),
+        bundled="assembly_insertion_ppo",
+        bundled_env={"search.task.masks": "unet"},
+        # Phased learning: the insertion skill from the hand-offs the shipped search makes with
+        # the U-Net's masks, as it runs in the assembly.
+        train_overrides={
+            "env.insertion.reward.success_completion": True,
+            "env.search.task.masks": "unet",
+            "timesteps": 100_000,
+        },
+        run_prefix="assembly_insertion_",
+        label_prefix="handed-over insertion ",
+        registered=False,
+    ),
 }
 """Every task, by name."""
 
-ENV_IDS = tuple(spec.env_id for spec in TASKS.values())
+ENV_IDS = tuple(spec.env_id for spec in TASKS.values() if spec.registered)
 """The registered Gymnasium ids."""
 
 
@@ -154,6 +213,27 @@ def task_of(env_config: Any) -> TaskSpec:
     raise ValueError(f"env must be one of {valid}, got {type(env_config).__name__}")
 
 
+def step_seconds(env_config: Any) -> float:
+    """One policy step of the config's env, s (a staged env's stages step at the same rate)."""
+    control = getattr(env_config, "control", None)
+    if control is None:
+        control = env_config.insertion.control
+    return float(control.step_s)
+
+
+def default_rewards(env_config: Any) -> Any:
+    """``env_config`` with its task's default reward config (a stage env's: each stage's), as
+    evaluations score outcomes, not a training reward."""
+    default = type(env_config)()
+    if hasattr(env_config, "reward"):
+        return replace(env_config, reward=default.reward)
+    return replace(
+        env_config,
+        search=replace(env_config.search, reward=default.search.reward),
+        insertion=replace(env_config.insertion, reward=default.insertion.reward),
+    )
+
+
 def register_envs() -> None:
     """Register every task's Gymnasium id (once).
 
@@ -162,11 +242,21 @@ def register_envs() -> None:
     every episode at the default whatever the config says).
     """
     for spec in TASKS.values():
-        if spec.env_id not in gymnasium.registry:
+        if spec.registered and spec.env_id not in gymnasium.registry:
             gymnasium.register(
                 id=spec.env_id,
                 entry_point=f"{spec.env_class.__module__}:{spec.env_class.__name__}",
             )
 
 
-__all__ = ["ENV_IDS", "POLICY_DIR", "TASKS", "TaskSpec", "register_envs", "task", "task_of"]
+__all__ = [
+    "ENV_IDS",
+    "POLICY_DIR",
+    "TASKS",
+    "TaskSpec",
+    "default_rewards",
+    "register_envs",
+    "step_seconds",
+    "task",
+    "task_of",
+]

@@ -110,7 +110,8 @@ class SearchTaskConfig:
             raise ValueError("task.obs_high must exceed task.obs_low on every entry")
 
 
-def _search_scene() -> SceneConfig:
+def search_scene() -> SceneConfig:
+    """The search stage's scene, also the whole assembly's (one tool, one hole)."""
     # A 1 mm chamfer, as on a real fixture's mouth, the cameras zoomed on the mouth at the
     # resolution that keeps perception within the step budget (docs/search.md,
     # benchmarks/search_step.py), and the search tool's vertical float: MuJoCo's convex contact
@@ -125,7 +126,8 @@ def _search_scene() -> SceneConfig:
     )
 
 
-def _search_control() -> ControlConfig:
+def search_control() -> ControlConfig:
+    """The search stage's control layer: position in the plane, the force law along the axis."""
     # In the plane the policy commands position: with the force law's lateral gains the peg
     # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
     # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
@@ -154,9 +156,9 @@ def _search_control() -> ControlConfig:
 class SearchEnvConfig:
     """Everything ``PegInHole-Search-v0`` is built from."""
 
-    scene: SceneConfig = field(default_factory=_search_scene)
+    scene: SceneConfig = field(default_factory=search_scene)
     """Robot, peg, hole, cameras, contact model."""
-    control: ControlConfig = field(default_factory=_search_control)
+    control: ControlConfig = field(default_factory=search_control)
     """Force law, interpolation, sensor, safety."""
     reward: SearchRewardConfig = field(default_factory=SearchRewardConfig)
     """The reward; its step limit follows the task."""

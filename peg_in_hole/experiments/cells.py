@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.config import as_dict, legacy_layout
-from peg_in_hole.envs.registry import task, task_of
+from peg_in_hole.envs.registry import TaskSpec, task, task_of
 
 EVAL_SEED = 2024
 """The evaluation seed of every cell (never used in training or model selection)."""
@@ -35,6 +36,9 @@ class Cell:
     """Evaluation seed."""
     task: str = "insertion"
     """The task of an untrained cell's policy (a trained cell's task is its env config's)."""
+    env: tuple[tuple[str, Any], ...] = ()
+    """Env config keys the evaluation sets, as (dotted key, value) pairs (the shipped search
+    runs on the U-Net's masks)."""
 
     @property
     def task_name(self) -> str:
@@ -61,18 +65,31 @@ class Cell:
                 node = node.get(part, {}) if isinstance(node, dict) else {}
             if isinstance(node, dict) and node.get(leaf, object()) == neutral:
                 del node[leaf]
+        if "bundled" in self.policy.split("+"):  # the shipped files decide the result too
+            data["bundled"] = bundled_digest(task(self.task_name))
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
 KEY_ADDED_OPTIONS: dict[str, Any] = {
     "task": "insertion",
+    "env": (),
     "train.ppo.log_std_init": 0.0,
     "train.env.safety.yield_at_halt": False,
     "train.env.detector.halt_at_once_fraction": 0.0,
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
+
+
+def bundled_digest(spec: TaskSpec) -> str:
+    """Hash of the shipped model files a ``bundled`` policy of the task runs (each stage's)."""
+    names = spec.stages or (spec.name,)
+    digest = hashlib.sha256()
+    for name in names:
+        model = task(name).bundled_model
+        digest.update(model.read_bytes() if model.is_file() else b"missing")
+    return digest.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -87,3 +104,31 @@ class Spec:
     """The cells, in table order; cells with the same label are seeds of one row."""
     paper: dict[str, float] = field(default_factory=dict)
     """The paper's average success per row label, 0–1."""
+
+
+CELL_REF = "cell:"
+"""A policy string ``cell:KEY`` names the selected model of another cell of the same cells folder
+(phased learning's insertion skill trains on the hand-offs of its own search skill); a cell's
+key holds the reference, not the folder it resolves to."""
+
+
+def resolve(policy: str, root: Path) -> str:
+    """``policy`` with each ``cell:KEY`` part (``A+B`` names two) replaced by the path of that
+    cell's selected model under ``root``; one clear error if it is not trained yet."""
+    parts = []
+    for part in policy.split("+"):
+        if part.startswith(CELL_REF):
+            path = root / "cells" / part[len(CELL_REF) :] / "train" / "best" / "model.zip"
+            if not path.is_file():
+                raise ValueError(f"{part} is not trained yet ({path} is missing): run it first")
+            part = str(path)
+        parts.append(part)
+    return "+".join(parts)
+
+
+def resolve_train(cfg: TrainConfig, root: Path) -> TrainConfig:
+    """``cfg`` with a ``cell:`` reference in its env's ``search_policy`` resolved."""
+    env = cfg.env
+    if isinstance(getattr(env, "search_policy", None), str) and CELL_REF in env.search_policy:
+        return replace(cfg, env=replace(env, search_policy=resolve(env.search_policy, root)))
+    return cfg

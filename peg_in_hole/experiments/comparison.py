@@ -17,6 +17,7 @@ import numpy as np
 
 from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.episodes import Trial
+from peg_in_hole.envs.registry import step_seconds
 from peg_in_hole.experiments.cells import Spec
 from peg_in_hole.experiments.figures import new_figure, plot_paths
 from peg_in_hole.experiments.trials import load_trials
@@ -56,7 +57,7 @@ def training_curves(spec: Spec, root: Path, path: Path, labels: tuple[str, ...])
         window = max(1, len(episodes) // 50)
         style = "-" if cell.train.seed % 2 else "--"
         for ax, y in zip(
-            axes, (reward, length, length * cell.train.env.control.step_s), strict=True
+            axes, (reward, length, length * step_seconds(cell.train.env)), strict=True
         ):
             ax.plot(
                 x[window - 1 :],

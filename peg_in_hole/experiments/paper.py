@@ -24,3 +24,13 @@ def paper_row(label: str, rates: tuple[float, ...]) -> str:
     """A Markdown table row of per-group success rates and their average, as percentages."""
     cells = [label, *(f"{100 * r:.1f}%" for r in rates)]
     return "| " + " | ".join(cells) + " | – | – | – | – |"
+
+
+TABLE_6: dict[str, tuple[float, ...]] = {
+    "search_success": (1.00, 1.00, 1.00, 1.00, 1.00, 1.00),
+    "insertion_success": (0.98, 0.98, 1.00, 0.96, 0.98, 0.98),
+    "assembly_time_s": (5.47, 5.86, 5.96, 5.73, 5.57, 5.72),
+}
+"""Table 6: the whole assembly in simulation, per experiment (group of 50) and the average."""
+FIG_17_STEPS = (15, 25)
+"""Fig. 17: where the paper's total assembly steps (search + insertion) concentrate."""

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.episodes import Trial, run_episode, trial_seeds
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.config import as_dict
@@ -27,6 +28,7 @@ from peg_in_hole.control.spiral import SpiralConfig
 from peg_in_hole.envs.registry import task, task_of
 from peg_in_hole.experiments.figures import write_figures
 from peg_in_hole.experiments.trials import save_trials
+from peg_in_hole.experiments.video import VideoRecorder
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
 
@@ -81,21 +83,40 @@ def check_protocol(groups: object, trials: object, seed: object) -> None:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
 
 
-def run_trials(cfg: EvalConfig, progress: bool = True) -> list[Trial]:
-    """Every trial of the protocol, with a progress bar on stderr."""
+def run_trials(
+    cfg: EvalConfig,
+    progress: bool = True,
+    video: str | Path | None = None,
+    video_trials: tuple[int, ...] = (0,),
+) -> list[Trial]:
+    """Every trial of the protocol, with a progress bar on stderr; with ``video``, the trials
+    numbered ``video_trials`` (0-based, in protocol order) recorded into that MP4 file."""
     cfg.validate()
+    total = cfg.groups * cfg.trials
+    if video is not None and not all(0 <= k < total for k in video_trials):
+        raise ValueError(f"video trials must be in 0..{total - 1}, got {list(video_trials)}")
     spec = task(cfg.task)
-    env = spec.env_class(cfg.env)
+    env = make_env(cfg.env)
     configs = {"spiral": cfg.spiral, "impedance": cfg.impedance}
     policy = make_policy(spec, cfg.policy, env, cfg.algo, configs, cfg.unnormalized)
-    seeds = trial_seeds(cfg.seed, cfg.groups * cfg.trials)
+    seeds = trial_seeds(cfg.seed, total)
     desc = f"{spec.name} {cfg.policy}"
+    recorder = None if video is None else VideoRecorder(env, video)
     trials = []
     for n, seed in enumerate(tqdm(seeds, desc=desc, unit="trial", disable=not progress)):
         trial = run_episode(
-            env, policy, seed, n // cfg.trials, n % cfg.trials, trial_fields=spec.trial_fields
+            env,
+            policy,
+            seed,
+            n // cfg.trials,
+            n % cfg.trials,
+            trial_fields=spec.trial_fields,
+            recorder=recorder if n in video_trials else None,
         )
         trials.append(trial)
+    if recorder is not None:
+        recorder.write()
+        recorder.close()
     env.close()
     return trials
 
@@ -125,7 +146,9 @@ def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
     groups = [
         float(np.mean([t.success for t in trials if t.group == g])) for g in range(cfg.groups)
     ]
-    records = [{"success": t.success, **t.fields} for t in trials]
+    records = [
+        {"success": t.success, "group": t.group, "time_s": t.time_s, **t.fields} for t in trials
+    ]
     return {
         "task": cfg.task,
         "policy": cfg.policy,
@@ -175,10 +198,12 @@ def evaluate(
     out: str | Path | None = None,
     json_path: str | Path | None = None,
     progress: bool = True,
+    video: str | Path | None = None,
+    video_trials: tuple[int, ...] = (0,),
 ) -> dict[str, Any]:
-    """Run the protocol; write the summary, the trials and the figures when asked; return the
-    summary."""
-    trials = run_trials(cfg, progress=progress)
+    """Run the protocol; write the summary, the trials, the figures and a video of chosen
+    trials when asked; return the summary."""
+    trials = run_trials(cfg, progress=progress, video=video, video_trials=video_trials)
     summary = summarize(trials, cfg)
     if out is not None:
         label = f"{task(cfg.task).label_prefix}{cfg.policy}"

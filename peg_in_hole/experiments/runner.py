@@ -21,7 +21,6 @@ import json
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,9 +30,9 @@ from tqdm import tqdm
 
 from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
-from peg_in_hole.config import as_dict
-from peg_in_hole.envs.registry import task
-from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.config import as_dict, override
+from peg_in_hole.envs.registry import default_rewards, task
+from peg_in_hole.experiments.cells import Cell, Spec, resolve, resolve_train
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.io import read_json, save_figure, write_json, write_text
@@ -82,7 +81,8 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
     spec = task(cell.task_name)
     algo, env = "ppo", None
-    policy = cell.policy
+    root = folder.parent.parent
+    policy = resolve(cell.policy, root)
     if cell.train is not None:
         algo = cell.train.algo
         run = folder / "train"
@@ -90,11 +90,17 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         if not resume and run.exists():
             shutil.rmtree(run)  # killed before its first checkpoint: nothing to resume from
         train(
-            cell.train, run, resume=resume, progress=progress, command=f"reproduce cell {cell.key}"
+            resolve_train(cell.train, root),
+            run,
+            resume=resume,
+            progress=progress,
+            command=f"reproduce cell {cell.key}",
         )
         policy = str(run / "best" / "model.zip")
         # Evaluate outcomes, not the training reward: the task's default reward config.
-        env = replace(cell.train.env, reward=spec.config_class().reward)
+        env = default_rewards(resolve_train(cell.train, root).env)
+    if cell.env:
+        env = override(spec.config_class() if env is None else env, dict(cell.env))
     summary = evaluate(
         EvalConfig(
             task=spec.name,

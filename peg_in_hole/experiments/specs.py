@@ -138,8 +138,75 @@ def table11(quick: bool = False) -> Spec:
         }
         cfg = override(default_train_config("search"), changes)
         cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
+    rows, paper_rows = phased_rows(quick)
     return Spec(
-        "table11", "Paper Table 11 (top rows): search by observation mode", tuple(cells), paper
+        "table11",
+        "Paper Table 11: search by observation mode; phased against unphased learning",
+        tuple(cells) + rows,
+        {**paper, **paper_rows},
+    )
+
+
+PHASED_SEEDS = (1, 2, 3)
+"""Seeds of each arm of the phased/unphased comparison."""
+PHASED_BUDGET = {"search": 10_000, "assembly-insertion": 15_000}
+"""Environment steps of phased learning's two skills; the unphased policy gets their sum."""
+
+
+def phased_rows(quick: bool = False) -> tuple[tuple[Cell, ...], dict[str, float]]:
+    """Table 11's bottom rows: phased learning (a search skill, then an insertion skill trained
+    on the hand-offs that very search skill makes, run as one staged policy) against unphased
+    learning (one PPO policy on ``PegInHole-Assembly-v0`` from scratch with the two skills'
+    steps together), three seeds each, every cell on the simulator's masks; the assembly rows
+    are evaluated 5x50 on the whole assembly, each skill alone 1x50. The budget (10k + 15k
+    steps against 25k) is cut from the shipped skills' (100k + 100k) to fit this machine's two
+    cores: both arms get the same steps."""
+    groups, trials = (2, 10) if quick else (5, 50)
+    scale = 0.2 if quick else 1.0
+    small = {"eval_every": 2_000, "eval_episodes": 10, "checkpoint_every": 2_000} if quick else {}
+    total = int(scale * sum(PHASED_BUDGET.values()))
+    masks = {"env.search.task.masks": "ground-truth"}
+    cells: list[Cell] = []
+    for seed in PHASED_SEEDS:
+        common = {"seed": seed, "torch_threads": 1, **small}
+        search = override(
+            default_train_config("search"),
+            {**common, "timesteps": int(scale * PHASED_BUDGET["search"]), "eval_every": 2_500},
+        )
+        # Each skill alone: one group of 50 (the rows compared are the assemblies').
+        search_cell = Cell("phased: search skill", search, groups=1, trials=trials)
+        insertion = override(
+            default_train_config("assembly-insertion"),
+            {
+                **common,
+                **masks,
+                "timesteps": int(scale * PHASED_BUDGET["assembly-insertion"]),
+                "eval_every": 5_000,
+                "checkpoint_every": 5_000,
+                "env.search_policy": f"cell:{search_cell.key}",
+            },
+        )
+        insertion_cell = Cell("phased: insertion skill", insertion, groups=1, trials=trials)
+        staged = Cell(
+            "phased learning (assembly)",
+            None,
+            policy=f"cell:{search_cell.key}+cell:{insertion_cell.key}",
+            groups=groups,
+            trials=trials,
+            task="assembly",
+        )
+        whole = override(default_train_config("assembly"), {**common, **masks, "timesteps": total})
+        unphased = Cell("unphased learning (assembly)", whole, groups=groups, trials=trials)
+        cells += [search_cell, insertion_cell, staged, unphased]  # each seed's arms together
+    paper = {"phased learning (assembly)": 0.956, "unphased learning (assembly)": 0.913}
+    return tuple(cells), paper
+
+
+def phased(quick: bool = False) -> Spec:
+    """Table 11's bottom rows alone (their cells are table11's too)."""
+    rows, paper = phased_rows(quick)
+    return Spec(
+        "phased", "Paper Table 11 (bottom rows): phased against unphased learning", rows, paper
     )
 
 
@@ -148,5 +215,6 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "table5": table5,
     "fig15": fig15,
     "table11": table11,
+    "phased": phased,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""

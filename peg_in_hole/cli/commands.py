@@ -1,0 +1,211 @@
+"""The commands of the method: evaluate, train, bundle, reproduce, demo."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+from peg_in_hole.agents.environments import make_env
+from peg_in_hole.agents.policies import make_policy
+from peg_in_hole.agents.training import load_train_config, train
+from peg_in_hole.cli.flags import RESUME_FIXED, TASK_FLAGS, TRAIN_FLAGS, env_changes
+from peg_in_hole.config import override, parse_assignments
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.bundling import bundle_run
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
+from peg_in_hole.experiments.runner import reproduce
+from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.experiments.table6 import assembly_lines, format_table6
+from peg_in_hole.io import check_writable
+
+
+def evaluate_command(args: argparse.Namespace) -> int:
+    spec = task(args.task)
+    changes = env_changes(spec, args, TASK_FLAGS[spec.name])
+    sets = parse_assignments(args.set or [])
+    if args.policy == "bundled" or args.policy.startswith("bundled+"):
+        # what the shipped (search) policy runs with, unless the user says
+        changes = {**{k: v for k, v in spec.bundled_env.items() if k not in sets}, **changes}
+    changes.update(sets)
+    cfg = EvalConfig(
+        task=spec.name,
+        policy=args.policy,
+        algo=args.algo,
+        groups=args.groups,
+        trials=args.trials,
+        seed=args.seed,
+        env=override(spec.config_class(), changes),
+        unnormalized=args.unnormalized,
+    )
+    cfg.validate()
+    check_writable(args.out, args.json)
+    check_writable(None, args.video)
+    summary = evaluate(
+        cfg,
+        out=Path(args.out),
+        json_path=args.json,
+        video=args.video,
+        video_trials=_trial_list(args.video_trials),
+    )
+    label = f"{spec.label_prefix}{Path(args.policy).stem}"
+    print(format_table([(label, summary)]))
+    if "table6" in summary:
+        print(format_table6([(args.policy, summary)]))
+        print("\n".join(assembly_lines(args.policy, summary)))
+    if args.video:
+        print(f"video: {args.video}")
+    if "detector" in summary:
+        det = summary["detector"]
+        print(
+            f"range violations {summary['range_violations']}; detector: {det['fired']} fired, "
+            f"precision {det['precision']}, recall {det['recall']} over {det['episodes']} episodes"
+        )
+    print(f"figures and summary.json in {args.out}")
+    return 0
+
+
+def _trial_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise ValueError(
+            f"--video-trials must be trial numbers separated by commas (0-based), got {text!r}"
+        ) from None
+
+
+def demo_command(args: argparse.Namespace) -> int:
+    spec = task("assembly")
+    env = override(spec.config_class(), dict(spec.bundled_env))
+    cfg = EvalConfig(task="assembly", policy="bundled", seed=args.seed, env=env)
+    out = Path(args.out)
+    check_writable(out)
+    summary = evaluate(cfg, out=out, video=out / "assembly.mp4")
+    print(
+        "PegInHole-Assembly-v0: the shipped search policy (U-Net masks) hands over to the shipped "
+        f"insertion policy in one episode; 5 groups x 50 trials, seed {args.seed} (paper Table 6)"
+    )
+    print(format_table6([("this project", summary)]))
+    print("\n".join(assembly_lines("this project", summary)))
+    print(f"figures, summary.json and a video of one assembly (assembly.mp4) in {out}/")
+    return 0
+
+
+def train_command(args: argparse.Namespace) -> int:
+    spec = task(args.task)
+    if args.resume:
+        run = Path(args.resume)
+        fixed = [f"--{k.replace('_', '-')}" for k in RESUME_FIXED if getattr(args, k, None)]
+        if fixed:
+            raise ValueError(
+                f"--resume continues the run as its config.json records it; {', '.join(fixed)} "
+                "cannot change it (only --timesteps extends it): start a new run with --out"
+            )
+        if not (run / "config.json").is_file():
+            raise ValueError(f"--resume {run}: no training run there (config.json is missing)")
+        cfg = load_train_config(run / "config.json", parse_assignments(args.set or []))
+        if args.timesteps is not None:
+            cfg = override(cfg, {"timesteps": args.timesteps})
+        out = run
+    else:
+        changes: dict[str, object] = {}
+        for key in ("algo", "seed", "timesteps", "n_envs"):
+            value = getattr(args, key)
+            if value is not None:
+                changes[key] = value
+        flags = [f for f in TASK_FLAGS[spec.name] if f[0] in TRAIN_FLAGS[spec.name]]
+        env = env_changes(spec, args, flags)
+        changes.update({f"env.{k}": v for k, v in env.items()})
+        changes.update(parse_assignments(args.set or []))
+        cfg = load_train_config(args.config, changes, task_name=spec.name)
+        name = f"{spec.run_prefix}{cfg.algo}_seed{cfg.seed}"
+        out = Path(args.out) if args.out else Path("runs") / "train" / name
+    command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
+    check_writable(out)
+    result = train(cfg, out, resume=bool(args.resume), command=command)
+    best = result["best_selection"]
+    print(
+        f"trained {cfg.algo} for {result['num_timesteps']} steps in {result['wall_time_s']:.0f} s"
+    )
+    if result["num_timesteps"] > cfg.timesteps:
+        print(
+            f"note: {result['num_timesteps']} steps, not {cfg.timesteps}: the algorithm collects "
+            "whole rollouts (PPO: ppo.n_steps per env before each update)"
+        )
+    if best:
+        print(
+            f"best on the selection seeds: success {100 * best['success_rate']:.1f}%, "
+            f"{best['mean_steps']:.1f} steps, p95 peak force {best['p95_peak_force_n']:.1f} N "
+            f"(at {best['num_timesteps']} steps)"
+        )
+    print(f"run folder: {out} (best/model.zip, curves.png, tb/)")
+    return 0
+
+
+def bundle_command(args: argparse.Namespace) -> int:
+    command = "peg-in-hole " + " ".join(sys.argv[1:])
+    manifest, rows = bundle_run(Path(args.run), args.seed, command, force=args.force)
+    print(format_table(rows))
+    print(f"bundled into {manifest.parent} ({manifest})")
+    return 0
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    spec = SPECS[args.result](args.quick)
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs") / "reproduce" / (spec.name + ("_quick" if args.quick else ""))
+    )
+    if args.quick:
+        print(
+            "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
+        )
+    cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
+    check_writable(out)
+    check_writable(cells)
+    reproduce(spec, out, quick=args.quick, cells_root=cells)
+    print((out / f"{spec.name}.md").read_text())
+    print(f"table and JSON in {out}/ (cells cached under {cells}/cells/)")
+    return 0
+
+
+VIEW_STEP_S = 0.125
+"""Wall time per policy step in the viewer: simulated time."""
+
+
+def view_command(args: argparse.Namespace) -> int:
+    """MuJoCo's interactive viewer on live assemblies, paced at simulated time."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        print(
+            "no display here ($DISPLAY and $WAYLAND_DISPLAY are unset): the viewer needs a screen; "
+            "record one instead with: peg-in-hole evaluate assembly --video FILE.mp4",
+            file=sys.stderr,
+        )
+        return 1
+    import mujoco.viewer  # needs a display: only here
+
+    spec = task("assembly")
+    env = make_env(override(spec.config_class(), dict(spec.bundled_env)))
+    policy = make_policy(spec, args.policy, env)
+    seed = args.seed
+    with mujoco.viewer.launch_passive(env.model, env.data) as viewer:
+        while viewer.is_running():
+            obs, _ = env.reset(seed=seed)
+            policy.reset()
+            done = False
+            while not done and viewer.is_running():
+                began = time.monotonic()
+                obs, _, terminated, truncated, info = env.step(policy.act(obs))
+                done = terminated or truncated
+                viewer.sync()
+                time.sleep(max(0.0, VIEW_STEP_S - (time.monotonic() - began)))
+            print(
+                f"seed {seed}: {'success' if info['is_success'] else 'failure'} in "
+                f"{info['steps']} steps"
+            )
+            seed += 1
+    env.close()
+    return 0

@@ -1,0 +1,91 @@
+"""The command line's task options: shortcuts for env config keys, per task."""
+
+from __future__ import annotations
+
+import argparse
+
+from peg_in_hole.envs.registry import TaskSpec
+from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES
+from peg_in_hole.sim.shapes import SHAPES
+
+Flag = tuple[str, str, type, tuple[str, ...] | None, str]
+"""A task's own option: flag, env config key, type, choices, help."""
+TASK_FLAGS: dict[str, list[Flag]] = {
+    "insertion": [
+        ("--clearance", "scene.hole.clearance_mm", float, None, "diametral clearance, mm"),
+        ("--shape", "scene.peg.shape", str, SHAPES, "peg shape"),
+        ("--offset", "task.offset_mm", float, None, "start offset range, mm"),
+        ("--chamfer", "scene.hole.chamfer_mm", float, None, "45° chamfer at the mouth, mm"),
+    ],
+    "search": [
+        ("--observation", "task.observation", str, OBS_MODES, "observation mode of the env"),
+        (
+            "--masks",
+            "task.masks",
+            str,
+            MASK_SOURCES,
+            "where the masks come from (default: unet for the bundled policy, else ground-truth)",
+        ),
+        ("--offset-x", "task.offset_x_mm", float, None, "start offset range on x, mm"),
+        ("--offset-y", "task.offset_y_mm", float, None, "start offset range on y, mm"),
+        ("--max-steps", "task.max_steps", int, None, "step limit"),
+    ],
+    "assembly": [
+        (
+            "--masks",
+            "search.task.masks",
+            str,
+            MASK_SOURCES,
+            "where the search's masks come from (default: unet for the bundled policies)",
+        ),
+        ("--search-steps", "search.task.max_steps", int, None, "the search stage's step limit"),
+        ("--clearance", "scene.hole.clearance_mm", float, None, "diametral clearance, mm"),
+    ],
+    "assembly-insertion": [
+        (
+            "--masks",
+            "search.task.masks",
+            str,
+            MASK_SOURCES,
+            "masks the hand-offs' search sees (default: unet, as in the assembly)",
+        ),
+        (
+            "--search-policy",
+            "search_policy",
+            str,
+            None,
+            "the search policy that makes the hand-offs: bundled, spiral or a model .zip",
+        ),
+    ],
+}
+"""The command line's shortcuts for a task's env config keys (any key: --set KEY=VALUE)."""
+TRAIN_FLAGS = {
+    "insertion": (),
+    "search": ("--observation", "--masks"),
+    "assembly": ("--masks",),
+    "assembly-insertion": ("--masks", "--search-policy"),
+}  # train's too (env.*)
+# train's options a resumed run takes from its own config.json:
+RESUME_FIXED = (
+    "algo",
+    "seed",
+    "n_envs",
+    "config",
+    "out",
+    "observation",
+    "masks",
+    "search_policy",
+)
+
+
+def dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def env_changes(spec: TaskSpec, args: argparse.Namespace, flags: list[Flag]) -> dict[str, object]:
+    changes: dict[str, object] = {}
+    for flag, key, *_ in flags:
+        value = getattr(args, dest(flag), None)
+        if value is not None:
+            changes[key] = value
+    return changes
