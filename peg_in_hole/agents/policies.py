@@ -243,6 +243,9 @@ def make_policy(
             for stage, part, stage_env in zip(spec.stages, parts, stage_envs, strict=True)
         ]
         return StagedPolicy(*policies)
+    if name in spec.aliases:
+        other, alias = spec.aliases[name]
+        return make_policy(task(other), alias, env, algo, configs, unnormalized)
     if name == "bundled":
         if not spec.bundled_model.is_file():
             raise ValueError(

@@ -12,6 +12,7 @@ law, its safety limits), and the insertion controller takes over the commanded j
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -254,7 +255,7 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             insertion_steps=self._insertion_steps,
             time_s=self._time_s,
             in_mouth=bool(info["in_mouth"]) if ran == STAGES[0] else info["depth_mm"] > 0,
-            handoff=self._handoff,
+            handoff=copy.deepcopy(self._handoff),  # each info its own (users keep them)
             false_handoff=bool(self._handoff is not None and not self._handoff["in_mouth"]),
             is_success=success,
         )

@@ -94,6 +94,8 @@ class TaskSpec:
     ``A+B`` runs A in the first stage and B in the second)."""
     registered: bool = True
     """Registered with Gymnasium (an env that needs more than its config to be built is not)."""
+    aliases: Mapping[str, tuple[str, str]] = field(default_factory=dict)
+    """Policy names that stand for another task's policy: name → (task, policy)."""
 
     @property
     def bundled_model(self) -> Path:
@@ -175,8 +177,10 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-AssemblyInsertion-v0",
         env_class=HandoffInsertionEnv,
         config_class=HandoffInsertionConfig,
-        policies=("bundled", "zero", "scripted", "impedance"),
+        policies=("bundled", "nominal", "zero", "scripted", "impedance"),
         bundled="assembly_insertion_ppo",
+        # The insertion policy trained on the nominal insertion scene, not on hand-offs.
+        aliases={"nominal": ("insertion", "bundled")},
         bundled_env={"search.task.masks": "unet"},
         # Phased learning: the insertion skill from the hand-offs the shipped search makes with
         # the U-Net's masks, as it runs in the assembly.

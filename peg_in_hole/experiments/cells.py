@@ -12,7 +12,7 @@ from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.config import as_dict, legacy_layout
-from peg_in_hole.envs.registry import TaskSpec, task, task_of
+from peg_in_hole.envs.registry import TASKS, task, task_of
 
 EVAL_SEED = 2024
 """The evaluation seed of every cell (never used in training or model selection)."""
@@ -65,8 +65,8 @@ class Cell:
                 node = node.get(part, {}) if isinstance(node, dict) else {}
             if isinstance(node, dict) and node.get(leaf, object()) == neutral:
                 del node[leaf]
-        if "bundled" in self.policy.split("+"):  # the shipped files decide the result too
-            data["bundled"] = bundled_digest(task(self.task_name))
+        if {"bundled", "nominal"} & set(self.policy.split("+")):  # the shipped files count too
+            data["bundled"] = bundled_digest()
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -82,13 +82,13 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
 reproduces what those cells ran; at that value they are left out of the cell's key."""
 
 
-def bundled_digest(spec: TaskSpec) -> str:
-    """Hash of the shipped model files a ``bundled`` policy of the task runs (each stage's)."""
-    names = spec.stages or (spec.name,)
+def bundled_digest() -> str:
+    """Hash of every shipped model file (what a ``bundled`` or ``nominal`` policy runs)."""
     digest = hashlib.sha256()
-    for name in names:
-        model = task(name).bundled_model
-        digest.update(model.read_bytes() if model.is_file() else b"missing")
+    for spec in TASKS.values():
+        if spec.bundled:
+            model = spec.bundled_model
+            digest.update(model.read_bytes() if model.is_file() else b"missing")
     return digest.hexdigest()[:16]
 
 

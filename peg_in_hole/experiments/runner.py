@@ -35,6 +35,7 @@ from peg_in_hole.envs.registry import default_rewards, task
 from peg_in_hole.experiments.cells import Cell, Spec, resolve, resolve_train
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.experiments.table6 import assembly_lines, format_table6
 from peg_in_hole.io import read_json, save_figure, write_json, write_text
 from peg_in_hole.locks import LockBusyError, acquire
 from peg_in_hole.provenance import provenance
@@ -264,6 +265,11 @@ def reproduce(
     ordered = [results[k] for k in range(len(spec.cells))]
     rows = _rows(spec, ordered)
     table = format_rows(spec, rows, quick)
+    assembly = [(r["label"], r["summary"]) for r in ordered if "table6" in r["summary"]]
+    if assembly:
+        table += "\n" + format_table6(assembly) + "\n\n"
+        table += "\n".join(line for label, s in assembly for line in assembly_lines(label, s))
+        table += "\n"
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"

@@ -12,7 +12,7 @@ from typing import Any
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import Cell, Spec
-from peg_in_hole.experiments.paper import TABLE_4
+from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 
 TIMESTEPS = 200_000
 """Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
@@ -210,10 +210,47 @@ def phased(quick: bool = False) -> Spec:
     )
 
 
+def table6(quick: bool = False) -> Spec:
+    """Paper Table 6: the whole assembly, 5x50: the shipped phased policies (the search on the
+    U-Net's masks), the search with the insertion policy of the nominal insertion scene (not
+    trained on hand-offs), and the classical pipeline (spiral search with the 200 steps it
+    needs, then adaptive impedance)."""
+    groups, trials = (2, 10) if quick else (5, 50)
+    unet = (("search.task.masks", "unet"),)
+    cells = (
+        Cell("PPO, phased (shipped)", None, "bundled", groups, trials, task="assembly", env=unet),
+        Cell(
+            "PPO search + nominal insertion policy",
+            None,
+            "bundled+nominal",
+            groups,
+            trials,
+            task="assembly",
+            env=unet,
+        ),
+        Cell(
+            "Spiral search + adaptive impedance",
+            None,
+            "spiral+impedance",
+            groups,
+            trials,
+            task="assembly",
+            env=(("search.task.max_steps", 200),),
+        ),
+    )
+    return Spec(
+        "table6",
+        "Paper Table 6: the whole assembly (search, hand-off, insertion)",
+        cells,
+        {"PPO, phased (shipped)": TABLE_6["insertion_success"][-1]},
+    )
+
+
 SPECS: dict[str, Callable[[bool], Spec]] = {
     "table4": table4,
     "table5": table5,
     "fig15": fig15,
+    "table6": table6,
     "table11": table11,
     "phased": phased,
 }
