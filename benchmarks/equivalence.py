@@ -292,11 +292,15 @@ def untrained_cells() -> list[str]:
     with tempfile.TemporaryDirectory() as tmp:
         for name, build in SPECS.items():
             spec = build(False)
-            committed = json.loads((ROOT / "results" / name / f"{name}.json").read_text())
+            path = ROOT / "results" / name / f"{name}.json"
+            if not path.is_file():
+                print(f"cell {name}: no committed table to compare with")
+                continue
+            committed = json.loads(path.read_text())
             rows = {r["label"]: r for r in committed["rows"]}
             for cell in spec.cells:
-                if cell.train is not None:
-                    continue
+                if cell.train is not None or cell.label not in rows:
+                    continue  # trained, or a row added after the table was committed
                 result = {**run_cell(cell, Path(tmp), progress=False), "label": cell.label}
                 (now,) = _rows(spec, [{**result, "trained": False}])
                 keys = ("success_per_seed", "median_steps", "mean_time_s", "p95_peak_force_n")

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.bundle import bundle_policy
 from peg_in_hole.agents.training import load_train_config
 from peg_in_hole.config import override
-from peg_in_hole.envs.registry import POLICY_DIR, task, task_of
+from peg_in_hole.envs.registry import POLICY_DIR, default_rewards, task, task_of
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.io import read_json
 
@@ -43,7 +42,7 @@ def bundle_run(
     name = json.loads(config_file.read_text()).get("task", "insertion")
     trained = load_train_config(config_file, {}, task_name=task(name).name).env
     spec = task_of(trained)
-    env = replace(trained, reward=spec.config_class().reward)
+    env = default_rewards(trained)
     model = str(run / "best" / "model.zip")
     summaries: dict[str, dict[str, Any]] = {}
     for label, changes in spec.bundle_evaluations(env).items():

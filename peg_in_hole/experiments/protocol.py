@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.episodes import Trial, run_episode, trial_seeds
-from peg_in_hole.agents.policies import make_policy
+from peg_in_hole.agents.policies import StagedPolicy, make_policy
 from peg_in_hole.config import as_dict
 from peg_in_hole.control.impedance import ImpedanceConfig
 from peg_in_hole.control.spiral import SpiralConfig
@@ -99,6 +99,8 @@ def run_trials(
     env = make_env(cfg.env)
     configs = {"spiral": cfg.spiral, "impedance": cfg.impedance}
     policy = make_policy(spec, cfg.policy, env, cfg.algo, configs, cfg.unnormalized)
+    if isinstance(policy, StagedPolicy):  # its insertion policy never looks at the cameras
+        env.render_masks = False
     seeds = trial_seeds(cfg.seed, total)
     desc = f"{spec.name} {cfg.policy}"
     recorder = None if video is None else VideoRecorder(env, video)
