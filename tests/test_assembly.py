@@ -14,6 +14,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import BasePolicy, ScriptedInsertion, StagedPolicy, make_policy
+from peg_in_hole.cli import main
 from peg_in_hole.config import override
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.handoff import HandoffInsertionConfig, HandoffInsertionEnv
@@ -210,3 +211,13 @@ def test_the_shipped_policies_pass_twenty_assemblies() -> None:
     summary = evaluate(cfg, progress=False)
     assert summary["success_rate"] == 1.0, summary["handoff"]
     assert summary["handoff"]["false_handoffs"] == 0
+
+
+def test_view_says_in_one_line_that_there_is_no_display(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("no display here") and "\n" not in err

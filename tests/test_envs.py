@@ -1,6 +1,8 @@
 """Invariants of every registered environment (Gymnasium's and dm_control's env tests).
 
-Each search observation mode is a case of its own: the ablations train on them.
+Each search observation mode is a case of its own: the ablations train on them. The whole
+assembly is one more (its phased insertion skill's env, which needs a search policy, is checked
+in tests/test_assembly.py).
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ import peg_in_hole
 from peg_in_hole.envs import InsertionEnv
 from peg_in_hole.envs.search import OBS_MODES
 
-CASES = [("PegInHole-Insertion-v0", {})] + [
-    ("PegInHole-Search-v0", {"task.observation": mode}) for mode in OBS_MODES
-]
-NAMES = ["insertion"] + [f"search-{mode}" for mode in OBS_MODES]
+CASES = (
+    [("PegInHole-Insertion-v0", {})]
+    + [("PegInHole-Search-v0", {"task.observation": mode}) for mode in OBS_MODES]
+    + [("PegInHole-Assembly-v0", {})]
+)
+NAMES = ["insertion"] + [f"search-{mode}" for mode in OBS_MODES] + ["assembly"]
 
 
 def make(case: tuple[str, dict[str, Any]]) -> gym.Env:
