@@ -43,9 +43,17 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     keys = [c.key for c in spec.cells]
     assert len(set(keys)) == len(keys)
     assert spec.paper and set(spec.paper) <= {c.label for c in spec.cells}
+    budgets = {  # training steps per row: (full, --quick)
+        "phased: search skill": (10_000, 2_000),
+        "phased: insertion skill": (15_000, 3_000),
+        "unphased learning (assembly)": (25_000, 5_000),
+    }
+    default = (100_000, 6_000) if name == "table11" else (200_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
-    full, short = (100_000, 6_000) if name == "table11" else (200_000, 12_000)
-    assert trained and all(c.train.timesteps == (short if quick else full) for c in trained)
+    assert bool(trained) == (name != "table6")  # Table 6 runs the shipped policies
+    for c in trained:
+        full, short = budgets.get(c.label, default)
+        assert c.train is not None and c.train.timesteps == (short if quick else full), c.label
 
 
 def test_table4_has_two_seeds_per_algorithm_and_the_impedance_row() -> None:
@@ -236,8 +244,9 @@ def test_the_quick_variant_runs_a_cell_end_to_end(name: str, quick_root: Path) -
     cell = SPECS[name](True).cells[0]
     result = run_cell(cell, quick_root, progress=False)
     summary = result["summary"]
-    assert summary["n_trials"] == 20 and 0.0 <= summary["success_rate"] <= 1.0
-    assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
+    assert summary["n_trials"] == cell.groups * cell.trials and 0 <= summary["success_rate"] <= 1
+    if cell.train is not None:
+        assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
 
 
 def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) -> None:
@@ -256,7 +265,7 @@ def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) 
 
 def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     cell = Cell("PPO", TrainConfig())
-    data = {k: v for k, v in as_dict(cell).items() if k != "label" and k != "task"}
+    data = {k: v for k, v in as_dict(cell).items() if k not in ("label", "task", "env")}
     data["train"]["env"] = legacy_layout(data["train"]["env"], ("tool", "safety"))
     del data["train"]["ppo"]["log_std_init"]  # the config as it was before the option existed
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -272,9 +281,12 @@ RESULTS = Path(__file__).resolve().parent.parent / "results"
 def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
     # The cells the committed tables were computed from are found again under today's config
     # layout (the redesign moved keys: config.MOVED_ENV_KEYS), so their cached results hold.
-    committed = json.loads((RESULTS / name / f"{name}.json").read_text())["cells"]
+    path = RESULTS / name / f"{name}.json"
+    if not path.is_file():
+        pytest.skip(f"no committed {name} table yet")
+    committed = json.loads(path.read_text())["cells"]
     now = [{"label": c.label, "key": c.key} for c in SPECS[name](False).cells]
-    assert now == committed
+    assert now[: len(committed)] == committed  # rows added later come after the committed ones
 
 
 def test_a_moved_key_with_a_new_value_makes_a_new_cell() -> None:

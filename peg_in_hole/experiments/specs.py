@@ -163,7 +163,7 @@ def phased_rows(quick: bool = False) -> tuple[tuple[Cell, ...], dict[str, float]
     cores: both arms get the same steps."""
     groups, trials = (2, 10) if quick else (5, 50)
     scale = 0.2 if quick else 1.0
-    small = {"eval_every": 2_000, "eval_episodes": 10, "checkpoint_every": 2_000} if quick else {}
+    small = {"eval_every": 1_000, "eval_episodes": 10, "checkpoint_every": 1_000} if quick else {}
     total = int(scale * sum(PHASED_BUDGET.values()))
     masks = {"env.search.task.masks": "ground-truth"}
     cells: list[Cell] = []
@@ -171,19 +171,19 @@ def phased_rows(quick: bool = False) -> tuple[tuple[Cell, ...], dict[str, float]
         common = {"seed": seed, "torch_threads": 1, **small}
         search = override(
             default_train_config("search"),
-            {**common, "timesteps": int(scale * PHASED_BUDGET["search"]), "eval_every": 2_500},
+            {"timesteps": int(scale * PHASED_BUDGET["search"]), "eval_every": 2_500, **common},
         )
         # Each skill alone: one group of 50 (the rows compared are the assemblies').
         search_cell = Cell("phased: search skill", search, groups=1, trials=trials)
         insertion = override(
             default_train_config("assembly-insertion"),
             {
-                **common,
                 **masks,
                 "timesteps": int(scale * PHASED_BUDGET["assembly-insertion"]),
                 "eval_every": 5_000,
                 "checkpoint_every": 5_000,
                 "env.search_policy": f"cell:{search_cell.key}",
+                **common,  # --quick's shorter selection and checkpoint intervals win
             },
         )
         insertion_cell = Cell("phased: insertion skill", insertion, groups=1, trials=trials)

@@ -21,6 +21,10 @@ def _cell(value: float | None, percent: bool) -> str:
     return f"{100 * value:.1f}%" if percent else f"{value:.2f}"
 
 
+def _ratio(value: float | None) -> str:
+    return "–" if value is None else f"{value:.3f}"
+
+
 def _average(summary: dict[str, Any], key: str) -> float | None:
     value = {
         "search_success": summary["search_success_rate"],
@@ -65,8 +69,9 @@ def assembly_lines(label: str, s: dict[str, Any]) -> list[str]:
         f"{_cell(peaks['search']['force_n']['p95'], False)} N, insertion "
         f"{_cell(peaks['insertion']['force_n']['p95'], False)} N; peak |M| p95 whole "
         f"{s['max_torque_nm']['p95']:.2f} N·m",
-        f"  hand-off: {h['fired']} fired, precision {_cell(h['precision'], False)}, recall "
-        f"{_cell(h['recall'], False)} ({h['in_mouth_episodes']} with the peg in the mouth), "
+        f"  hand-off: {h['fired']} fired, precision {_ratio(h['precision'])}, recall "
+        f"{_ratio(h['recall'])} ({h['true_positives']} of {h['in_mouth_episodes']} with the peg "
+        "in the mouth), "
         f"{h['false_handoffs']} false; force-limit ends {s['force_limit_trials']}, "
         f"unstable {s['sim_unstable_trials']}",
     ]
