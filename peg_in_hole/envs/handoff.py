@@ -16,7 +16,7 @@ from ``search_policy``.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
@@ -80,13 +80,8 @@ class HandoffInsertionEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.assembly = AssemblyEnv(config.assembly(), render_mode)
         self.assembly.render_masks = False
-        self.config = HandoffInsertionConfig(
-            **{
-                **vars(self.assembly.config),
-                "search_policy": config.search_policy,
-                "search_retries": config.search_retries,
-            }
-        )
+        done = self.assembly.config  # the stages' rewards with their limits filled in
+        self.config = replace(config, search=done.search, insertion=done.insertion)
         self.driver = search_driver
         self.render_mode = render_mode
         self.stage_env = self.assembly.insertion

@@ -103,6 +103,17 @@ class TaskSpec:
         return POLICY_DIR / self.bundled / "model.zip"
 
 
+SHORT_EPISODES: dict[str, Any] = {
+    "ppo.n_steps": 512,
+    "ppo.batch_size": 64,
+    "ppo.n_epochs": 10,
+    "ppo.net_arch": (64, 64),
+    "eval_every": 5_000,
+    "checkpoint_every": 5_000,
+}
+"""Training defaults of tasks whose search episodes last a few steps: shorter rollouts, a
+smaller network and more frequent model selection (the search; the unphased assembly)."""
+
 TASKS: dict[str, TaskSpec] = {
     "insertion": TaskSpec(
         name="insertion",
@@ -124,16 +135,11 @@ TASKS: dict[str, TaskSpec] = {
         bundled="search_ppo",
         bundled_env={"task.masks": "unet"},
         # Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in; search
-        # episodes last a few steps, so shorter rollouts and more frequent model selection.
+        # episodes last a few steps (SHORT_EPISODES).
         train_overrides={
             "env.reward.success_completion": True,
             "timesteps": 100_000,
-            "ppo.n_steps": 512,
-            "ppo.batch_size": 64,
-            "ppo.n_epochs": 10,
-            "ppo.net_arch": (64, 64),
-            "eval_every": 5_000,
-            "checkpoint_every": 5_000,
+            **SHORT_EPISODES,
         },
         run_prefix="search_",
         label_prefix="search ",
@@ -159,12 +165,7 @@ TASKS: dict[str, TaskSpec] = {
         train_overrides={
             "env.search.reward.success_completion": True,
             "env.insertion.reward.success_completion": True,
-            "ppo.n_steps": 512,
-            "ppo.batch_size": 64,
-            "ppo.n_epochs": 10,
-            "ppo.net_arch": (64, 64),
-            "eval_every": 5_000,
-            "checkpoint_every": 5_000,
+            **SHORT_EPISODES,
         },
         run_prefix="assembly_",
         label_prefix="assembly ",

@@ -67,19 +67,31 @@ def trajectories(trials: list[Trial], path: Path, label: str) -> Path:
     return save_figure(fig, path)
 
 
-def force_over_time(trial: Trial, path: Path, label: str) -> Path:
-    """Fig. 18: force and torque on the peg over one trial, every control tick."""
+def force_over_time(trial: Trial, path: Path, label: str, handoff_tick: int | None = None) -> Path:
+    """Fig. 18: force and torque on the peg over one trial, every control tick; with
+    ``handoff_tick`` (an assembly) the hand-off marked and each stage's steps in the title."""
     fig = new_figure(7.0, 4.2)
     ax_f, ax_m = fig.subplots(2, 1, sharex=True)
     for k, axis in enumerate("xyz"):
         ax_f.plot(trial.time, trial.wrench[:, k], lw=0.9, label=f"F_{axis}")
         ax_m.plot(trial.time, trial.wrench[:, 3 + k], lw=0.9, label=f"M_{axis}")
+    outcome = "success" if trial.success else "failure"
+    steps = f"{trial.steps} steps"
+    xlabel = "simulated time [s]"
+    if handoff_tick is not None:
+        f = trial.fields
+        steps = f"{f['search_steps']} search + {f['insertion_steps']} insertion steps"
+        xlabel = "simulated time from the first search step [s]"
+        if f.get("handoff") and handoff_tick < len(trial.time):
+            at = float(trial.time[handoff_tick])
+            for ax in (ax_f, ax_m):
+                ax.axvline(at, color="k", lw=0.8, ls="--")
+            ax_f.text(at, ax_f.get_ylim()[1], " hand-off", va="top", fontsize=7)
     ax_f.set(
         ylabel="force [N]",
-        title=f"{label}: trial {trial.group + 1}.{trial.index + 1} "
-        f"({'success' if trial.success else 'failure'} in {trial.steps} steps)",
+        title=f"{label}: trial {trial.group + 1}.{trial.index + 1} ({outcome} in {steps})",
     )
-    ax_m.set(ylabel="torque [N·m]", xlabel="simulated time [s]")
+    ax_m.set(ylabel="torque [N·m]", xlabel=xlabel)
     ax_f.legend(fontsize=7, ncol=3)
     ax_m.legend(fontsize=7, ncol=3)
     return save_figure(fig, path)
@@ -142,31 +154,6 @@ def assembly_steps(trials: list[Trial], path: Path, label: str) -> Path:
     return save_figure(fig, path)
 
 
-def assembly_force_time(trial: Trial, path: Path, label: str) -> Path:
-    """Fig. 18 of the assembly: force and torque on the peg at every tick, the hand-off marked."""
-    fig = new_figure(7.0, 4.2)
-    ax_f, ax_m = fig.subplots(2, 1, sharex=True)
-    for k, axis in enumerate("xyz"):
-        ax_f.plot(trial.time, trial.wrench[:, k], lw=0.9, label=f"F_{axis}")
-        ax_m.plot(trial.time, trial.wrench[:, 3 + k], lw=0.9, label=f"M_{axis}")
-    k = _split(trial)
-    if trial.fields.get("handoff") and k < len(trial.time):
-        for ax in (ax_f, ax_m):
-            ax.axvline(float(trial.time[k]), color="k", lw=0.8, ls="--")
-        ax_f.text(float(trial.time[k]), ax_f.get_ylim()[1], " hand-off", va="top", fontsize=7)
-    ax_f.set(
-        ylabel="force [N]",
-        title=f"{label}: trial {trial.group + 1}.{trial.index + 1} "
-        f"({trial.fields.get('search_steps', 0)} search + "
-        f"{trial.fields.get('insertion_steps', 0)} insertion steps, "
-        f"{'success' if trial.success else 'failure'})",
-    )
-    ax_m.set(ylabel="torque [N·m]", xlabel="simulated time from the first search step [s]")
-    ax_f.legend(fontsize=7, ncol=3)
-    ax_m.legend(fontsize=7, ncol=3)
-    return save_figure(fig, path)
-
-
 def write_figures(trials: list[Trial], out: Path, label: str) -> list[Path]:
     """All three figures of a run under ``out``; Fig. 18 shows the trial with the largest force."""
     if label.endswith(".zip"):  # a model file: name it by its run folder, e.g. "ppo_s1/best"
@@ -182,7 +169,7 @@ def write_figures(trials: list[Trial], out: Path, label: str) -> list[Path]:
         return [
             assembly_paths(trials, out / "fig16_assembly_paths.png", label),
             assembly_steps(trials, out / "fig17_assembly_steps.png", label),
-            assembly_force_time(typical, out / "fig18_assembly_force_time.png", label),
+            force_over_time(typical, out / "fig18_assembly_force_time.png", label, _split(typical)),
             steps_and_peaks(trials, out / "fig13_steps_force.png", label),
         ]
     return [
