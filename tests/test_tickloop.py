@@ -17,7 +17,7 @@ import pytest
 
 from peg_in_hole.config import override
 from peg_in_hole.control import tickloop
-from peg_in_hole.control.controller import StepLog
+from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
 from peg_in_hole.sim import names
 

@@ -125,7 +125,7 @@ def run_episode(
         wrench=wrench,
         episode_return=total,
         step_peak_force_n=step_peak,
-        fields={} if trial_fields is None else trial_fields(infos),
+        fields=_fields(env, infos, trial_fields),
         tick_loop=_loop_used(before, env.controller.loop_steps),
     )
 
@@ -147,3 +147,14 @@ def selection_score(trials: list[Trial]) -> dict[str, float]:
 
 
 __all__ = ["Trial", "run_episode", "selection_score", "trial_seeds"]
+
+
+def _fields(
+    env: Any, infos: list[dict[str, Any]], trial_fields: TrialFields | None
+) -> dict[str, Any]:
+    """The task's own fields of a trial, and the episode's randomized values when drawn."""
+    out = {} if trial_fields is None else trial_fields(infos)
+    drawn = getattr(env, "drawn", None)
+    if drawn:
+        out["randomization"] = dict(drawn)
+    return out

@@ -17,6 +17,7 @@ checkpoint whole; ``resume`` continues from it to the configured number of steps
 
 from __future__ import annotations
 
+import copy
 import json
 import shutil
 import sys
@@ -91,6 +92,10 @@ class TrainConfig:
     """First start seed of model selection; never used by the final evaluation."""
     checkpoint_every: int = 20_000
     """Environment steps between checkpoints."""
+    init_from: str = ""
+    """Start from a trained policy instead of from scratch (transfer learning): ``bundled``
+    (the task's shipped policy), a run folder (its selected model, else its final one) or a
+    model .zip; its weights and its observation and return normalizer are copied in."""
     torch_threads: int = 0
     """Threads of torch in the learner; 0 keeps torch's default (the shipped policy's setting).
     One is faster for the off-policy agents' many small updates beside env subprocesses."""
@@ -168,6 +173,8 @@ def train(
     refused. A run killed before its first checkpoint resumes from the start.
     """
     cfg.validate()
+    if cfg.init_from and not resume:
+        init_source(cfg.init_from, task_of(cfg.env).name)  # refused here, before the run folder
     out = Path(out)
     if not resume and (out / "config.json").is_file():
         raise ValueError(f"--out {out} already holds a run; pass --resume {out} or another --out")
@@ -244,6 +251,8 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
         )
     else:
         model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
+        if cfg.init_from:
+            initialize_from(model, venv, init_source(cfg.init_from, task_of(cfg.env).name))
     prior = _wall_so_far(out, resume)
     start = time.perf_counter()
 
@@ -275,6 +284,43 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
     }
     write_json(out / "result.json", result)
     return result
+
+
+def init_source(name: str, task_name: str) -> Path:
+    """The model file ``init_from`` names: ``bundled`` (the task's shipped model), a run
+    folder (``best/`` else ``final/``) or a model .zip; one clear error if there is none."""
+    if name == "bundled":
+        spec = task(task_name)
+        if not spec.bundled:
+            raise ValueError(f"init_from: the {task_name} task ships no policy to start from")
+        return spec.bundled_model
+    path = Path(name)
+    if path.is_dir():
+        for sub in ("best", "final"):
+            if (path / sub / "model.zip").is_file():
+                return path / sub / "model.zip"
+    elif path.suffix == ".zip" and path.is_file():
+        return path
+    raise ValueError(
+        f"init_from must be bundled, a run folder (with best/ or final/model.zip) or a model "
+        f".zip, got {name!r}"
+    )
+
+
+def initialize_from(model: Any, venv: Any, source: Path) -> None:
+    """Copy a trained policy's weights and its normalizer into a new ``model`` and ``venv``
+    (the same algorithm and spaces; one clear error otherwise)."""
+    trained = type(model).load(source, device="cpu")
+    for name in ("observation_space", "action_space"):
+        if getattr(trained, name) != getattr(model, name):
+            raise ValueError(
+                f"init_from {source}: its {name.replace('_', ' ')} differs from this task's"
+            )
+    model.policy.load_state_dict(trained.policy.state_dict())
+    stats = load_normalizer(source)
+    if stats is not None:
+        venv.obs_rms = copy.deepcopy(stats.obs_rms)
+        venv.ret_rms = copy.deepcopy(stats.ret_rms)
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 
 from peg_in_hole.agents.algorithms import ALGORITHMS
 from peg_in_hole.cli import commands, tools
-from peg_in_hole.cli.flags import TASK_FLAGS, TRAIN_FLAGS, dest
+from peg_in_hole.cli.flags import TASK_FLAGS, TRAIN_FLAGS, add_randomize_flags, dest
 from peg_in_hole.envs.registry import TASKS
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.locks import LockBusyError
@@ -76,7 +76,14 @@ def _build_parser() -> argparse.ArgumentParser:
             if flag in TRAIN_FLAGS[spec.name]:
                 tr.add_argument(flag, type=kind, choices=choices, dest=dest(flag), help=text)
         for p in (ev, tr):
+            add_randomize_flags(p)
             p.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+        tr.add_argument(
+            "--init-from",
+            dest="init_from",
+            metavar="bundled|RUN",
+            help="start from a trained policy's weights and normalizer (transfer learning)",
+        )
         ev.add_argument("--json", help="also write the summary JSON here")
         ev.add_argument("--video", metavar="FILE.mp4", help="record chosen trials into this video")
         ev.add_argument(

@@ -11,7 +11,13 @@ from pathlib import Path
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.agents.training import load_train_config, train
-from peg_in_hole.cli.flags import RESUME_FIXED, TASK_FLAGS, TRAIN_FLAGS, env_changes
+from peg_in_hole.cli.flags import (
+    RESUME_FIXED,
+    TASK_FLAGS,
+    TRAIN_FLAGS,
+    env_changes,
+    randomize_changes,
+)
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.bundling import bundle_run
@@ -24,7 +30,7 @@ from peg_in_hole.io import check_writable
 
 def evaluate_command(args: argparse.Namespace) -> int:
     spec = task(args.task)
-    changes = env_changes(spec, args, TASK_FLAGS[spec.name])
+    changes = {**env_changes(spec, args, TASK_FLAGS[spec.name]), **randomize_changes(args)}
     sets = parse_assignments(args.set or [])
     if args.policy == "bundled" or args.policy.startswith("bundled+"):
         # what the shipped (search) policy runs with, unless the user says
@@ -116,8 +122,10 @@ def train_command(args: argparse.Namespace) -> int:
             if value is not None:
                 changes[key] = value
         flags = [f for f in TASK_FLAGS[spec.name] if f[0] in TRAIN_FLAGS[spec.name]]
-        env = env_changes(spec, args, flags)
+        env = {**env_changes(spec, args, flags), **randomize_changes(args)}
         changes.update({f"env.{k}": v for k, v in env.items()})
+        if args.init_from:
+            changes["init_from"] = args.init_from
         changes.update(parse_assignments(args.set or []))
         cfg = load_train_config(args.config, changes, task_name=spec.name)
         name = f"{spec.run_prefix}{cfg.algo}_seed{cfg.seed}"

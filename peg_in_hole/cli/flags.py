@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from peg_in_hole.envs.registry import TaskSpec
 from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES
+from peg_in_hole.sim.randomize import DEFAULT_RANDOMIZATION
 from peg_in_hole.sim.shapes import SHAPES
 
 Flag = tuple[str, str, type, tuple[str, ...] | None, str]
@@ -75,6 +77,9 @@ RESUME_FIXED = (
     "observation",
     "masks",
     "search_policy",
+    "randomize",
+    "tilt_range",
+    "init_from",
 )
 
 
@@ -89,3 +94,33 @@ def env_changes(spec: TaskSpec, args: argparse.Namespace, flags: list[Flag]) -> 
         if value is not None:
             changes[key] = value
     return changes
+
+
+def add_randomize_flags(parser: argparse.ArgumentParser) -> None:
+    """``--randomize`` and ``--tilt-range`` (every task: its env config's ``randomize``)."""
+    parser.add_argument(
+        "--randomize",
+        action="store_true",
+        help="domain randomization at its default ranges (peg_in_hole/sim/randomize.py)",
+    )
+    parser.add_argument(
+        "--tilt-range",
+        type=float,
+        metavar="DEG",
+        dest="tilt_range",
+        help="the hole's axis tilted uniformly within ±DEG about world x and y, unknown to the robot",
+    )
+
+
+def randomize_changes(args: argparse.Namespace) -> dict[str, object]:
+    """The env config keys ``--randomize`` and ``--tilt-range`` set."""
+    out: dict[str, object] = {}
+    if getattr(args, "randomize", False):
+        for name in DEFAULT_RANDOMIZATION.active():
+            out[f"randomize.{name}"] = getattr(DEFAULT_RANDOMIZATION, name)
+    tilt = getattr(args, "tilt_range", None)
+    if tilt is not None:
+        if not (math.isfinite(tilt) and 0 <= tilt <= 45):
+            raise ValueError(f"--tilt-range must be degrees in [0, 45], got {tilt!r}")
+        out["randomize.hole_tilt_deg"] = (-tilt, tilt)
+    return out

@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -30,6 +29,7 @@ from peg_in_hole.control.force import ForceControlConfig, PIForceController
 from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
 from peg_in_hole.control.safety import SafetyConfig
 from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig
+from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.control.tickloop import CompiledTicks, available
 
 Array = NDArray[np.float64]
@@ -73,63 +73,6 @@ class ControlConfig:
     def step_s(self) -> float:
         """One policy step, s: ``ticks_per_step × tick_s`` (0.125 s by default)."""
         return self.ticks_per_step * self.tick_s
-
-
-@dataclass
-class StepLog:
-    """What one policy step did, tick by tick (row j is the state at the end of tick j).
-
-    The tick loop records joint angles only; tip poses per tick are computed from them on first
-    access (forward kinematics), so a training step pays for the final pose alone.
-    """
-
-    time_s: Array
-    """Simulated time, s (n,)."""
-    qpos: Array
-    """Arm joint angles, rad (n, 6)."""
-    kinematics: ArmKinematics = field(repr=False)
-    """Forward kinematics of the tip, for the per-tick poses."""
-    reference_mat: Array = field(repr=False)
-    """The reference (tool-down) orientation, (3, 3)."""
-    final_pos: Array
-    """Tip position at the last tick, world, m (3,)."""
-    final_rotvec: Array
-    """Orientation at the last tick relative to the reference, world, rad (3,)."""
-    wrench: Array
-    """Held F/T reading used by the force law: N, N·m, world axes (n, 6)."""
-    compliance: Array
-    """Compliant displacement P_s of the force law: m, rad (n, 6)."""
-    safety_tripped: bool = False
-    """|F| or |M| passed its limit; the step stopped at that tick."""
-    unstable: bool = False
-    """The physics diverged (MuJoCo reset the state or it went non-finite)."""
-    penetration_m: Array | None = None
-    """Deepest contact penetration at the end of each tick, m (n,); only when recorded."""
-
-    @cached_property
-    def _poses(self) -> tuple[Array, Array]:
-        pos, mats = np.empty((self.ticks, 3)), np.empty((self.ticks, 3, 3))
-        for j, q in enumerate(self.qpos):
-            pos[j], quat = self.kinematics.forward(q)
-            flat = np.zeros(9)
-            mujoco.mju_quat2Mat(flat, quat)
-            mats[j] = flat.reshape(3, 3)
-        return pos, mats
-
-    @property
-    def tcp_pos(self) -> Array:
-        """Peg tip position of each tick, world, m (n, 3)."""
-        return self._poses[0]
-
-    @property
-    def tcp_rotvec(self) -> Array:
-        """Orientation of each tick relative to the reference, world, rad (n, 3)."""
-        return rotvecs_from_mats(self._poses[1], self.reference_mat)
-
-    @property
-    def ticks(self) -> int:
-        """Ticks actually run."""
-        return int(self.time_s.shape[0])
 
 
 class ComplianceController:
@@ -181,6 +124,10 @@ class ComplianceController:
             )
         self.use_compiled = self._compiled is not None
         """Run the ticks in C (``_tickloop.c``) where the step allows; same results either way."""
+        self.latency_ticks = 0
+        """Control latency, ticks: an action reaches the arm this many ticks after the step
+        starts; the previous action's last shares run meanwhile (:meth:`set_errors`)."""
+        self._pending = np.zeros((0, 6))  # shares sent but not yet applied (latency, 6)
         self.loop_steps = {"compiled": 0, "python": 0}
         """Policy steps each tick loop has run (results record which loop made them)."""
 
@@ -190,6 +137,25 @@ class ComplianceController:
         if not isinstance(self.arm, MujocoArm):
             raise TypeError(f"only a MujocoArm has a simulated sensor, not {type(self.arm)}")
         return self.arm.sensor
+
+    def set_errors(
+        self,
+        bias: tuple[float, ...] | None = None,
+        noise_std: tuple[float, ...] | None = None,
+        latency_ticks: int = 0,
+    ) -> None:
+        """An episode's sensor bias and noise (None: the sensor config's) and control latency
+        (domain randomization, :class:`~peg_in_hole.sim.randomize.SensorErrors`)."""
+        n = self.config.ticks_per_step
+        if not (isinstance(latency_ticks, int) and 0 <= latency_ticks < n):
+            raise ValueError(
+                f"latency_ticks must be a whole number in [0, {n}), got {latency_ticks!r}"
+            )
+        self.sensor.set_errors(bias, noise_std)
+        if self._compiled is not None:
+            self._compiled.invalidate()  # the compiled loop holds the bias among its params
+        self.latency_ticks = latency_ticks
+        self._pending = np.zeros((latency_ticks, 6))
 
     @property
     def wrench(self) -> Array:
@@ -205,6 +171,7 @@ class ComplianceController:
         self.force.reset()
         self.ik.reset(q)
         self._prev_action[:] = 0.0
+        self._pending[:] = 0.0
 
     def take_over(self, other: ComplianceController) -> None:
         """Go on from where ``other`` leaves the arm they share, with no reset (a stage
@@ -217,6 +184,11 @@ class ComplianceController:
         self.force.reset()
         self.ik.reset(other.ik.q)
         self._prev_action[:] = 0.0
+        self._pending[:] = 0.0
+
+    def _delay(self, shares: Array, n: int) -> Array:
+        applied, self._pending = _delay_shares(self._pending, shares, n)
+        return applied
 
     def target_quat(self, rotvec: Array) -> Array:
         """Orientation quaternion of a rotation vector relative to the reference."""
@@ -254,6 +226,8 @@ class ComplianceController:
         else:
             shares = (np.asarray(action, dtype=np.float64) / n)[None, :]  # Eq. 1, every tick
         self._prev_action = np.array(action, dtype=np.float64)
+        if self.latency_ticks:
+            shares = self._delay(shares, n)
         pen = None
         if self.record_penetration:
             if not isinstance(arm, MujocoArm):
@@ -284,6 +258,8 @@ class ComplianceController:
                 shares, share_dq, halt, yield_normal, pen
             )
         ik.q[:] = q
+        if moved < n:
+            self._pending[:] = 0.0  # a halt drops the rest of the motion, in flight or not
         time_s = np.asarray(arm.time_s - self._time_offsets[n - ran :], dtype=np.float64)
         self.nominal += _travel(shares, moved)
         unstable = arm.unstable()
@@ -367,22 +343,14 @@ class ComplianceController:
         return q, ran, moved, tripped, np.array(qlog), np.array(wrench_log), np.array(comp_log)
 
 
+def _delay_shares(pending: Array, shares: Array, n: int) -> tuple[Array, Array]:
+    """The ``n`` shares a step applies when the ``len(pending)`` shares still in flight go
+    first, and the new pending ones (the tail of this step's)."""
+    sent = np.concatenate((pending, np.broadcast_to(shares, (n, 6))))
+    return np.ascontiguousarray(sent[:n]), sent[n:].copy()
+
+
 def _travel(shares: Array, ticks: int) -> Array:
     """The pose increment of a step's first ``ticks`` shares (one row: every tick's share)."""
     out: Array = shares[:ticks].sum(axis=0) if len(shares) > 1 else shares[0] * ticks
-    return out
-
-
-def rotvecs_from_mats(mats: Array, reference: Array) -> Array:
-    """Rotation vectors (n, 3) of ``mats[i] @ reference.T``, world frame, rad."""
-    rel = mats @ reference.T
-    cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    vee = np.stack(
-        (rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0], rel[:, 1, 0] - rel[:, 0, 1]),
-        axis=1,
-    )
-    sin = np.sin(angle)
-    scale = np.where(sin > 1e-9, angle / (2.0 * np.where(sin > 1e-9, sin, 1.0)), 0.5)
-    out: Array = vee * scale[:, None]
     return out

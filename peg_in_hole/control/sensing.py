@@ -89,6 +89,15 @@ class ForceTorqueSensor:
         self.force_sq = 0.0  # |F|² of the held reading, N²
         self.torque_sq = 0.0  # |M|² of the held reading, N²·m²
 
+    def set_errors(
+        self, bias: tuple[float, ...] | None = None, noise_std: tuple[float, ...] | None = None
+    ) -> None:
+        """This episode's bias and noise (6 values each); None puts back the config's."""
+        self.bias = [float(v) for v in (self.config.bias if bias is None else bias)]
+        std = self.config.noise_std if noise_std is None else noise_std
+        self._std = np.array(std, dtype=np.float64)
+        self.noisy = bool(self._std.any())
+
     @property
     def wrench(self) -> NDArray[np.float64]:
         """The held reading (6,): N, N·m, world axes (a new array of :attr:`values`)."""

@@ -33,6 +33,7 @@ from peg_in_hole.envs.search import (
 )
 from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
 from peg_in_hole.sim import SceneConfig, names
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 STAGES = ("search", "insertion")
 """The stages, in order; the observation's last feature is −1 in the search, +1 after."""
@@ -74,12 +75,15 @@ class AssemblyEnvConfig:
     """The search stage."""
     insertion: InsertionStageConfig = field(default_factory=InsertionStageConfig)
     """The insertion stage."""
+    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
+    """Per-episode physics and sensing of the one scene, drawn at the search's reset (domain
+    randomization; all off by default)."""
 
     def stage_configs(self) -> tuple[SearchEnvConfig, InsertionEnvConfig]:
         """The two stage envs' configs on the shared scene."""
         s, i = self.search, self.insertion
         return (
-            SearchEnvConfig(self.scene, s.control, s.reward, s.task, s.detector),
+            SearchEnvConfig(self.scene, s.control, s.reward, s.task, s.detector, self.randomize),
             InsertionEnvConfig(self.scene, i.control, i.reward, i.task),
         )
 
@@ -170,6 +174,11 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """World points (..., 3) in m → hole-frame coordinates (..., 3) in m."""
         return self.search.to_hole(world_points)
 
+    @property
+    def drawn(self) -> dict[str, float]:
+        """This episode's randomized values (the scene's, drawn at the search's reset)."""
+        return self.search.drawn
+
     def _observe(self, stage_obs: Any, stage: str) -> dict[str, np.ndarray]:
         flag = np.float32(-1.0 if stage == STAGES[0] else 1.0)
         if stage == STAGES[0]:
@@ -189,7 +198,7 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def _handoff_state(self, search_info: dict[str, Any]) -> dict[str, Any]:
         pos, rotvec = self.search.controller.tcp_pose()
-        offset = self.to_hole(pos) * 1e3
+        offset = self.search.to_true_hole(pos) * 1e3
         wrench = self.search.controller.wrench
         compression = 0.0 if self._float is None else float(-self.data.qpos[self._float]) * 1e3
         return {

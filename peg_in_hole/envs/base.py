@@ -10,6 +10,7 @@ import numpy as np
 
 from peg_in_hole.control import ComplianceController, ControlConfig
 from peg_in_hole.sim import SceneConfig, build_model, names
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig, PhysicsRandomizer
 
 HOME_SEED = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 """Joint angles the homing IK starts from: elbow up, wrist down, facing the hole."""
@@ -20,6 +21,13 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ``share``: another task env whose model, data and arm this one runs on (a later stage of
     one assembly, with its own control configuration on the same hardware).
+
+    ``randomize``: the per-episode physics and sensing ranges (domain randomization, off by
+    default). Two hole frames then differ: :attr:`mouth` and :attr:`hole_rot` are the nominal
+    pose, the one the robot believes in, and every observation and action is in it;
+    :attr:`true_mouth` and :attr:`true_rot` are where this episode's hole really is, and only
+    the scoring (success, ground truth in ``info``) reads them. A stage built with ``share``
+    reads the first stage's randomizer, which draws once per episode.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}  # noqa: RUF012 (gymnasium API)
@@ -30,6 +38,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         control: ControlConfig,
         render_mode: str | None = None,
         share: MujocoTaskEnv | None = None,
+        randomize: PhysicsRandomizationConfig | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -57,7 +66,68 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         mujoco.mj_kinematics(self.model, self.data)
         self.mouth = self.data.site_xpos[self._mouth_site].copy()  # world, m
         self.hole_rot = self.data.site_xmat[self._mouth_site].reshape(3, 3).copy()  # hole → world
+        self.true_mouth, self.true_rot = self.mouth, self.hole_rot
         self._renderer: Any = None
+        self._share = share
+        self.randomizer: PhysicsRandomizer | None = None
+        if randomize is not None and randomize.active():
+            if share is not None:
+                raise ValueError("a stage built with share= is randomized by the first stage")
+            self.randomizer = PhysicsRandomizer(self.model, randomize)
+        self.drawn: dict[str, float] = {}
+        """This episode's randomized values by name (empty when randomization is off)."""
+        self._fluctuation_n = 0.0
+        self._disturbance_rng = np.random.default_rng(0)
+        self._errors: tuple[Any, Any, int] = (None, None, 0)
+
+    def randomize_episode(self) -> dict[str, float]:
+        """Draw this episode's physics and sensing (nothing when off, and no draw from the
+        env's generator then), apply it, and find where the hole really is. Call at reset,
+        before the arm is homed."""
+        if self.randomizer is None:
+            return {}
+        rng = np.random.default_rng(int(self.np_random.integers(2**31)))
+        self.drawn = self.randomizer.sample(rng)
+        errors = self.randomizer.errors
+        noise = errors.noise_std
+        if errors.noise_scale != 1.0:
+            base = self.controller.sensor.config.noise_std if noise is None else noise
+            noise = tuple(v * errors.noise_scale for v in base)
+        self._errors = (errors.bias, noise, errors.latency_ticks)
+        self.controller.set_errors(*self._errors)
+        self._fluctuation_n = errors.force_fluctuation_n
+        self.data.xfrc_applied[self.model.body(names.PEG_BODY).id] = 0.0
+        self._disturbance_rng = rng
+        mujoco.mj_kinematics(self.model, self.data)
+        self.true_mouth = self.data.site_xpos[self._mouth_site].copy()
+        self.true_rot = self.data.site_xmat[self._mouth_site].reshape(3, 3).copy()
+        return self.drawn
+
+    def follow_randomization(self) -> None:
+        """A stage built with ``share``: take this episode's hole pose and draw from the first
+        stage (at the hand-off)."""
+        first = self._share
+        if first is not None:
+            self.true_mouth, self.true_rot = first.true_mouth, first.true_rot
+            self.drawn = first.drawn
+            self._fluctuation_n = first._fluctuation_n
+            self._disturbance_rng = first._disturbance_rng
+            if first.randomizer is not None:
+                self.controller.set_errors(*first._errors)  # its own loop, the same sensor
+
+    def disturb(self) -> None:
+        """The contact-force fluctuation of this policy step: a random force on the peg (none
+        when the randomization draws none)."""
+        if self._fluctuation_n > 0:
+            peg = self.model.body(names.PEG_BODY).id
+            self.data.xfrc_applied[peg, :3] = self._disturbance_rng.normal(
+                0.0, self._fluctuation_n, 3
+            )
+
+    def to_true_hole(self, world_points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) in m → coordinates in this episode's real hole frame, m."""
+        out: np.ndarray = (world_points - self.true_mouth) @ self.true_rot
+        return out
 
     def check_action(self, action: Any) -> np.ndarray:
         """The action as float64 clipped to [-1, 1]; one clear ``ValueError`` for a wrong shape

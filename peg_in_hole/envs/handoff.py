@@ -98,6 +98,11 @@ class HandoffInsertionEnv(gym.Env[np.ndarray, np.ndarray]):
         """World points (..., 3) in m → hole-frame coordinates (..., 3) in m."""
         return self.assembly.to_hole(world_points)
 
+    @property
+    def drawn(self) -> dict[str, float]:
+        """This episode's randomized values (drawn at the search's reset)."""
+        return self.assembly.drawn
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

@@ -14,6 +14,7 @@ from peg_in_hole.control import ControlConfig, StepLog
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
 from peg_in_hole.sim import SceneConfig
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 """The 12 observation entries (Eq. 23), in order."""
@@ -83,6 +84,9 @@ class InsertionEnvConfig:
     """The reward; its depth domain and step limit follow the task."""
     task: InsertionTaskConfig = field(default_factory=InsertionTaskConfig)
     """Start, end, action and observation of the MDP."""
+    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
+    """Per-episode physics and sensing ranges (domain randomization; all off by default,
+    ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
 
 
 class InsertionEnv(MujocoTaskEnv):
@@ -142,7 +146,9 @@ class InsertionEnv(MujocoTaskEnv):
             task.success_depth_mm
         )
         self.config = replace(config, reward=reward)
-        super().__init__(config.scene, config.control, render_mode, share)
+        super().__init__(
+            config.scene, config.control, render_mode, share, None if share else config.randomize
+        )
         self.task = task
         self.reward_fn = InsertionReward(reward)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
@@ -153,8 +159,12 @@ class InsertionEnv(MujocoTaskEnv):
         self._obs_shift = -1.0 - self._obs_low * self._obs_scale
         t, r = task.max_translation_mm * 1e-3, math.radians(task.max_rotation_deg)
         self._action_scale = np.array([t, t, t, r, r, r])
+        self.start_height_mm = task.start_height_mm + _tilt_rise_mm(config)
+        """Start height above the (believed) mouth: the task's, plus the most a hole tilted
+        within the randomized range lifts the face under the peg (the tolerance is known, the
+        tilt is not)."""
         self._q_home = self.home(
-            self.mouth + self.hole_rot @ np.array([0, 0, task.start_height_mm * 1e-3])
+            self.mouth + self.hole_rot @ np.array([0, 0, self.start_height_mm * 1e-3])
         )
         self._step = 0
         self._depth_mm = 0.0
@@ -196,7 +206,8 @@ class InsertionEnv(MujocoTaskEnv):
             dx, dy = (float(v) for v in options["offset_mm"])
         else:
             dx, dy = self.np_random.uniform(-self.task.offset_mm, self.task.offset_mm, 2)
-        start_hole = np.array([dx, dy, self.task.start_height_mm]) * 1e-3
+        drawn = self.randomize_episode()
+        start_hole = np.array([dx, dy, self.start_height_mm]) * 1e-3
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)
         self.controller.reset(q, start)
@@ -204,8 +215,17 @@ class InsertionEnv(MujocoTaskEnv):
         self._step = 0
         self.last_log = None
         raw = self._raw_obs(start, np.zeros(3), self.controller.sensor.wrench)
-        self._depth_mm = float(-raw[2])  # the first step's progress counts from the start height
-        return self.normalize(raw), {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
+        # the first step's progress counts from the start height (in the real hole's frame)
+        self._depth_mm = self._true_depth_mm(start)
+        info: dict[str, Any] = {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
+        if drawn:
+            info["randomization"] = drawn
+        return self.normalize(raw), info
+
+    def _true_depth_mm(self, tip_world: np.ndarray) -> float:
+        """The tip's depth below the mouth along this episode's real hole axis, mm (the
+        observation's, the nominal frame's, when nothing is randomized)."""
+        return float(-self.to_true_hole(tip_world)[2] * 1e3)
 
     def take_over(self, before: MujocoTaskEnv) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode from where the stage ``before`` (sharing this env's arm) left the
@@ -214,26 +234,28 @@ class InsertionEnv(MujocoTaskEnv):
         counts from where the tip is now (after a search, the best estimate of the hole's
         axis); the height, as always, from the mouth's plane. Returns ``reset``'s pair."""
         self.controller.take_over(before.controller)
+        self.follow_randomization()
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos) * 1e3
         self._origin_mm = np.array([tip[0], tip[1], 0.0])
         self._step = 0
         self.last_log = None
         raw = self._raw_obs(pos, rotvec, self.controller.wrench)
-        self._depth_mm = float(-raw[2])
+        self._depth_mm = self._true_depth_mm(pos)
         return self.normalize(raw), {"start_offset_mm": (0.0, 0.0), "depth_mm": self._depth_mm}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         delta = self.check_action(action) * self._action_scale
         delta[:3] = self.hole_rot @ delta[:3]
         delta[3:] = self.hole_rot @ delta[3:]
+        self.disturb()
         log = self.controller.step(delta)
         self.last_log = log
         self._step += 1
         tip = log.final_pos
         raw = self._raw_obs(tip, log.final_rotvec, log.wrench[-1])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
-        depth = float(-raw[2]) if not unstable else 0.0
+        depth = self._true_depth_mm(tip) if not unstable else 0.0
         dz = depth - self._depth_mm
         self._depth_mm = depth
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
@@ -260,3 +282,17 @@ class InsertionEnv(MujocoTaskEnv):
         }
         reward = float(terms.total) if not unstable else 0.0
         return self.normalize(raw), reward, terminated, truncated, info
+
+
+def _tilt_rise_mm(config: InsertionEnvConfig) -> float:
+    """How far above the mouth's plane a hole tilted at the randomized range's extreme (on
+    both axes) puts the face under a peg started anywhere in the offset range, mm; 0 with no
+    tilt range."""
+    tx, ty = (math.tan(math.radians(max(abs(v) for v in config.randomize.hole_tilt_deg))),) * 2
+    slope = math.hypot(tx, ty)
+    reach = (
+        config.scene.peg.size_mm / 2
+        + math.sqrt(2) * config.task.offset_mm
+        + config.scene.hole.clearance_mm
+    )
+    return slope * reach

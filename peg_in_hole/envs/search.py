@@ -17,6 +17,7 @@ from peg_in_hole.control.safety import SafetyConfig, SafetyMonitor
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 from peg_in_hole.sim.scene import ToolConfig
 from peg_in_hole.vision.render import SegmentedCameras
 
@@ -166,6 +167,8 @@ class SearchEnvConfig:
     """Start, end, action and observation of the MDP."""
     detector: ContactStateConfig = field(default_factory=ContactStateConfig)
     """The drop detector that decides success."""
+    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
+    """Per-episode physics and sensing ranges (domain randomization; all off by default)."""
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -239,7 +242,7 @@ class SearchEnv(MujocoTaskEnv):
         task.validate()
         reward = replace(config.reward, max_steps=task.max_steps)
         self.config = replace(config, reward=reward)
-        super().__init__(config.scene, config.control, render_mode)
+        super().__init__(config.scene, config.control, render_mode, randomize=config.randomize)
         self.task = task
         self.reward_fn = SearchReward(reward)
         self.detector = DropDetector(config.detector, config.control.force.desired_wrench[2])
@@ -313,7 +316,7 @@ class SearchEnv(MujocoTaskEnv):
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
         pos, _ = self.controller.tcp_pose()
-        out: np.ndarray = self.to_hole(pos) * 1e3
+        out: np.ndarray = self.to_true_hole(pos) * 1e3
         return out
 
     # ------------------------------------------------------------------ API
@@ -328,6 +331,7 @@ class SearchEnv(MujocoTaskEnv):
         else:
             dx = float(self.np_random.uniform(-t.offset_x_mm, t.offset_x_mm))
             dy = float(self.np_random.uniform(-t.offset_y_mm, t.offset_y_mm))
+        drawn = self.randomize_episode()
         start_hole = np.array([dx, dy, t.start_gap_mm]) * 1e-3
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)
@@ -344,7 +348,13 @@ class SearchEnv(MujocoTaskEnv):
         self._step = 0
         self.last_log = None
         raw = self._features_raw(pos, rotvec, self.controller.sensor.wrench)
-        info = {"start_offset_mm": (dx, dy), "offset_mm": tuple(float(v) for v in tip * 1e3)}
+        truth = self.to_true_hole(pos) * 1e3
+        info: dict[str, Any] = {
+            "start_offset_mm": (dx, dy),
+            "offset_mm": tuple(float(v) for v in truth),
+        }
+        if drawn:
+            info["randomization"] = drawn
         return self._observe(raw), info
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -352,6 +362,7 @@ class SearchEnv(MujocoTaskEnv):
         delta = np.zeros(6)
         delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
         self.monitor.reset()
+        self.disturb()
         log = self.controller.step(delta, halt=self.monitor.watch, yield_normal=self._yield_normal)
         tripped = bool(log.safety_tripped or self.monitor.tripped)
         self.last_log = log
@@ -359,7 +370,7 @@ class SearchEnv(MujocoTaskEnv):
         tip_world = log.final_pos
         raw = self._features_raw(tip_world, log.final_rotvec, log.wrench[-1])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
-        truth = self.to_hole(tip_world) * 1e3 if not unstable else np.zeros(3)
+        truth = self.to_true_hole(tip_world) * 1e3 if not unstable else np.zeros(3)
         normal = log.wrench[:, :3] @ self.hole_rot[:, 2]  # force along the hole axis, N (n,)
         success = (
             not unstable

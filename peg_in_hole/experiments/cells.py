@@ -13,6 +13,7 @@ from typing import Any
 from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.config import as_dict, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 EVAL_SEED = 2024
 """The evaluation seed of every cell (never used in training or model selection)."""
@@ -63,9 +64,11 @@ class Cell:
             node = data
             for part in parents:
                 node = node.get(part, {}) if isinstance(node, dict) else {}
-            if isinstance(node, dict) and node.get(leaf, object()) == neutral:
+            if isinstance(node, dict) and leaf in node and _plain(node[leaf]) == _plain(neutral):
                 del node[leaf]
-        if {"bundled", "nominal"} & set(self.policy.split("+")):  # the shipped files count too
+        starts_bundled = self.train is not None and self.train.init_from == "bundled"
+        if starts_bundled or {"bundled", "nominal"} & set(self.policy.split("+")):
+            # the shipped files count too
             data["bundled"] = bundled_digest()
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
@@ -77,9 +80,16 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.ppo.log_std_init": 0.0,
     "train.env.safety.yield_at_halt": False,
     "train.env.detector.halt_at_once_fraction": 0.0,
+    "train.env.randomize": as_dict(PhysicsRandomizationConfig()),
+    "train.init_from": "",
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
+
+
+def _plain(value: Any) -> Any:
+    """A value as JSON reads it back (tuples as lists), for comparing config subtrees."""
+    return json.loads(json.dumps(value, default=str))
 
 
 def bundled_digest() -> str:

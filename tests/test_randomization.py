@@ -1,0 +1,203 @@
+"""Domain randomization in the envs: seeded draws inside their ranges, a model left as it was
+when off, the tilted hole's two frames (the real one scores, the nominal one is observed),
+control latency, sensor errors, and starting a training from a trained policy."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+from dataclasses import fields, replace
+
+import mujoco
+import numpy as np
+import pytest
+from test_scene import arrays, assert_same
+
+from peg_in_hole.agents.algorithms import make_model
+from peg_in_hole.agents.checkpoints import load_normalizer
+from peg_in_hole.agents.training import (
+    TrainConfig,
+    default_train_config,
+    init_source,
+    initialize_from,
+    make_vec_env,
+)
+from peg_in_hole.cli.flags import randomize_changes
+from peg_in_hole.config import override
+from peg_in_hole.control import ComplianceController, ControlConfig
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.sim import SceneConfig, build_model, names
+from peg_in_hole.sim.randomize import (
+    DEFAULT_RANDOMIZATION,
+    PhysicsRandomizationConfig,
+    PhysicsRandomizer,
+)
+
+
+def _env(randomize: PhysicsRandomizationConfig = DEFAULT_RANDOMIZATION) -> InsertionEnv:
+    return InsertionEnv(InsertionEnvConfig(randomize=randomize))
+
+
+def test_the_same_seed_draws_the_same_episode_and_another_seed_another() -> None:
+    a, b = _env(), _env()
+    _, ia = a.reset(seed=11)
+    _, ib = b.reset(seed=12)
+    assert ib["randomization"] != ia["randomization"]
+    _, ib = b.reset(seed=11)
+    assert ia["randomization"] == ib["randomization"]
+    action = np.array([0.2, -0.1, -1.0, 0.0, 0.0, 0.0])
+    for _ in range(3):
+        oa, ra, _, _, fa = a.step(action)
+        ob, rb, _, _, fb = b.step(action)
+        np.testing.assert_array_equal(oa, ob)
+        assert ra == rb and fa["max_force_n"] == fb["max_force_n"]
+
+
+def test_every_draw_lies_in_its_range() -> None:
+    model = build_model()
+    randomizer = PhysicsRandomizer(model, DEFAULT_RANDOMIZATION)
+    c = DEFAULT_RANDOMIZATION
+    ranges = {f.name: getattr(c, f.name) for f in fields(c)}
+    seen_latency = set()
+    for seed in range(60):
+        drawn = randomizer.sample(np.random.default_rng(seed))
+        for key, value in drawn.items():
+            lo, hi = ranges[_field_of(key)]
+            assert lo <= value <= hi, (key, value)
+        seen_latency.add(drawn["latency_ticks"])
+        assert randomizer.errors.latency_ticks == drawn["latency_ticks"]
+        assert randomizer.errors.bias is not None and len(randomizer.errors.bias) == 6
+    assert seen_latency == {0.0, 1.0, 2.0}  # integers, both ends included
+    assert {_field_of(k) for k in drawn} == set(c.active())  # every active range is drawn
+
+
+def _field_of(key: str) -> str:
+    """The range a drawn value comes from (``hole_shift_x_mm`` → ``hole_shift_mm``)."""
+    for prefix in ("link_mass_scale", "servo_gain_scale"):
+        if key.startswith(prefix + "_"):
+            return prefix
+    axis = re.fullmatch(r"(hole_shift|hole_tilt|ft_force_bias|ft_torque_bias)_[xyz]_(\w+)", key)
+    return f"{axis[1]}_{axis[2]}" if axis else key
+
+
+def test_randomization_off_leaves_the_model_and_the_episode_as_they_were() -> None:
+    off = _env(PhysicsRandomizationConfig())
+    assert off.randomizer is None
+    nominal = arrays(build_model(off.scene))
+    _, info = off.reset(seed=4)
+    assert "randomization" not in info
+    assert_same(arrays(off.model), nominal)
+    # a randomized env restores the nominal model before each draw, and draws change it
+    on = _env()
+    on.reset(seed=4)
+    assert on.model.pair_friction[0, 0] != nominal["pair_friction"][0, 0]
+    assert on.randomizer is not None
+    on.randomizer.restore()
+    assert_same(arrays(on.model), nominal)
+
+
+def test_the_tilt_turns_the_real_hole_and_the_observation_stays_in_the_nominal_frame() -> None:
+    tilt = replace(PhysicsRandomizationConfig(), hole_tilt_deg=(6.0, 6.0))  # exactly 6°, 6°
+    env, level = _env(tilt), _env(PhysicsRandomizationConfig())
+    obs, info = env.reset(seed=3)
+    obs_level, _ = level.reset(seed=3)
+    assert info["randomization"] == {"hole_tilt_x_deg": 6.0, "hole_tilt_y_deg": 6.0}
+    # the robot believes the nominal pose: the same start offset and orientation, a start
+    # higher by what the tilt range can lift the face (clear of it: nothing touches yet)
+    np.testing.assert_array_equal(obs[[0, 1, 3, 4, 5]], obs_level[[0, 1, 3, 4, 5]])
+    assert env.start_height_mm > level.start_height_mm == 1.0
+    raw = env.denormalize(obs)
+    assert raw[2] == pytest.approx(env.start_height_mm, abs=1e-5)
+    assert np.abs(raw[6:]).max() < 1e-4  # no contact at the start (float32 rounding)
+    np.testing.assert_array_equal(env.hole_rot, level.hole_rot)
+    mouth = env.model.site(names.HOLE_MOUTH_SITE).id
+    np.testing.assert_allclose(env.true_rot, env.data.site_xmat[mouth].reshape(3, 3))
+    angle = math.degrees(math.acos(float(env.true_rot[:, 2] @ level.hole_rot[:, 2])))
+    expected = math.degrees(math.acos(math.cos(math.radians(6)) ** 2))  # x then y by 6°
+    assert angle == pytest.approx(expected, abs=1e-6)
+    np.testing.assert_allclose(env.true_mouth, level.mouth, atol=1e-12)  # about the mouth
+    # the hole's own geoms turned with it: the bottom site is on the real axis
+    bottom = env.data.site_xpos[env.model.site(names.HOLE_BOTTOM_SITE).id]
+    along = env.to_true_hole(bottom)
+    assert abs(along[0]) < 1e-9 and abs(along[1]) < 1e-9 and along[2] < 0
+
+
+def test_a_latency_delays_the_motion_and_keeps_its_total() -> None:
+    model = build_model(SceneConfig())
+    data = mujoco.MjData(model)
+    env = InsertionEnv()
+    q = env.home(env.mouth + np.array([0.0, 0.0, 0.02]))
+    controller = ComplianceController(model, data, ControlConfig())
+    controller.reset(q, env.mouth + np.array([0.0, 0.0, 0.02]))
+    controller.set_errors(latency_ticks=5)
+    start = controller.nominal.copy()
+    action = np.array([1e-3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    controller.step(action)
+    np.testing.assert_allclose(controller.nominal - start, action * 20 / 25, atol=1e-15)
+    controller.step(np.zeros(6))
+    np.testing.assert_allclose(controller.nominal - start, action, atol=1e-15)
+    with pytest.raises(ValueError, match="latency_ticks"):
+        controller.set_errors(latency_ticks=25)
+
+
+def test_a_sensor_bias_shows_in_the_reading_alike_in_either_tick_loop() -> None:
+    bias = (0.5, -0.25, 1.0, 0.01, 0.02, -0.03)
+    readings = {}
+    for compiled in (True, False):
+        for errors in (None, bias):
+            env = InsertionEnv()
+            env.controller.use_compiled = compiled
+            env.reset(seed=1)
+            env.controller.set_errors(bias=errors)
+            env.step(np.zeros(6))
+            readings[compiled, errors] = env.controller.wrench
+    # the reading carries the bias (the force law reacts to it a little: 1e-4 N)
+    np.testing.assert_allclose(readings[True, bias] - readings[True, None], bias, atol=1e-3)
+    np.testing.assert_allclose(readings[True, bias], readings[False, bias], atol=1e-9)
+
+
+def test_init_from_copies_the_weights_and_the_normalizer() -> None:
+    cfg = override(default_train_config("insertion"), {"n_envs": 1, "seed": 3})
+    source = init_source("bundled", "insertion")
+    venv = make_vec_env(cfg, None)
+    model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, None)
+    initialize_from(model, venv, source)
+    shipped = type(model).load(source, device="cpu")
+    stats = load_normalizer(source)
+    np.testing.assert_array_equal(venv.obs_rms.mean, stats.obs_rms.mean)
+    np.testing.assert_array_equal(venv.obs_rms.var, stats.obs_rms.var)
+    obs = np.random.default_rng(0).uniform(-3, 3, (16, 12)).astype(np.float32)
+    np.testing.assert_array_equal(
+        model.predict(obs, deterministic=True)[0], shipped.predict(obs, deterministic=True)[0]
+    )
+    venv.close()
+    with pytest.raises(ValueError, match="init_from must be bundled"):
+        init_source("no/such/run", "insertion")
+    assert TrainConfig().init_from == ""
+
+
+def test_the_flags_set_the_default_ranges_and_refuse_a_tilt_out_of_range() -> None:
+    args = argparse.Namespace(randomize=True, tilt_range=10.0)
+    changes = randomize_changes(args)
+    assert changes["randomize.hole_tilt_deg"] == (-10.0, 10.0)
+    assert changes["randomize.friction_scale"] == DEFAULT_RANDOMIZATION.friction_scale
+    cfg = override(InsertionEnvConfig(), changes)
+    assert cfg.randomize.hole_tilt_deg == (-10.0, 10.0)
+    with pytest.raises(ValueError, match=r"--tilt-range must be degrees in \[0, 45\]"):
+        randomize_changes(argparse.Namespace(randomize=False, tilt_range=60.0))
+    with pytest.raises(ValueError, match=r"physics\.latency_ticks must be whole ticks"):
+        PhysicsRandomizer(build_model(), replace(DEFAULT_RANDOMIZATION, latency_ticks=(0.5, 1)))
+
+
+def test_the_shipped_insertion_policy_passes_a_short_randomized_evaluation() -> None:
+    spec = task("insertion")
+    env = replace(spec.config_class(), randomize=DEFAULT_RANDOMIZATION)
+    summary = evaluate(
+        EvalConfig(task="insertion", policy="bundled", groups=1, trials=20, seed=31, env=env),
+        progress=False,
+    )
+    assert summary["success_rate"] >= 0.9
+    assert summary["sim_unstable_trials"] == 0
