@@ -201,3 +201,18 @@ def test_the_shipped_insertion_policy_passes_a_short_randomized_evaluation() -> 
     )
     assert summary["success_rate"] >= 0.9
     assert summary["sim_unstable_trials"] == 0
+
+
+def test_a_clearance_draw_moves_every_wall_along_its_normal() -> None:
+    scene = SceneConfig()
+    model = build_model(scene)
+    randomizer = PhysicsRandomizer(
+        model, replace(PhysicsRandomizationConfig(), clearance_mm=(0.2, 0.2)), clearance_mm=1.0
+    )
+    assert randomizer.sample(np.random.default_rng(0)) == {"clearance_mm": 0.2}
+    narrow = build_model(replace(scene, hole=replace(scene.hole, clearance_mm=0.2)))
+    walls = [g for g in range(model.ngeom) if model.geom(g).name.startswith("hole_col")][:-1]
+    # the walls stand where a hole built with 0.2 mm puts them (the model is written rounded)
+    np.testing.assert_allclose(model.geom_pos[walls], narrow.geom_pos[walls], atol=1e-8)
+    with pytest.raises(ValueError, match="needs the model's own clearance_mm"):
+        PhysicsRandomizer(model, replace(PhysicsRandomizationConfig(), clearance_mm=(0.2, 0.5)))

@@ -7,7 +7,7 @@ import math
 
 from peg_in_hole.envs.registry import TaskSpec
 from peg_in_hole.envs.search import MASK_SOURCES, OBS_MODES
-from peg_in_hole.sim.randomize import DEFAULT_RANDOMIZATION
+from peg_in_hole.sim.randomize import randomize_keys
 from peg_in_hole.sim.shapes import SHAPES
 
 Flag = tuple[str, str, type, tuple[str, ...] | None, str]
@@ -116,8 +116,7 @@ def randomize_changes(args: argparse.Namespace) -> dict[str, object]:
     """The env config keys ``--randomize`` and ``--tilt-range`` set."""
     out: dict[str, object] = {}
     if getattr(args, "randomize", False):
-        for name in DEFAULT_RANDOMIZATION.active():
-            out[f"randomize.{name}"] = getattr(DEFAULT_RANDOMIZATION, name)
+        out.update(randomize_keys())
     tilt = getattr(args, "tilt_range", None)
     if tilt is not None:
         if not (math.isfinite(tilt) and 0 <= tilt <= 45):

@@ -73,7 +73,9 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         if randomize is not None and randomize.active():
             if share is not None:
                 raise ValueError("a stage built with share= is randomized by the first stage")
-            self.randomizer = PhysicsRandomizer(self.model, randomize)
+            self.randomizer = PhysicsRandomizer(
+                self.model, randomize, clearance_mm=scene.hole.clearance_mm
+            )
         self.drawn: dict[str, float] = {}
         """This episode's randomized values by name (empty when randomization is off)."""
         self._fluctuation_n = 0.0

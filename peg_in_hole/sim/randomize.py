@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -158,6 +159,10 @@ class PhysicsRandomizationConfig:
     hole_shift_mm: tuple[float, float] = (0.0, 0.0)
     """Error of the hole's position, along world x and along world y (one draw each), mm: the
     hole body and the block under it move; the nominal pose stays the estimate."""
+    clearance_mm: tuple[float, float] = (0.0, 0.0)
+    """Diametral clearance of the hole, mm, drawn per episode in place of the scene's (each
+    wall piece moves along its face's normal; (0, 0): the scene's own). Part tolerances, and
+    one policy for a range of fits."""
     hole_tilt_deg: tuple[float, float] = (0.0, 0.0)
     """Tilt of the hole's axis about world x and about world y (one draw each), degrees, about
     the mouth's centre: a small range is the angular calibration error, ``--tilt-range 10``
@@ -195,6 +200,10 @@ class PhysicsRandomizationConfig:
         lo, hi = self.latency_ticks
         if not (isinstance(lo, int) and isinstance(hi, int)):
             raise ValueError(f"physics.latency_ticks must be whole ticks, got {(lo, hi)!r}")
+        if self.clearance_mm != (0.0, 0.0) and self.clearance_mm[0] <= 0:
+            raise ValueError(
+                f"physics.clearance_mm must be > 0 (or (0, 0): the scene's), got {self.clearance_mm!r}"
+            )
         if abs(self.hole_tilt_deg[0]) > 45 or abs(self.hole_tilt_deg[1]) > 45:
             raise ValueError(
                 f"physics.hole_tilt_deg must lie within [-45, 45], got {self.hole_tilt_deg!r}"
@@ -237,6 +246,11 @@ noise (a 6-axis strain-gauge sensor's datasheet figures); 0–2 ticks (0–10 ms
 latency; up to 0.5 N of random force on the peg per step."""
 
 
+def randomize_keys(config: PhysicsRandomizationConfig = DEFAULT_RANDOMIZATION) -> dict[str, Any]:
+    """The env config keys (``randomize.NAME``) that turn on ``config``'s active ranges."""
+    return {f"randomize.{name}": getattr(config, name) for name in config.active()}
+
+
 @dataclass(frozen=True)
 class SensorErrors:
     """What a physics sample asks of the sensor model and the control loop (not the model)."""
@@ -262,9 +276,20 @@ class PhysicsRandomizer:
     handed back as :class:`SensorErrors` for the env to apply.
     """
 
-    def __init__(self, model: mujoco.MjModel, config: PhysicsRandomizationConfig) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        config: PhysicsRandomizationConfig,
+        clearance_mm: float | None = None,
+    ) -> None:
+        """``clearance_mm``: the clearance the model was built with (needed when the config
+        draws one)."""
         config.validate()
+        if "clearance_mm" in config.active() and clearance_mm is None:
+            raise ValueError("a clearance range needs the model's own clearance_mm")
         self.model, self.config = model, config
+        self._built_clearance_mm = clearance_mm
+        self._walls, self._normals = _wall_pieces(model)
         self._peg = model.body(names.PEG_BODY).id
         self._hole = model.body(names.HOLE_BODY).id
         self._base = model.geom(names.HOLE_BASE_GEOM).id
@@ -324,6 +349,10 @@ class PhysicsRandomizer:
                 m.actuator_gainprm[a, 0] = s["actuator_gainprm"][a, 0] * k
                 m.actuator_biasprm[a, 1] = s["actuator_biasprm"][a, 1] * k
                 m.actuator_biasprm[a, 2] = s["actuator_biasprm"][a, 2] * math.sqrt(k)
+        if "clearance_mm" in active and self._built_clearance_mm is not None:
+            out["clearance_mm"] = float(rng.uniform(*c.clearance_mm))
+            grow = (out["clearance_mm"] - self._built_clearance_mm) * 0.5e-3  # per face, m
+            m.geom_pos[self._walls, :2] = s["geom_pos"][self._walls, :2] + grow * self._normals
         if "hole_shift_mm" in active:
             shift = rng.uniform(*c.hole_shift_mm, size=2)
             out["hole_shift_x_mm"], out["hole_shift_y_mm"] = (float(v) for v in shift)
@@ -367,6 +396,24 @@ class PhysicsRandomizer:
             out["force_fluctuation_n"] = fluctuation
         self.errors = SensorErrors(**errors)  # type: ignore[arg-type]
         return out
+
+
+def _wall_pieces(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The hole's wall pieces (boxes and chamfer collars, not the bottom) and each one's
+    outward face normal in the hole's plane (from its yaw), (n,) and (n, 2)."""
+    hole = model.body(names.HOLE_BODY).id
+    ids, normals = [], []
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if model.geom_bodyid[g] != hole or not name.startswith(names.HOLE_GEOM_PREFIX):
+            continue
+        if np.hypot(*model.geom_pos[g, :2]) < 1e-9:
+            continue  # the bottom plate, under the axis
+        w, _, _, z = model.geom_quat[g]
+        yaw = 2.0 * math.atan2(z, w)
+        ids.append(g)
+        normals.append((math.cos(yaw), math.sin(yaw)))
+    return np.array(ids, dtype=int), np.array(normals, dtype=float).reshape(-1, 2)
 
 
 def hole_quat_of(tilt_deg: np.ndarray) -> np.ndarray:

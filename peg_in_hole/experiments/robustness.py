@@ -1,0 +1,86 @@
+"""The paper's robustness results as runner specs (§5.3): Table 8 (shapes, clearances and
+materials; a real-robot table in the paper, here in simulation with domain randomization on)
+and Table 10 (shapes and clearances). Every cell evaluates a policy that needs no training
+here, on 5 groups × 50 trials of the evaluation seed, against the adaptive impedance
+baseline on the same trials.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.paper import TABLE_8, TABLE_10
+from peg_in_hole.sim.randomize import randomize_keys
+
+POLICIES = (("PPO (shipped)", "bundled"), ("adaptive impedance", "impedance"))
+"""The rows of every case: the shipped insertion policy and the classical baseline."""
+
+
+def _case_cells(
+    cases: dict[str, dict[str, Any]], randomized: bool, quick: bool
+) -> tuple[Cell, ...]:
+    groups, trials = (2, 10) if quick else (5, 50)
+    extra = randomize_keys() if randomized else {}
+    return tuple(
+        Cell(
+            f"{case}: {label}",
+            None,
+            policy,
+            groups,
+            trials,
+            task="insertion",
+            env=tuple(sorted({**keys, **extra}.items())),
+        )
+        for case, keys in cases.items()
+        for label, policy in POLICIES
+    )
+
+
+def _case(shape: str, clearance_mm: float, material: str | None = None) -> dict[str, Any]:
+    keys: dict[str, Any] = {"scene.peg.shape": shape, "scene.hole.clearance_mm": clearance_mm}
+    if material is not None:
+        keys["scene.contact.material"] = material
+    return keys
+
+
+TABLE_8_CASES = {
+    "triangle, 0.5 mm, aluminium": _case("triangle", 0.5, "aluminium_6061"),
+    "triangle, 0.3 mm, nylon": _case("triangle", 0.3, "nylon"),
+    "square, 0.5 mm, aluminium": _case("square", 0.5, "aluminium_6061"),
+    "square, 0.3 mm, nylon": _case("square", 0.3, "nylon"),
+}
+"""Table 8's four configurations, in its order."""
+TABLE_10_CASES = {
+    "square, 1.0 mm": _case("square", 1.0),
+    "triangle, 1.0 mm": _case("triangle", 1.0),
+    "cylinder, 0.204 mm": _case("cylinder", 0.204),
+    "cylinder, 0.44 mm": _case("cylinder", 0.44),
+}
+"""Table 10's four configurations (the paper gives no clearance for its square and triangle:
+the simulation's nominal 1 mm, §4.2)."""
+
+
+def table8(quick: bool = False) -> Spec:
+    """Paper Table 8: triangle and square pegs at 0.5 mm in aluminium and 0.3 mm in nylon,
+    with domain randomization on (the paper ran it on a real robot)."""
+    return Spec(
+        "table8",
+        "Paper Table 8 (a real-robot table in the paper; here in simulation with domain "
+        "randomization on): shapes, clearances and materials",
+        _case_cells(TABLE_8_CASES, randomized=True, quick=quick),
+        {f"{case}: PPO (shipped)": TABLE_8[case] for case in TABLE_8_CASES},
+    )
+
+
+def table10(quick: bool = False) -> Spec:
+    """Paper Table 10: square and triangle pegs, and the cylinder at 0.204 and 0.44 mm."""
+    return Spec(
+        "table10",
+        "Paper Table 10: shapes and clearances (simulation, nominal physics)",
+        _case_cells(TABLE_10_CASES, randomized=False, quick=quick),
+        {f"{case}: PPO (shipped)": TABLE_10[case] for case in TABLE_10_CASES},
+    )
+
+
+__all__ = ["TABLE_8_CASES", "TABLE_10_CASES", "table8", "table10"]
