@@ -26,7 +26,7 @@ from peg_in_hole.agents.training import (
 from peg_in_hole.cli.flags import randomize_changes
 from peg_in_hole.config import override
 from peg_in_hole.control import ComplianceController, ControlConfig
-from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig, InsertionTaskConfig
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.sim import SceneConfig, build_model, names
@@ -216,3 +216,38 @@ def test_a_clearance_draw_moves_every_wall_along_its_normal() -> None:
     np.testing.assert_allclose(model.geom_pos[walls], narrow.geom_pos[walls], atol=1e-8)
     with pytest.raises(ValueError, match="needs the model's own clearance_mm"):
         PhysicsRandomizer(model, replace(PhysicsRandomizationConfig(), clearance_mm=(0.2, 0.5)))
+
+
+def test_the_touch_off_measures_a_tilted_axis_and_the_episode_runs_in_it() -> None:
+    ranges = replace(PhysicsRandomizationConfig(), hole_tilt_deg=(-8.0, 8.0))
+    cfg = InsertionEnvConfig(randomize=ranges, task=InsertionTaskConfig(touch_off=True))
+    env = InsertionEnv(cfg)
+    obs, info = env.reset(seed=5)
+    touch = info["touch_off"]
+    assert touch["touched"] and touch["axis_error_deg"] < 0.1
+    assert touch["time_s"] > 0 and info["setup_peak"][0] == touch["max_force_n"] > 0
+    tilt = math.hypot(
+        info["randomization"]["hole_tilt_x_deg"], info["randomization"]["hole_tilt_y_deg"]
+    )
+    assert touch["measured_tilt_deg"] == pytest.approx(tilt, abs=0.2)
+    raw = env.denormalize(obs)
+    assert np.abs(raw[3:6]).max() < 0.05  # the tool stands along the measured axis
+    assert abs(raw[2] - 1.0) < 0.05  # the task's start height above the mouth, along it
+    # the shipped policy, which never saw a tilt, inserts along the measured axis
+    from peg_in_hole.agents.policies import make_policy
+
+    policy = make_policy(task("insertion"), "bundled", env)
+    successes = 0
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        policy.reset()
+        done = False
+        while not done:
+            obs, _, terminated, truncated, step = env.step(policy.act(obs))
+            done = terminated or truncated
+        successes += step["is_success"]
+    assert successes == 3
+    with pytest.raises(ValueError, match="does not fit on the hole's"):
+        InsertionEnv(
+            replace(cfg, scene=replace(cfg.scene, hole=replace(cfg.scene.hole, wall_mm=15.0)))
+        )

@@ -80,6 +80,8 @@ def run_episode(
     if recorder is not None:
         recorder.start(f"trial {group + 1}.{index + 1}")
     offset = info["start_offset_mm"]
+    setup_force, setup_torque = info.get("setup_peak", (0.0, 0.0))  # moves before step one
+    touch_off = info.get("touch_off")
     times, positions, wrenches = [], [], []
     infos: list[dict[str, Any]] = []
     total, step_peak = 0.0, 0.0
@@ -108,6 +110,7 @@ def run_episode(
         max_force = step_peak
         max_torque = max(float(i["max_torque_nm"]) for i in infos)
         time, position, wrench = np.empty(0), np.empty((0, 3)), np.empty((0, 6))
+    max_force, max_torque = max(max_force, setup_force), max(max_torque, setup_torque)
     return Trial(
         group=group,
         index=index,
@@ -125,7 +128,7 @@ def run_episode(
         wrench=wrench,
         episode_return=total,
         step_peak_force_n=step_peak,
-        fields=_fields(env, infos, trial_fields),
+        fields=_fields(env, infos, trial_fields, touch_off),
         tick_loop=_loop_used(before, env.controller.loop_steps),
     )
 
@@ -150,10 +153,16 @@ __all__ = ["Trial", "run_episode", "selection_score", "trial_seeds"]
 
 
 def _fields(
-    env: Any, infos: list[dict[str, Any]], trial_fields: TrialFields | None
+    env: Any,
+    infos: list[dict[str, Any]],
+    trial_fields: TrialFields | None,
+    touch_off: dict[str, Any] | None,
 ) -> dict[str, Any]:
-    """The task's own fields of a trial, and the episode's randomized values when drawn."""
+    """The task's own fields of a trial, the episode's randomized values when drawn and its
+    touch-off's outcome when one ran."""
     out = {} if trial_fields is None else trial_fields(infos)
+    if touch_off is not None:
+        out["touch_off"] = touch_off
     drawn = getattr(env, "drawn", None)
     if drawn:
         out["randomization"] = dict(drawn)
