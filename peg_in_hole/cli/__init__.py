@@ -126,6 +126,11 @@ def _build_parser() -> argparse.ArgumentParser:
     vd.add_argument("--out", required=True, help="dataset folder")
     vd.add_argument("--seed", type=int, default=0)
     vd.add_argument("--set", action="append", metavar="KEY=VALUE", help="any search env config key")
+    vd.add_argument(
+        "--realism",
+        action="store_true",
+        help="frames as a real camera sees them: noise, blur, exposure, colour (vision/realism.py)",
+    )
     vd.set_defaults(func=tools.vision_dataset)
     vt = vsub.add_parser("train", help="train the U-Net on a dataset folder")
     vt.add_argument("--data", required=True, help="dataset folder")

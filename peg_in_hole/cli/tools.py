@@ -12,6 +12,7 @@ from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface
 from peg_in_hole.io import check_writable, write_json
 from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
 from peg_in_hole.vision.dataset import make_dataset
+from peg_in_hole.vision.realism import REALISTIC
 from peg_in_hole.vision.training import (
     VisionTrainConfig,
     evaluate_unet,
@@ -39,7 +40,10 @@ def vision_dataset(args: argparse.Namespace) -> int:
     check_writable(args.out)
     changes: dict[str, object] = {"task.observation": "force-position", **overrides}
     env = SearchEnv(override(SearchEnvConfig(), changes))
-    folder = make_dataset(env, args.n, args.out, seed=args.seed, env_overrides=overrides)
+    realism = REALISTIC if args.realism else None
+    folder = make_dataset(
+        env, args.n, args.out, seed=args.seed, env_overrides=overrides, realism=realism
+    )
     env.close()
     print(f"{args.n} samples (2 views each, RGB + labels) in {folder}/data.npz, manifest.json")
     return 0

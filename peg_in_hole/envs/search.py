@@ -19,6 +19,7 @@ from peg_in_hole.rewards import SearchReward, SearchRewardConfig
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 from peg_in_hole.sim.scene import ToolConfig
+from peg_in_hole.vision.realism import REALISTIC, CameraRealism
 from peg_in_hole.vision.render import SegmentedCameras
 
 OBS_MODES = ("tri-modal", "force-position", "position", "force")
@@ -62,6 +63,9 @@ class SearchTaskConfig:
     """One of MASK_SOURCES."""
     unet_weights: str = ""
     """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
+    camera_realism: bool = False
+    """The cameras see like real ones (:data:`peg_in_hole.vision.realism.REALISTIC`: noise,
+    blur, exposure, colour balance, pose errors drawn per episode) before the U-Net."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
@@ -252,6 +256,7 @@ class SearchEnv(MujocoTaskEnv):
         feature_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self._cameras: Any = None
         self._segmenter: Any = None
+        self._realism: CameraRealism | None = None
         if task.observation == "tri-modal":
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
@@ -259,6 +264,8 @@ class SearchEnv(MujocoTaskEnv):
             self.observation_space: spaces.Space[Any] = spaces.Dict(
                 {"masks": masks, "features": feature_space}
             )
+            if task.camera_realism:
+                self._realism = CameraRealism(self.model, REALISTIC)
             if task.masks == "unet":
                 from peg_in_hole.vision.unet import Segmenter
 
@@ -308,7 +315,10 @@ class SearchEnv(MujocoTaskEnv):
     def masks(self) -> np.ndarray:
         """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
         if self._segmenter is not None:
-            labels: np.ndarray = self._segmenter.predict(self._cameras.rgb(self.data))
+            rgb = self._cameras.rgb(self.data)
+            if self._realism is not None:
+                rgb = self._realism.apply(rgb)
+            labels: np.ndarray = self._segmenter.predict(rgb)
             return labels
         truth: np.ndarray = self._cameras.labels(self.data)
         return truth
@@ -332,6 +342,11 @@ class SearchEnv(MujocoTaskEnv):
             dx = float(self.np_random.uniform(-t.offset_x_mm, t.offset_x_mm))
             dy = float(self.np_random.uniform(-t.offset_y_mm, t.offset_y_mm))
         drawn = self.randomize_episode()
+        if self._realism is not None:
+            seed = int(self.np_random.integers(2**31))
+            camera = self._realism.draw(np.random.default_rng(seed))
+            drawn = {**drawn, **{f"camera_{k}": v for k, v in camera.items()}}
+            self.drawn = drawn
         start_hole = np.array([dx, dy, t.start_gap_mm]) * 1e-3
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)

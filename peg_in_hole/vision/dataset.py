@@ -14,6 +14,7 @@ temporary file and renamed.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from peg_in_hole.config import as_dict
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.provenance import provenance
 from peg_in_hole.sim.randomize import SceneRandomizer, VisualRandomizationConfig
+from peg_in_hole.vision.realism import CameraRealism, CameraRealismConfig
 from peg_in_hole.vision.render import CLASSES, SegmentedCameras
 
 
@@ -53,13 +55,15 @@ def make_dataset(
     config: VisualRandomizationConfig | None = None,
     env_overrides: dict[str, Any] | None = None,
     progress: bool = True,
+    realism: CameraRealismConfig | None = None,
 ) -> Path:
     """Render ``n`` auto-labelled samples of ``env`` into ``out`` (data.npz, manifest.json).
 
     ``env`` is a search env built by the caller (``SearchEnv(**{"task.observation":
     "force-position", **env_overrides})`` makes the CLI's); it is reset and stepped here, its
     model's look is put back afterwards, and the caller closes it. ``env_overrides`` are the
-    dotted keys it was built with, recorded in the manifest.
+    dotted keys it was built with, recorded in the manifest. ``realism``: each sample also
+    seen by an imperfect camera (:mod:`peg_in_hole.vision.realism`; its labels stay exact).
     """
     if not isinstance(n, int) or n < 1:
         raise ValueError(f"--n must be an integer >= 1, got {n!r}")
@@ -71,11 +75,20 @@ def make_dataset(
     rgb = np.empty((n, len(cams.cameras), h, w, 3), dtype=np.uint8)
     labels = np.empty((n, len(cams.cameras), h, w), dtype=np.uint8)
     offsets = np.empty((n, 3))
+    camera = None
+    if realism is not None and realism.active():
+        # the look already jitters the camera poses, more than a mounting error would
+        image_only = replace(realism, camera_shift_mm=0.0, camera_turn_deg=0.0)
+        camera = CameraRealism(env.model, image_only)
     for i in tqdm(range(n), desc="render", unit="sample", disable=not progress):
         offsets[i] = sample_states(env, rng, config)
         look.draw(rng)
+        if camera is not None:
+            camera.draw(rng)
         rgb[i] = cams.rgb(env.data)
         labels[i] = cams.labels(env.data)
+        if camera is not None:
+            rgb[i] = camera.apply(rgb[i])
     look.restore()
     cams.close()
     folder = Path(out)
@@ -95,6 +108,7 @@ def make_dataset(
                 c: float(k / counts.sum()) for c, k in zip(CLASSES, counts, strict=True)
             },
             "randomization": as_dict(config),
+            "camera_realism": None if camera is None or realism is None else as_dict(realism),
             "env_overrides": env_overrides or {},
             **provenance(),
         },
