@@ -251,3 +251,36 @@ def test_the_touch_off_measures_a_tilted_axis_and_the_episode_runs_in_it() -> No
         InsertionEnv(
             replace(cfg, scene=replace(cfg.scene, hole=replace(cfg.scene.hole, wall_mm=15.0)))
         )
+
+
+def test_the_search_touches_off_and_the_insertion_inherits_the_measured_axis() -> None:
+    from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
+
+    tilt = replace(PhysicsRandomizationConfig(), hole_tilt_deg=(-7.0, 7.0))
+    env = AssemblyEnv(override(AssemblyEnvConfig(randomize=tilt), {"search.task.touch_off": True}))
+    obs, info = env.reset(seed=2)
+    touch = info["touch_off"]
+    assert touch["touched"] and touch["axis_error_deg"] < 0.1
+    search = env.search
+    assert search.hole_rot is not search.nominal_rot
+    watched = (search.monitor._ax, search.monitor._ay, search.monitor._az)
+    np.testing.assert_allclose(watched, search.hole_rot[:, 2])  # the monitor's axis too
+    raw = obs["features"][:12]
+    assert np.abs(raw[3:6]).max() < 0.01  # the tool along the measured axis (normalized)
+    assert info["setup_peak"][0] < 30.0  # the float takes the touches' impact
+    env.insertion.take_over(search)  # what the hand-off does
+    np.testing.assert_array_equal(env.insertion.hole_rot, search.hole_rot)
+    np.testing.assert_array_equal(env.insertion.true_rot, search.true_rot)
+
+
+def test_every_selection_evaluation_is_logged(tmp_path) -> None:
+    from peg_in_hole.agents.selection import selection_history, steps_to_selection
+
+    (tmp_path / "selection.jsonl").write_text(
+        '{"num_timesteps": 5000, "wall_time_s": 10.0, "success_rate": 0.9}\n'
+        '{"num_timesteps": 10000, "wall_time_s": 20.0, "success_rate": 0.98}\n'
+        '{"num_timesteps": 15000, "wall_'  # a line cut short by a kill
+    )
+    assert len(selection_history(tmp_path)) == 2
+    assert steps_to_selection(tmp_path, 0.98) == (10000, 20.0)
+    assert steps_to_selection(tmp_path, 0.99) is None

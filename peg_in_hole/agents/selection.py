@@ -31,6 +31,34 @@ def selection_episodes(model: Any, normalizer: Any, env: Any, seeds: list[int]) 
     return selection_score(trials)
 
 
+SELECTION_LOG = "selection.jsonl"
+"""Every model-selection evaluation of a run, one JSON line each (steps, wall time, scores)."""
+
+
+def selection_history(run: Path) -> list[dict[str, float]]:
+    """The run's model-selection evaluations in order (a line cut short by a kill is left
+    out)."""
+    path = Path(run) / SELECTION_LOG
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def steps_to_selection(run: Path, level: float) -> tuple[int, float] | None:
+    """Environment steps and wall time until the selection success first reached ``level``
+    (None if it never did)."""
+    for row in selection_history(run):
+        if row["success_rate"] >= level:
+            return int(row["num_timesteps"]), float(row["wall_time_s"])
+    return None
+
+
 def _score(result: dict[str, float]) -> tuple[float, float, float]:
     """Higher is better: success first, then fewer steps, then lower peak force."""
     return (result["success_rate"], -result["mean_steps"], -result["p95_peak_force_n"])
@@ -85,6 +113,9 @@ def callbacks(
             result = selection_episodes(self.model, frozen, eval_env, seeds)
             for key, value in result.items():
                 self.logger.record(f"selection/{key}", value)
+            record = {"num_timesteps": n, "wall_time_s": clock(), **result}
+            with open(out / SELECTION_LOG, "a") as handle:  # one line per evaluation
+                handle.write(json.dumps(record) + "\n")
             if self.best is None or _score(result) > self.best:
                 self.best = _score(result)
                 save_policy(self.model, frozen, out / "best")

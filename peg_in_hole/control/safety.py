@@ -128,6 +128,12 @@ class SafetyMonitor:
         )
         """The step's ``yield_normal``: the axis where ``yield_at_halt`` is set, else None."""
 
+    def set_axis(self, axis: Array) -> None:
+        """Watch along another tool axis (a hole axis measured by a touch-off)."""
+        self._ax, self._ay, self._az = (float(v) for v in axis)
+        if self.yield_normal is not None:
+            self.yield_normal = np.array([self._ax, self._ay, self._az])
+
     def reset(self) -> None:
         """Start a policy step: forget the readings, the counts and the trip."""
         self._recent.clear()

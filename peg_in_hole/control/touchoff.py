@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.controller import ComplianceController, ControlConfig
 from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import quat_from_rotvec
+from peg_in_hole.sim.shapes import outline
 
 Array = NDArray[np.float64]
 
@@ -180,6 +181,38 @@ class FaceProbe:
         return hit, time_s, peak
 
 
+def tilt_slope(tilt_deg: tuple[float, float]) -> float:
+    """The steepest face a tilt range allows (both axes at its extreme): rise per run."""
+    t = math.tan(math.radians(max(abs(v) for v in tilt_deg)))
+    return math.hypot(t, t)
+
+
+def probe_geometry(
+    shape: str,
+    size_mm: float,
+    clearance_mm: float,
+    wall_mm: float,
+    shift_mm: float,
+    tilt_deg: tuple[float, float],
+    config: TouchOffConfig,
+) -> tuple[float, float]:
+    """Where a touch-off touches (distance from the believed axis, m) and the most the face
+    can stand above its believed plane under the peg there (m), from the part's shape and size,
+    the widest clearance, the wall, and the largest hole position error and tilt the cell
+    allows (the tolerances are known, the tilt is not); one clear error when the peg's
+    footprint there does not fit on the top face."""
+    hole_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3, clearance_mm * 0.5e-3))
+    peg_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3))
+    shift = math.sqrt(2) * shift_mm * 1e-3
+    radius = hole_r + peg_r + config.clearance_mm * 1e-3 + shift
+    if radius + peg_r > hole_r + wall_mm * 1e-3 - shift:
+        raise ValueError(
+            f"task.touch_off: a {shape} peg of {size_mm} mm does not fit on the hole's "
+            f"{wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
+        )
+    return radius, tilt_slope(tilt_deg) * (radius + peg_r)
+
+
 def _peak(wrench: Array, torque: bool = False) -> float:
     """The largest |F| (or |M|) of a step's readings."""
     finite = wrench[np.isfinite(wrench).all(axis=1)]
@@ -204,4 +237,4 @@ def _least_rotation(a: Array, b: Array) -> Array:
     return out
 
 
-__all__ = ["FaceProbe", "TouchOff", "TouchOffConfig"]
+__all__ = ["FaceProbe", "TouchOff", "TouchOffConfig", "probe_geometry", "tilt_slope"]

@@ -208,7 +208,7 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             "in_mouth": bool(search_info["in_mouth"]),
             "offset_mm": [float(v) for v in offset],
             "lateral_mm": float(np.hypot(offset[0], offset[1])),
-            "tilt_deg": float(np.degrees(np.linalg.norm(rotvec))),
+            "tilt_deg": float(np.degrees(np.linalg.norm(self.search.tool_rotvec(rotvec)))),
             "float_compression_mm": compression,
             "wrench": [float(v) for v in wrench],
         }
@@ -225,7 +225,7 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._insertion_steps = 0
         self._handoff = None
         self._ticks = 0
-        self._time_s = self._settle_s
+        self._time_s = self._settle_s + self.search.setup_s  # a touch-off's time counts
         return self._observe(obs, self.stage), info
 
     def step(

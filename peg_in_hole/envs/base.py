@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -9,6 +10,8 @@ import mujoco
 import numpy as np
 
 from peg_in_hole.control import ComplianceController, ControlConfig
+from peg_in_hole.control.ik import rotvec_between
+from peg_in_hole.control.touchoff import FaceProbe, TouchOff, TouchOffConfig, probe_geometry
 from peg_in_hole.sim import SceneConfig, build_model, names
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig, PhysicsRandomizer
 
@@ -81,6 +84,77 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self._fluctuation_n = 0.0
         self._disturbance_rng = np.random.default_rng(0)
         self._errors: tuple[Any, Any, int] = (None, None, 0)
+        self.randomize_config = PhysicsRandomizationConfig() if randomize is None else randomize
+        self.nominal_rot = self.hole_rot
+        """The believed hole frame before anything is measured."""
+        self.aligned_quat: np.ndarray | None = None
+        """The tool's orientation along a measured axis (None: tool-down, the nominal)."""
+        self.probe: FaceProbe | None = None
+        self._probe_at = (0.0, 0.0)
+        self.setup_s = 0.0
+        """Simulated time of the moves before the episode's first step (a touch-off), s."""
+
+    def make_probe(self, clearance_mm: float) -> None:
+        """Measure the hole's axis at every reset (a touch-off, :mod:`peg_in_hole.control.
+        touchoff`) with the tolerances of the randomized ranges; ``clearance_mm``: the
+        scene's."""
+        if self._share is not None:
+            raise ValueError("task.touch_off: a stage that takes over measures nothing")
+        # A tool float takes the impact of a guarded move (about 7 N at 2 mm a step, against
+        # 70 N for a rigid tool at 1 mm): the floating tool touches off four times as fast.
+        floating = self.scene.tool.stiffness_n_per_m > 0
+        self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=2.0 if floating else 0.5))
+        r, p = self.randomize_config, self.scene.peg
+        self._probe_at = probe_geometry(
+            p.shape,
+            p.size_mm,
+            max(clearance_mm, r.clearance_mm[1]),
+            self.scene.hole.wall_mm,
+            max(abs(v) for v in r.hole_shift_mm),
+            r.hole_tilt_deg,
+            self.probe.config,
+        )
+
+    def measure_axis(self, end: np.ndarray) -> TouchOff | None:
+        """With a probe: touch off, make the measured axis this episode's frame (observation,
+        actions, start) and finish at ``end`` (hole frame, m) along it, tool turned onto it.
+        Without one: the nominal frame. Call at reset, after the arm is homed."""
+        self.hole_rot, self.aligned_quat, self.setup_s = self.nominal_rot, None, 0.0
+        if self.probe is None:
+            return None
+        touch = self.probe.run(self.mouth, self.nominal_rot, *self._probe_at, end)
+        self.adopt_frame(
+            touch.rotation @ self.nominal_rot, self.controller.target_quat(touch.rotvec)
+        )
+        self.setup_s = touch.time_s
+        return touch
+
+    def adopt_frame(self, hole_rot: np.ndarray, aligned_quat: np.ndarray | None) -> None:
+        """Count observations and actions in the hole frame ``hole_rot`` (a measured axis),
+        rotations from the tool orientation ``aligned_quat`` (None: tool-down)."""
+        self.hole_rot, self.aligned_quat = hole_rot, aligned_quat
+
+    def tool_rotvec(self, rotvec: np.ndarray) -> np.ndarray:
+        """A tool rotation vector (world, from tool-down) counted from the tool along the
+        episode's axis instead (itself when the axis is the nominal one)."""
+        if self.aligned_quat is None:
+            return rotvec
+        return rotvec_between(self.controller.target_quat(rotvec), self.aligned_quat)
+
+    def touch_off_info(self, touch: TouchOff) -> dict[str, Any]:
+        """The reset info of a touch-off: its outcome, and its peaks for the trial's."""
+        error = math.degrees(math.acos(min(1.0, float(self.hole_rot[:, 2] @ self.true_rot[:, 2]))))
+        return {
+            "touch_off": {
+                "measured_tilt_deg": touch.tilt_deg,
+                "axis_error_deg": error,
+                "time_s": touch.time_s,
+                "max_force_n": touch.max_force_n,
+                "max_torque_nm": touch.max_torque_nm,
+                "touched": bool(touch.touched),
+            },
+            "setup_peak": (touch.max_force_n, touch.max_torque_nm),
+        }
 
     def randomize_episode(self) -> dict[str, float]:
         """Draw this episode's physics and sensing (nothing when off, and no draw from the

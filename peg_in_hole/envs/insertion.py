@@ -11,13 +11,11 @@ from gymnasium import spaces
 
 from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, StepLog
-from peg_in_hole.control.ik import rotvec_between
-from peg_in_hole.control.touchoff import FaceProbe, TouchOff, TouchOffConfig
+from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
 from peg_in_hole.sim import SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
-from peg_in_hole.sim.shapes import outline
 
 OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 """The 12 observation entries (Eq. 23), in order."""
@@ -178,17 +176,8 @@ class InsertionEnv(MujocoTaskEnv):
         self._depth_mm = 0.0
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
-        self._nominal_rot = self.hole_rot
-        self._aligned_quat: np.ndarray | None = None  # the tool along a measured axis
-        self._probe_s = 0.0
-        self._probe: FaceProbe | None = None
         if task.touch_off:
-            if share is not None:
-                raise ValueError("task.touch_off: a stage that takes over measures nothing")
-            self._probe = FaceProbe(self.controller, TouchOffConfig())
-            self._probe_radius_m, self._probe_rise_m = _probe_geometry(
-                self.config, self._probe.config
-            )
+            self.make_probe(config.scene.hole.clearance_mm)
 
     # ------------------------------------------------------------------ helpers
     def normalize(self, raw: np.ndarray) -> np.ndarray:
@@ -211,9 +200,7 @@ class InsertionEnv(MujocoTaskEnv):
     def _raw_obs(self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray) -> np.ndarray:
         raw = np.empty(12)
         raw[:3] = self.to_hole(tip_world) * 1e3 - self._origin_mm
-        if self._aligned_quat is not None:  # relative to the tool along the measured axis
-            rotvec = rotvec_between(self.controller.target_quat(rotvec), self._aligned_quat)
-        raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
+        raw[3:6] = np.degrees(self.hole_rot.T @ self.tool_rotvec(rotvec))
         raw[6:] = wrench
         return raw
 
@@ -233,7 +220,7 @@ class InsertionEnv(MujocoTaskEnv):
         q = self.home(start, seed=self._q_home)
         self.controller.reset(q, start)
         # measured, the axis needs no margin for the tilt: the task's start height along it
-        touch = self._touch_off(np.array([dx, dy, self.task.start_height_mm]) * 1e-3)
+        touch = self.measure_axis(np.array([dx, dy, self.task.start_height_mm]) * 1e-3)
         if touch is not None:
             start = self.controller.tcp_pose()[0]
         self._origin_mm = np.zeros(3)
@@ -247,33 +234,8 @@ class InsertionEnv(MujocoTaskEnv):
         if drawn:
             info["randomization"] = drawn
         if touch is not None:
-            true_axis = self.true_rot[:, 2]
-            info["touch_off"] = {
-                "measured_tilt_deg": touch.tilt_deg,
-                "axis_error_deg": math.degrees(
-                    math.acos(min(1.0, float(self.hole_rot[:, 2] @ true_axis)))
-                ),
-                "time_s": touch.time_s,
-                "max_force_n": touch.max_force_n,
-                "max_torque_nm": touch.max_torque_nm,
-                "touched": bool(touch.touched),
-            }
-            # what the moves before the first step did counts in the trial's peaks
-            info["setup_peak"] = (touch.max_force_n, touch.max_torque_nm)
+            info.update(self.touch_off_info(touch))
         return self.normalize(raw), info
-
-    def _touch_off(self, start_hole: np.ndarray) -> TouchOff | None:
-        """With ``task.touch_off``: measure the axis, and make it this episode's frame."""
-        self.hole_rot, self._aligned_quat, self._probe_s = self._nominal_rot, None, 0.0
-        if self._probe is None:
-            return None
-        touch = self._probe.run(
-            self.mouth, self._nominal_rot, self._probe_radius_m, self._probe_rise_m, start_hole
-        )
-        self.hole_rot = touch.rotation @ self._nominal_rot
-        self._aligned_quat = self.controller.target_quat(touch.rotvec)
-        self._probe_s = touch.time_s
-        return touch
 
     def _true_depth_mm(self, tip_world: np.ndarray) -> float:
         """The tip's depth below the mouth along this episode's real hole axis, mm (the
@@ -288,6 +250,7 @@ class InsertionEnv(MujocoTaskEnv):
         axis); the height, as always, from the mouth's plane. Returns ``reset``'s pair."""
         self.controller.take_over(before.controller)
         self.follow_randomization()
+        self.adopt_frame(before.hole_rot, before.aligned_quat)  # what the first stage measured
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos) * 1e3
         self._origin_mm = np.array([tip[0], tip[1], 0.0])
@@ -329,7 +292,7 @@ class InsertionEnv(MujocoTaskEnv):
             "force_limit": bool(log.safety_tripped),
             "sim_unstable": unstable,
             "steps": self._step,
-            "time_s": self._probe_s
+            "time_s": self.setup_s
             + self._step * self.controller.config.ticks_per_step * self.controller.config.tick_s,
         }
         reward = float(terms.total) if not unstable else 0.0
@@ -340,32 +303,9 @@ def _tilt_rise_mm(config: InsertionEnvConfig) -> float:
     """How far above the mouth's plane a hole tilted at the randomized range's extreme (on
     both axes) puts the face under a peg started anywhere in the offset range, mm; 0 with no
     tilt range."""
-    tx, ty = (math.tan(math.radians(max(abs(v) for v in config.randomize.hole_tilt_deg))),) * 2
-    slope = math.hypot(tx, ty)
     reach = (
         config.scene.peg.size_mm / 2
         + math.sqrt(2) * config.task.offset_mm
         + config.scene.hole.clearance_mm
     )
-    return slope * reach
-
-
-def _probe_geometry(config: InsertionEnvConfig, probe: TouchOffConfig) -> tuple[float, float]:
-    """Where the touch-off touches (distance from the axis, m) and the most the face can
-    stand above its believed plane under the peg there (m), from the scene and the ranges the
-    randomization draws (the tolerances are known, the tilt is not); one clear error when the
-    peg's footprint there does not fit on the top face."""
-    scene, ranges = config.scene, config.randomize
-    p, h = scene.peg, scene.hole
-    widest = max(h.clearance_mm, ranges.clearance_mm[1])
-    hole_r = max(math.hypot(*v) for v in outline(p.shape, p.size_mm * 1e-3, widest * 0.5e-3))
-    peg_r = max(math.hypot(*v) for v in outline(p.shape, p.size_mm * 1e-3))
-    shift = math.sqrt(2) * max(abs(v) for v in ranges.hole_shift_mm) * 1e-3
-    radius = hole_r + peg_r + probe.clearance_mm * 1e-3 + shift
-    if radius + peg_r > hole_r + h.wall_mm * 1e-3 - shift:
-        raise ValueError(
-            f"task.touch_off: a {p.shape} peg of {p.size_mm} mm does not fit on the hole's "
-            f"{h.wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
-        )
-    slope = math.hypot(*(math.tan(math.radians(max(abs(v) for v in ranges.hole_tilt_deg))),) * 2)
-    return radius, slope * (radius + peg_r)
+    return tilt_slope(config.randomize.hole_tilt_deg) * reach

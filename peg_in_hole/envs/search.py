@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import mujoco
@@ -11,168 +11,24 @@ import numpy as np
 from gymnasium import spaces
 
 from peg_in_hole.config import override
-from peg_in_hole.control import ControlConfig, ForceControlConfig, StepLog
-from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
-from peg_in_hole.control.safety import SafetyConfig, SafetyMonitor
+from peg_in_hole.control import StepLog
+from peg_in_hole.control.contact_state import DropDetector
+from peg_in_hole.control.safety import SafetyMonitor
+from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
-from peg_in_hole.rewards import SearchReward, SearchRewardConfig
-from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
-from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
-from peg_in_hole.sim.scene import ToolConfig
+from peg_in_hole.envs.search_config import (
+    _MODE_FEATURES,
+    FEATURE_NAMES,
+    MASK_SOURCES,
+    OBS_MODES,
+    SearchEnvConfig,
+    SearchTaskConfig,
+    search_control,
+    search_scene,
+)
+from peg_in_hole.rewards import SearchReward
 from peg_in_hole.vision.realism import REALISTIC, CameraRealism
 from peg_in_hole.vision.render import SegmentedCameras
-
-OBS_MODES = ("tri-modal", "force-position", "position", "force")
-"""Observation modes: images + force + position (the method), and the ablations of Table 11."""
-MASK_SOURCES = ("ground-truth", "unet")
-"""Where the tri-modal masks come from: the simulator's segmentation render, or the U-Net on
-the rendered RGB frames (what a real cell would have)."""
-FEATURE_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
-"""The 12 pose and F/T features (Eq. 22), in order."""
-_MODE_FEATURES = {
-    "tri-modal": slice(0, 12),
-    "force-position": slice(0, 12),
-    "position": slice(0, 6),
-    "force": slice(6, 12),
-}
-
-
-@dataclass(frozen=True)
-class SearchTaskConfig:
-    """The search MDP: start, end, action scale, observation."""
-
-    offset_x_mm: float = 20.0
-    """Start offset of the peg from the hole on x, uniform in (−offset, +offset), mm (Table 1)."""
-    offset_y_mm: float = 5.0
-    """Start offset on y, mm (Table 1)."""
-    range_x_mm: float = 25.0
-    """Search range on x: |d_x| beyond it ends the episode as a failure, mm."""
-    range_y_mm: float = 10.0
-    """Search range on y, mm."""
-    max_steps: int = 20
-    """Step limit k_se^m; the env truncates there."""
-    max_translation_mm: float = 10.0
-    """Largest translation of one action on x and on y, mm."""
-    start_gap_mm: float = 0.3
-    """Height of the tip above the top face before it is pressed on, mm."""
-    settle_steps: int = 3
-    """Policy steps of pressing on (zero action) before the episode starts."""
-    observation: str = "tri-modal"
-    """One of OBS_MODES."""
-    masks: str = "ground-truth"
-    """One of MASK_SOURCES."""
-    unet_weights: str = ""
-    """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
-    camera_realism: bool = False
-    """The cameras see like real ones (:data:`peg_in_hole.vision.realism.REALISTIC`: noise,
-    blur, exposure, colour balance, pose errors drawn per episode) before the U-Net."""
-    in_mouth_mm: float = 0.3
-    """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
-    detector; never used by the episode's end)."""
-    obs_low: tuple[float, ...] = (
-        -30.0,
-        -15.0,
-        -5.0,
-        -5.0,
-        -5.0,
-        -5.0,
-        -50.0,
-        -50.0,
-        -20.0,
-        -2.0,
-        -2.0,
-        -2.0,
-    )
-    """Lower normalization bounds of the 12 features (Eq. 25): mm, deg, N, N·m."""
-    obs_high: tuple[float, ...] = (30.0, 15.0, 5.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
-    """Upper normalization bounds of the 12 features."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("offset_x_mm", "offset_y_mm", "start_gap_mm", "in_mouth_mm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
-        for name in ("range_x_mm", "range_y_mm", "max_translation_mm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"task.{name} must be a finite number > 0, got {value!r}")
-        if self.offset_x_mm >= self.range_x_mm or self.offset_y_mm >= self.range_y_mm:
-            raise ValueError("task.offset_x_mm and offset_y_mm must be inside the search range")
-        for name in ("max_steps", "settle_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < (1 if name == "max_steps" else 0):
-                raise ValueError(f"task.{name} must be an integer >= 1, got {value!r}")
-        if self.observation not in OBS_MODES:
-            raise ValueError(
-                f"task.observation must be one of {OBS_MODES}, got {self.observation!r}"
-            )
-        if self.masks not in MASK_SOURCES:
-            raise ValueError(f"task.masks must be one of {MASK_SOURCES}, got {self.masks!r}")
-        if len(self.obs_low) != 12 or len(self.obs_high) != 12:
-            raise ValueError("task.obs_low and task.obs_high must have 12 values each")
-        if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
-            raise ValueError("task.obs_high must exceed task.obs_low on every entry")
-
-
-def search_scene() -> SceneConfig:
-    """The search stage's scene, also the whole assembly's (one tool, one hole)."""
-    # A 1 mm chamfer, as on a real fixture's mouth, the cameras zoomed on the mouth at the
-    # resolution that keeps perception within the step budget (docs/search.md,
-    # benchmarks/search_step.py), and the search tool's vertical float: MuJoCo's convex contact
-    # separates sliding surfaces at μ × the sliding speed, and a peg held rigidly by a stiff
-    # position-servoed arm cannot follow that (the face contact chatters, peaks of 77-244 N at
-    # 25 N desired, benchmarks/search_contact.py); a 20 kN/m float lets the peg ride it out,
-    # as the float unit of a real search tool does.
-    return SceneConfig(
-        hole=HoleConfig(chamfer_mm=1.0),
-        camera=CameraConfig(fovy_deg=18.0, width=64, height=64),
-        tool=ToolConfig(stiffness_n_per_m=20_000.0, damping_ratio=1.0),
-    )
-
-
-def search_control() -> ControlConfig:
-    """The search stage's control layer: position in the plane, the force law along the axis."""
-    # In the plane the policy commands position: with the force law's lateral gains the peg
-    # yields to sliding friction (a 2 mm move lands 0.45 mm short and keeps drifting), and with
-    # its rotational gains a peg overhanging the mouth tilts into it and catches the far rim
-    # (40-70 N sideways). The law presses along the tool axis; pose is held otherwise.
-    # Safety: sliding at up to 80 mm/s gives single-sample spikes (one 5 ms reading of 90-100 N
-    # and 5 N·m amid 10-25 N: stick-slip) that a raw monitor takes for a collision (8 of 40
-    # straight moves to the hole tripped), so the paper's 150 N and 3 N·m apply to the wrench
-    # averaged over 15 ms, as on a real cell's filtered F/T signal; the raw cut-off, four times
-    # them, only stops a contact that blows up (sliding readings reach 120 N and 6.8 N·m). The
-    # guarded move stops a step at 30 N across the tool axis (sliding: about 10 N on top of the
-    # arm's 8-9 N): a peg dipped into the mouth catches the far rim and would push on.
-    return ControlConfig(
-        force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
-        safety=SafetyConfig(
-            max_force_n=600.0,
-            max_torque_nm=12.0,
-            average_samples=3,
-            average_max_force_n=150.0,
-            average_max_torque_nm=3.0,
-            guard_lateral_n=30.0,
-        ),
-    )
-
-
-@dataclass(frozen=True)
-class SearchEnvConfig:
-    """Everything ``PegInHole-Search-v0`` is built from."""
-
-    scene: SceneConfig = field(default_factory=search_scene)
-    """Robot, peg, hole, cameras, contact model."""
-    control: ControlConfig = field(default_factory=search_control)
-    """Force law, interpolation, sensor, safety."""
-    reward: SearchRewardConfig = field(default_factory=SearchRewardConfig)
-    """The reward; its step limit follows the task."""
-    task: SearchTaskConfig = field(default_factory=SearchTaskConfig)
-    """Start, end, action and observation of the MDP."""
-    detector: ContactStateConfig = field(default_factory=ContactStateConfig)
-    """The drop detector that decides success."""
-    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
-    """Per-episode physics and sensing ranges (domain randomization; all off by default)."""
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -288,6 +144,12 @@ class SearchEnv(MujocoTaskEnv):
         )
         self._yield_normal = axis if config.control.safety.yield_at_halt else None
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
+        reach = math.hypot(task.offset_x_mm, task.offset_y_mm) + config.scene.peg.size_mm / 2
+        self._start_lift_mm = tilt_slope(config.randomize.hole_tilt_deg) * reach
+        """Lift of the first pose over the believed face: the most a tilt within the
+        randomized range can raise the face under the peg (0 with no tilt range)."""
+        if task.touch_off:
+            self.make_probe(config.scene.hole.clearance_mm)
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step = 0
         self.last_log: StepLog | None = None
@@ -300,7 +162,7 @@ class SearchEnv(MujocoTaskEnv):
         raw = np.empty(12)
         raw[:2] = (tip[:2] - self._start[:2]) * 1e3
         raw[2] = tip[2] * 1e3  # height above the face plane
-        raw[3:6] = np.degrees(self.hole_rot.T @ rotvec)
+        raw[3:6] = np.degrees(self.hole_rot.T @ self.tool_rotvec(rotvec))
         raw[6:] = wrench
         return raw
 
@@ -347,11 +209,17 @@ class SearchEnv(MujocoTaskEnv):
             camera = self._realism.draw(np.random.default_rng(seed))
             drawn = {**drawn, **{f"camera_{k}": v for k, v in camera.items()}}
             self.drawn = drawn
-        start_hole = np.array([dx, dy, t.start_gap_mm]) * 1e-3
+        self.adopt_frame(self.nominal_rot, None)
+        start_hole = np.array([dx, dy, t.start_gap_mm + self._start_lift_mm]) * 1e-3
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)
         mujoco.mj_resetData(self.model, self.data)  # the tool float at rest, time at zero
         self.controller.reset(q, start)
+        touch = self.measure_axis(np.array([dx, dy, t.start_gap_mm]) * 1e-3)
+        if touch is not None:  # watch, yield and press along the measured axis
+            axis = self.hole_rot[:, 2].copy()
+            self.monitor.set_axis(axis)
+            self._yield_normal = axis if self.config.control.safety.yield_at_halt else None
         for _ in range(t.settle_steps):
             self.controller.step(np.zeros(6))
         pos, rotvec = self.controller.tcp_pose()
@@ -370,6 +238,8 @@ class SearchEnv(MujocoTaskEnv):
         }
         if drawn:
             info["randomization"] = drawn
+        if touch is not None:
+            info.update(self.touch_off_info(touch))
         return self._observe(raw), info
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -413,9 +283,8 @@ class SearchEnv(MujocoTaskEnv):
             "force_limit": tripped,
             "sim_unstable": unstable,
             "steps": self._step,
-            "time_s": self._step
-            * self.controller.config.ticks_per_step
-            * self.controller.config.tick_s,
+            "time_s": self.setup_s
+            + self._step * self.controller.config.ticks_per_step * self.controller.config.tick_s,
         }
         reward = float(terms.total) if not unstable else 0.0
         return self._observe(raw), reward, terminated, truncated, info
@@ -424,3 +293,15 @@ class SearchEnv(MujocoTaskEnv):
         if self._cameras is not None:
             self._cameras.close()
         super().close()
+
+
+__all__ = [
+    "FEATURE_NAMES",
+    "MASK_SOURCES",
+    "OBS_MODES",
+    "SearchEnv",
+    "SearchEnvConfig",
+    "SearchTaskConfig",
+    "search_control",
+    "search_scene",
+]

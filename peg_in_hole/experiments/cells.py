@@ -81,6 +81,11 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.safety.yield_at_halt": False,
     "train.env.detector.halt_at_once_fraction": 0.0,
     "train.env.randomize": as_dict(PhysicsRandomizationConfig()),
+    "train.env.task.touch_off": False,
+    "train.env.task.camera_realism": False,
+    "train.env.search.task.touch_off": False,
+    "train.env.search.task.camera_realism": False,
+    "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that

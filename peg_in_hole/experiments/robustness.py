@@ -1,8 +1,8 @@
 """The paper's robustness results as runner specs (§5.3): Table 8 (shapes, clearances and
-materials; a real-robot table in the paper, here in simulation with domain randomization on)
-and Table 10 (shapes and clearances). Every cell evaluates a policy that needs no training
-here, on 5 groups × 50 trials of the evaluation seed, against the adaptive impedance
-baseline on the same trials.
+materials; a real-robot table in the paper, here in simulation with domain randomization on),
+Table 9 (the whole assembly under a random hole tilt) and Table 10 (shapes and clearances).
+Every cell evaluates a policy that needs no training here, on 5 groups × 50 trials of the
+evaluation seed, beside the classical baseline on the same trials.
 """
 
 from __future__ import annotations
@@ -10,8 +10,19 @@ from __future__ import annotations
 from typing import Any
 
 from peg_in_hole.experiments.cells import Cell, Spec
-from peg_in_hole.experiments.paper import TABLE_8, TABLE_10
+from peg_in_hole.experiments.paper import TABLE_8, TABLE_9, TABLE_10
 from peg_in_hole.sim.randomize import randomize_keys
+
+ROBUST_TRAINING: dict[str, Any] = {
+    "init_from": "bundled",
+    "seed": 21,
+    "timesteps": 200_000,
+    **{f"env.{key}": value for key, value in randomize_keys().items()},
+    "env.randomize.clearance_mm": (0.1, 1.0),
+}
+"""The robust insertion policy's training (on the insertion task's defaults): from the shipped
+nominal policy, with the default randomization and a clearance drawn in 0.1-1.0 mm per
+episode (``benchmarks/train_robust.py`` runs it and times it)."""
 
 POLICIES = (("PPO (shipped)", "bundled"), ("adaptive impedance", "impedance"))
 """The rows of every case: the shipped insertion policy and the classical baseline."""
@@ -73,6 +84,41 @@ def table8(quick: bool = False) -> Spec:
     )
 
 
+TILT_DEG = 10.0
+"""Table 9's hole tilt range, degrees (the paper tilts about x only; here about x and y)."""
+
+
+def table9(quick: bool = False) -> Spec:
+    """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
+    both horizontal axes, unknown to the robot: the shipped policies after a touch-off (the
+    hole's axis measured on its face), the same without it, and the classical pipeline (spiral
+    search, 200 steps, then adaptive impedance) after the same touch-off."""
+    groups, trials = (2, 10) if quick else (5, 50)
+    tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
+    touch = {"search.task.touch_off": True}
+    unet = {"search.task.masks": "unet"}
+    rows = (
+        ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
+        ("PPO (shipped), no touch-off", "bundled", {**unet, **tilt}),
+        (
+            "Spiral search + adaptive impedance, touch-off",
+            "spiral+impedance",
+            {**tilt, **touch, "search.task.max_steps": 200},
+        ),
+    )
+    cells = tuple(
+        Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
+        for label, policy, keys in rows
+    )
+    return Spec(
+        "table9",
+        f"Paper Table 9: the whole assembly under a random hole tilt (±{TILT_DEG:g}° about x "
+        "and y, unknown to the robot)",
+        cells,
+        {"PPO (shipped), touch-off": TABLE_9["insertion_success"][-1]},
+    )
+
+
 def table10(quick: bool = False) -> Spec:
     """Paper Table 10: square and triangle pegs, and the cylinder at 0.204 and 0.44 mm."""
     return Spec(
@@ -83,4 +129,12 @@ def table10(quick: bool = False) -> Spec:
     )
 
 
-__all__ = ["TABLE_8_CASES", "TABLE_10_CASES", "table8", "table10"]
+__all__ = [
+    "ROBUST_TRAINING",
+    "TABLE_8_CASES",
+    "TABLE_10_CASES",
+    "TILT_DEG",
+    "table8",
+    "table9",
+    "table10",
+]

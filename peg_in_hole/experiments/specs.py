@@ -13,7 +13,7 @@ from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
-from peg_in_hole.experiments.robustness import table8, table10
+from peg_in_hole.experiments.robustness import table8, table9, table10
 
 TIMESTEPS = 200_000
 """Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
@@ -255,6 +255,7 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "table11": table11,
     "phased": phased,
     "table8": table8,
+    "table9": table9,
     "table10": table10,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""

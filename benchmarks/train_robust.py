@@ -1,0 +1,71 @@
+"""Training cost of the robust insertion policy, then its 5×50 evaluations.
+
+    python benchmarks/train_robust.py [--out runs/robust/bench] [--fresh]
+
+Trains the spec ``peg_in_hole.experiments.robustness.ROBUST_TRAINING`` (from the shipped
+nominal policy, domain randomization on, a clearance drawn in 0.1-1.0 mm per episode) into
+``--out`` (a run there resumes; ``--fresh`` starts over), then evaluates the selected model on
+5 groups × 50 trials of seed 2024 (never used in training or model selection): the nominal case
+with nothing randomized, and the cylinder at 1.0, 0.5, 0.3 and 0.1 mm with randomization on.
+Prints the training's wall time (all its segments, from the run's own clock), its environment
+steps and each evaluation. Target (issue 15): <= 60 minutes of wall time on this 2-core machine,
+the transfer from the nominal policy counted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+from typing import Any
+
+from peg_in_hole.agents.training import default_train_config, train
+from peg_in_hole.config import override
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
+from peg_in_hole.experiments.robustness import ROBUST_TRAINING
+from peg_in_hole.io import read_json
+from peg_in_hole.sim.randomize import randomize_keys
+
+CASES: dict[str, dict[str, Any]] = {
+    "nominal (nothing randomized)": {},
+    **{
+        f"cylinder {c} mm, randomized": {**randomize_keys(), "scene.hole.clearance_mm": c}
+        for c in (1.0, 0.5, 0.3, 0.1)
+    },
+}
+"""The evaluations of the trained policy."""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default="runs/robust/bench")
+    parser.add_argument("--fresh", action="store_true", help="delete --out and train anew")
+    args = parser.parse_args()
+    out = Path(args.out)
+    if args.fresh and out.exists():
+        shutil.rmtree(out)
+    cfg = override(default_train_config("insertion"), ROBUST_TRAINING)
+    resume = (out / "config.json").is_file()
+    if not (out / "result.json").is_file() or read_json(out / "result.json")[
+        "num_timesteps"
+    ] < cfg.timesteps:
+        train(cfg, out, resume=resume, command="benchmarks/train_robust.py")
+    result = read_json(out / "result.json")
+    policy = str(out / "best" / "model.zip")
+    rows = []
+    for label, keys in CASES.items():
+        env = override(cfg.env.__class__(), keys)
+        summary = evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False)
+        rows.append((label, summary))
+    print(format_table(rows))
+    wall = float(result["wall_time_s"])
+    best = result["best_selection"]
+    print(
+        f"training wall time: {wall:.0f} s ({wall / 60:.1f} min) for {result['num_timesteps']} "
+        f"env steps (target <= 60 min); selected at {best['num_timesteps']} steps "
+        f"({100 * best['success_rate']:.1f}% on the selection seeds)"
+    )
+
+
+if __name__ == "__main__":
+    main()
