@@ -42,7 +42,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     spec = SPECS[name](quick)
     keys = [c.key for c in spec.cells]
     assert len(set(keys)) == len(keys)
-    assert spec.paper and set(spec.paper) <= {c.label for c in spec.cells}
+    assert spec.paper or name == "grid"  # the grid goes beyond the paper: nothing to set beside
+    assert set(spec.paper) <= {c.label for c in spec.cells}
     budgets = {  # training steps per row: (full, --quick)
         "phased: search skill": (10_000, 2_000),
         "phased: insertion skill": (15_000, 3_000),

@@ -123,9 +123,10 @@ class SearchEnv(MujocoTaskEnv):
             if task.camera_realism:
                 self._realism = CameraRealism(self.model, REALISTIC)
             if task.masks == "unet":
-                from peg_in_hole.vision.unet import Segmenter
+                from peg_in_hole.vision.unet import SHIPPED_REALISM, Segmenter
 
-                self._segmenter = Segmenter.load(task.unet_weights or None)
+                default = SHIPPED_REALISM if task.camera_realism else None
+                self._segmenter = Segmenter.load(task.unet_weights or default)
         else:
             self.observation_space = feature_space
         self._obs_low = np.array(task.obs_low)

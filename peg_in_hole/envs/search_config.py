@@ -61,7 +61,9 @@ class SearchTaskConfig:
     (``randomize.hole_tilt_deg``). Its time counts in the episode's."""
     camera_realism: bool = False
     """The cameras see like real ones (:data:`peg_in_hole.vision.realism.REALISTIC`: noise,
-    blur, exposure, colour balance, pose errors drawn per episode) before the U-Net."""
+    blur, exposure, colour balance, pose errors drawn per episode) before the U-Net, which is
+    then the one trained on such frames (``policies/unet_realism``) unless ``unet_weights``
+    names another."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,8 @@ from peg_in_hole.config import as_dict, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
+QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
+"""What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
 EVAL_SEED = 2024
 """The evaluation seed of every cell (never used in training or model selection)."""
 
@@ -119,6 +122,8 @@ class Spec:
     """The cells, in table order; cells with the same label are seeds of one row."""
     paper: dict[str, float] = field(default_factory=dict)
     """The paper's average success per row label, 0–1."""
+    figure: Callable[[Spec, list[dict[str, Any]], Path], Path] | None = None
+    """A figure of the spec's own (its rows, the output folder → the file written)."""
 
 
 CELL_REF = "cell:"

@@ -273,6 +273,9 @@ def reproduce(
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
+    if spec.figure is not None:
+        figure = spec.figure(spec, rows, out)
+        table += f"\n![{figure.stem}]({figure.name})\n"
     curves = ("PPO", "DDPG") if spec.name == "table4" else ()
     for figure in write_comparison(spec, root, out, curves):
         table += f"\n![{figure.stem}]({figure.name})\n"

@@ -11,14 +11,13 @@ from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
-from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.cells import QUICK, Cell, Spec
+from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import table8, table9, table10
 
 TIMESTEPS = 200_000
 """Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
-QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
-"""What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
 
 
 def _trained(
@@ -257,5 +256,6 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "table8": table8,
     "table9": table9,
     "table10": table10,
+    "grid": grid,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""

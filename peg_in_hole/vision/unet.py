@@ -25,6 +25,10 @@ from peg_in_hole.io import atomic_path
 
 SHIPPED = Path(__file__).resolve().parent.parent / "policies" / "unet" / "unet.pt"
 """The trained weights that ship with the package (``peg-in-hole vision train``)."""
+SHIPPED_REALISM = SHIPPED.parent.parent / "unet_realism" / "unet.pt"
+"""The weights trained on frames a real camera would see (``vision dataset --realism``): what
+the search segments with when ``task.camera_realism`` is on (on clean renders the shipped
+ones are better: 99.89% IoU against 96.28%)."""
 
 
 @dataclass(frozen=True)
