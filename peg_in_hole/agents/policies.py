@@ -246,13 +246,14 @@ def make_policy(
     if name in spec.aliases:
         other, alias = spec.aliases[name]
         return make_policy(task(other), alias, env, algo, configs, unnormalized)
-    if name == "bundled":
-        if not spec.bundled_model.is_file():
+    if name == "bundled" or name in spec.shipped:
+        model = spec.shipped_model(name)
+        if not model.is_file():
             raise ValueError(
-                f"no {spec.name} policy ships with this install ({spec.bundled_model} is missing)"
+                f"no {spec.name} policy {name!r} ships with this install ({model} is missing)"
             )
-        policy = ModelPolicy.load(spec.bundled_model, "ppo", unnormalized)
-        policy.check_spaces(env, str(spec.bundled_model))
+        policy = ModelPolicy.load(model, "ppo", unnormalized)
+        policy.check_spaces(env, str(model))
         return policy
     if name in spec.policies and name in BUILDERS:
         # An env that shows another env's observation names it (``stage_env``).

@@ -148,6 +148,11 @@ def _build_parser() -> argparse.ArgumentParser:
     bundle.add_argument("run", help="a finished training run folder")
     bundle.add_argument("--seed", type=int, default=2024, help="evaluation seed (never trained on)")
     bundle.add_argument(
+        "--as",
+        dest="name",
+        help="ship it as the task's named policy NAME (e.g. robust) instead of as bundled",
+    )
+    bundle.add_argument(
         "--force",
         action="store_true",
         help="ship the model even if it evaluates worse than the policy shipped now",

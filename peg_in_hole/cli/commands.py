@@ -154,7 +154,9 @@ def train_command(args: argparse.Namespace) -> int:
 
 def bundle_command(args: argparse.Namespace) -> int:
     command = "peg-in-hole " + " ".join(sys.argv[1:])
-    manifest, rows = bundle_run(Path(args.run), args.seed, command, force=args.force)
+    manifest, rows = bundle_run(
+        Path(args.run), args.seed, command, force=args.force, shipped_as=args.name
+    )
     print(format_table(rows))
     print(f"bundled into {manifest.parent} ({manifest})")
     return 0

@@ -70,6 +70,9 @@ class TaskSpec:
     """Built-in policy names (no file needed); anything else is a model file."""
     bundled: str
     """Folder of the shipped policy under :data:`POLICY_DIR`."""
+    shipped: Mapping[str, str] = field(default_factory=dict)
+    """Further shipped policies by name (``--policy NAME``): name → folder under
+    :data:`POLICY_DIR` (the insertion's ``robust`` specialist)."""
     bundled_env: Mapping[str, Any] = field(default_factory=dict)
     """Env config keys the shipped policy runs with unless the user sets them (the search's
     shipped policy sees the U-Net's masks)."""
@@ -102,6 +105,14 @@ class TaskSpec:
         """The shipped model file."""
         return POLICY_DIR / self.bundled / "model.zip"
 
+    def shipped_model(self, name: str) -> Path:
+        """The model file of the shipped policy ``name`` (``bundled`` or one of ``shipped``)."""
+        return (
+            self.bundled_model
+            if name == "bundled"
+            else POLICY_DIR / self.shipped[name] / "model.zip"
+        )
+
 
 SHORT_EPISODES: dict[str, Any] = {
     "ppo.n_steps": 512,
@@ -120,8 +131,9 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-Insertion-v0",
         env_class=InsertionEnv,
         config_class=InsertionEnvConfig,
-        policies=("bundled", "zero", "scripted", "impedance"),
+        policies=("bundled", "robust", "zero", "scripted", "impedance"),
         bundled="insertion_ppo",
+        shipped={"robust": "insertion_robust_ppo"},
         # The success completion term keeps Eq. 11 from paying more for hovering than for success.
         train_overrides={"env.reward.success_completion": True},
         legacy_absent=("tool", "safety"),

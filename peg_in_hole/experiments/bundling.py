@@ -24,9 +24,11 @@ def bundle_run(
     trials: int = 50,
     dest: str | Path | None = None,
     force: bool = False,
+    shipped_as: str | None = None,
 ) -> tuple[Path, list[tuple[str, dict[str, Any]]]]:
     """Evaluate ``run/best/model.zip`` (groups × trials on ``seed``) and copy it into ``dest``
-    (default: the task's package-data folder) with a manifest of how it was made.
+    (default: the task's package-data folder, or with ``shipped_as`` the folder of that named
+    shipped policy of the task) with a manifest of how it was made.
 
     The env evaluated is the run's training env with the task's default reward; a task may
     ask for more than one evaluation of the model (the search: with the U-Net's masks, how it
@@ -42,6 +44,12 @@ def bundle_run(
     name = json.loads(config_file.read_text()).get("task", "insertion")
     trained = load_train_config(config_file, {}, task_name=task(name).name).env
     spec = task_of(trained)
+    if shipped_as is not None and shipped_as not in spec.shipped:
+        raise ValueError(
+            f"--as must be one of the {spec.name} task's named policies {tuple(spec.shipped)}, "
+            f"got {shipped_as!r}"
+        )
+    folder = spec.bundled if shipped_as is None else spec.shipped[shipped_as]
     env = default_rewards(trained)
     model = str(run / "best" / "model.zip")
     summaries: dict[str, dict[str, Any]] = {}
@@ -57,7 +65,7 @@ def bundle_run(
         summaries[label] = evaluate(cfg, out=run / f"bundle_{label}")
     rows = [(f"{run.name} best {label}", s) for label, s in summaries.items()]
     first, *others = summaries
-    target = Path(dest) if dest is not None else POLICY_DIR / spec.bundled
+    target = Path(dest) if dest is not None else POLICY_DIR / folder
     extra = {label: summaries[label] for label in others}
     _check_not_worse(target, summaries[first], force)
     _keep_previous(target)

@@ -69,6 +69,15 @@ class Cell:
                 node = node.get(part, {}) if isinstance(node, dict) else {}
             if isinstance(node, dict) and leaf in node and _plain(node[leaf]) == _plain(neutral):
                 del node[leaf]
+        named = [
+            str(task(self.task_name).shipped_model(part))
+            for part in self.policy.split("+")
+            if part in task(self.task_name).shipped
+        ]
+        if named:  # a named shipped policy: its own file counts
+            data["shipped"] = hashlib.sha256(
+                b"".join(Path(m).read_bytes() if Path(m).is_file() else b"missing" for m in named)
+            ).hexdigest()[:16]
         starts_bundled = self.train is not None and self.train.init_from == "bundled"
         if starts_bundled or {"bundled", "nominal"} & set(self.policy.split("+")):
             # the shipped files count too

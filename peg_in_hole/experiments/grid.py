@@ -1,7 +1,7 @@
 """Beyond the paper: the insertion's success and peak force against one difficulty at a time.
 
-``peg-in-hole reproduce grid``: for each of three policies (the robust PPO policy, trained here
-as a cell from ``ROBUST_TRAINING``; the shipped nominal PPO policy; adaptive impedance), 50
+``peg-in-hole reproduce grid``: for each of three policies (the shipped robust PPO policy,
+trained from ``ROBUST_TRAINING``; the shipped nominal PPO policy; adaptive impedance), 50
 insertions of the evaluation seed at each value of each axis, everything else nominal:
 
 - the clearance, 1.0 down to 0.05 mm;
@@ -19,10 +19,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from peg_in_hole.agents.training import default_train_config
-from peg_in_hole.config import override
-from peg_in_hole.experiments.cells import CELL_REF, QUICK, Cell, Spec
-from peg_in_hole.experiments.robustness import ROBUST_TRAINING
+from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.io import save_figure
 
 
@@ -46,34 +43,27 @@ AXES: dict[str, tuple[str, tuple[float, ...], Callable[[float], dict[str, Any]]]
     "noise": ("F/T noise σ, N", (0.0, 0.5, 1.0, 2.0), _noise),
 }
 """Each axis: its label, its values, the env keys of a value."""
-ROBUST_LABEL = "PPO robust: on its training distribution"
 
 
 def _label(axis: str, value: float, policy: str) -> str:
     return f"{axis} {value:g}: {policy}"
 
 
-def _policies(quick: bool) -> tuple[Cell, tuple[tuple[str, str], ...]]:
-    cfg = override(default_train_config("insertion"), ROBUST_TRAINING)
-    if quick:
-        cfg = override(cfg, QUICK)
-    robust = Cell(ROBUST_LABEL, cfg, groups=1, trials=10 if quick else 50)
-    policies = (
-        ("PPO robust", f"{CELL_REF}{robust.key}"),
-        ("PPO nominal (shipped)", "bundled"),
-        ("adaptive impedance", "impedance"),
-    )
-    return robust, policies
+POLICIES = (
+    ("PPO robust (shipped)", "robust"),
+    ("PPO nominal (shipped)", "bundled"),
+    ("adaptive impedance", "impedance"),
+)
+"""The grid's policies: label, policy name."""
 
 
 def grid(quick: bool = False) -> Spec:
     """The robustness grid (see the module's docstring)."""
-    robust, policies = _policies(quick)
     trials = 10 if quick else 50
-    cells = [robust]
+    cells = []
     for axis, (_, values, keys) in AXES.items():
         for value in values:
-            for label, policy in policies:
+            for label, policy in POLICIES:
                 env = tuple(sorted(keys(value).items()))
                 name = _label(axis, value, label)
                 cells.append(Cell(name, None, policy, 1, trials, task="insertion", env=env))
@@ -88,11 +78,10 @@ def grid(quick: bool = False) -> Spec:
 def grid_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
     """Success and p95 peak |F| against each axis, one line per policy."""
     by_label = {r["label"]: r for r in rows}
-    _, policies = _policies(False)
     fig = Figure(figsize=(10.5, 5.4), layout="constrained")
     axes = fig.subplots(2, len(AXES), squeeze=False)
     for col, (axis, (title, values, _)) in enumerate(AXES.items()):
-        for label, _policy in policies:
+        for label, _policy in POLICIES:
             found = [(v, by_label.get(_label(axis, v, label))) for v in values]
             points = [(v, r) for v, r in found if r is not None]
             if not points:
@@ -111,4 +100,4 @@ def grid_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
     return save_figure(fig, out / "grid.png")
 
 
-__all__ = ["AXES", "grid", "grid_figure"]
+__all__ = ["AXES", "POLICIES", "grid", "grid_figure"]

@@ -24,8 +24,13 @@ ROBUST_TRAINING: dict[str, Any] = {
 nominal policy, with the default randomization and a clearance drawn in 0.1-1.0 mm per
 episode (``benchmarks/train_robust.py`` runs it and times it)."""
 
-POLICIES = (("PPO (shipped)", "bundled"), ("adaptive impedance", "impedance"))
-"""The rows of every case: the shipped insertion policy and the classical baseline."""
+POLICIES = (
+    ("PPO (shipped)", "bundled"),
+    ("PPO robust (shipped)", "robust"),
+    ("adaptive impedance", "impedance"),
+)
+"""The rows of every case: the shipped nominal insertion policy, the robust one (trained with
+randomization, ``ROBUST_TRAINING``) and the classical baseline."""
 
 
 def _case_cells(
