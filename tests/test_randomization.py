@@ -284,3 +284,30 @@ def test_every_selection_evaluation_is_logged(tmp_path) -> None:
     assert len(selection_history(tmp_path)) == 2
     assert steps_to_selection(tmp_path, 0.98) == (10000, 20.0)
     assert steps_to_selection(tmp_path, 0.99) is None
+
+
+def test_the_robust_policy_ships_by_name_and_its_file_is_in_the_cells_key() -> None:
+    from peg_in_hole.agents.policies import ModelPolicy, make_policy
+    from peg_in_hole.experiments.cells import Cell
+
+    spec = task("insertion")
+    env = InsertionEnv()
+    policy = make_policy(spec, "robust", env)
+    assert isinstance(policy, ModelPolicy)
+    assert (
+        spec.shipped_model("robust").is_file()
+        and spec.shipped_model("robust") != spec.bundled_model
+    )
+    robust = Cell("r", None, "robust", task="insertion")
+    assert robust.key != Cell("r", None, "bundled", task="insertion").key
+    assert "robust" in spec.policies
+
+
+def test_the_grid_figure_draws_every_axis(tmp_path) -> None:
+    from peg_in_hole.experiments.grid import AXES, POLICIES, grid, grid_figure
+
+    spec = grid(quick=True)
+    assert len(spec.cells) == sum(len(v[1]) for v in AXES.values()) * len(POLICIES)
+    rows = [{"label": c.label, "success": 0.5, "p95_peak_force_n": 10.0} for c in spec.cells]
+    path = grid_figure(spec, rows, tmp_path)
+    assert path.is_file() and path.stat().st_size > 10_000
