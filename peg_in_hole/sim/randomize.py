@@ -3,11 +3,13 @@
 Both randomizers edit a compiled ``mujoco.MjModel`` in place from a seeded
 ``numpy.random.Generator`` and put the nominal values back with ``restore()``:
 
-- :class:`SceneRandomizer` (:class:`VisualRandomizationConfig`): light, object colours and
-  camera poses of a rendered sample (the auto-labelled segmentation data);
+- :class:`SceneRandomizer` (:class:`VisualRandomizationConfig`, in :mod:`.looks`): light,
+  object colours and camera poses of a rendered sample (the auto-labelled segmentation data);
 - :class:`PhysicsRandomizer` (:class:`PhysicsRandomizationConfig`): contact, masses, servos,
-  hole pose error and the F/T sensor's bias and noise of an episode. Its ranges are empty by
-  default: it then changes nothing and draws nothing.
+  clearance and the hole's position and tilt of an episode; what belongs to the sensor and the
+  control loop (F/T bias and noise, latency, force fluctuation) it draws and hands back as
+  :class:`SensorErrors`. Its ranges are empty by default: it then changes nothing and draws
+  nothing.
 """
 
 from __future__ import annotations
@@ -20,115 +22,7 @@ import mujoco
 import numpy as np
 
 from peg_in_hole.sim import names
-
-
-@dataclass(frozen=True)
-class VisualRandomizationConfig:
-    """How much each rendered sample differs from the nominal scene."""
-
-    light_intensity: tuple[float, float] = (0.35, 1.0)
-    """Range of the scene light's diffuse intensity (grey level, 0–1)."""
-    ambient: tuple[float, float] = (0.05, 0.35)
-    """Range of the headlight's ambient level."""
-    light_tilt_deg: float = 35.0
-    """Largest tilt of the scene light's direction from straight down, degrees."""
-    colour_jitter: float = 0.25
-    """Largest change of each RGB channel of every object's colour (0–1 scale)."""
-    camera_shift_mm: float = 3.0
-    """Standard deviation of each camera's position jitter, mm."""
-    camera_turn_deg: float = 1.0
-    """Standard deviation of each camera's orientation jitter about each axis, degrees."""
-    near_mouth: float = 0.2
-    """Fraction of samples started within ``mouth_mm`` of the hole (dropped into the mouth)."""
-    mouth_mm: float = 1.5
-    """Offset range of the near-mouth samples, mm."""
-    lift_mm: float = 4.0
-    """Largest start gap above the face of a sample (a lifted peg), mm; the rest are pressed on."""
-    lifted: float = 0.2
-    """Fraction of samples with the peg lifted off the face instead of pressed on."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("light_intensity", "ambient"):
-            lo, hi = getattr(self, name)
-            if not (0 <= lo <= hi <= 1):
-                raise ValueError(
-                    f"randomization.{name} must be 0 <= low <= high <= 1, got {(lo, hi)!r}"
-                )
-        for name in ("near_mouth", "lifted"):
-            v = getattr(self, name)
-            if not (0 <= v <= 1):
-                raise ValueError(f"randomization.{name} must be in [0, 1], got {v!r}")
-        for name in (
-            "light_tilt_deg",
-            "colour_jitter",
-            "camera_shift_mm",
-            "camera_turn_deg",
-            "mouth_mm",
-            "lift_mm",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"randomization.{name} must be a finite number >= 0, got {v!r}")
-
-
-class SceneRandomizer:
-    """Draws a look for a model and puts the nominal one back; edits the model in place."""
-
-    def __init__(self, model: mujoco.MjModel, config: VisualRandomizationConfig) -> None:
-        config.validate()
-        self.model, self.config = model, config
-        self._saved = {
-            "geom_rgba": model.geom_rgba.copy(),
-            "light_diffuse": model.light_diffuse.copy(),
-            "light_dir": model.light_dir.copy(),
-            "cam_pos": model.cam_pos.copy(),
-            "cam_quat": model.cam_quat.copy(),
-            "ambient": model.vis.headlight.ambient.copy(),
-        }
-
-    def restore(self) -> None:
-        """The nominal look."""
-        m, s = self.model, self._saved
-        m.geom_rgba[:] = s["geom_rgba"]
-        m.light_diffuse[:] = s["light_diffuse"]
-        m.light_dir[:] = s["light_dir"]
-        m.cam_pos[:] = s["cam_pos"]
-        m.cam_quat[:] = s["cam_quat"]
-        m.vis.headlight.ambient[:] = s["ambient"]
-
-    def draw(self, rng: np.random.Generator) -> None:
-        """A random look: light, colours (one draw per body, so an object stays one colour),
-        camera poses."""
-        self.restore()
-        m, c, s = self.model, self.config, self._saved
-        m.light_diffuse[:] = rng.uniform(*c.light_intensity, size=(m.nlight, 1))
-        tilt = math.radians(c.light_tilt_deg) * math.sqrt(rng.uniform())
-        azimuth = rng.uniform(0, 2 * math.pi)
-        m.light_dir[:] = [
-            math.sin(tilt) * math.cos(azimuth),
-            math.sin(tilt) * math.sin(azimuth),
-            -math.cos(tilt),
-        ]
-        m.vis.headlight.ambient[:] = rng.uniform(*c.ambient)
-        shift = {
-            body: rng.uniform(-c.colour_jitter, c.colour_jitter, 3)
-            for body in set(m.geom_bodyid.tolist())
-        }
-        for g in range(m.ngeom):
-            m.geom_rgba[g, :3] = np.clip(
-                s["geom_rgba"][g, :3] + shift[int(m.geom_bodyid[g])], 0.02, 0.98
-            )
-        m.cam_pos[:] = s["cam_pos"] + rng.normal(0, c.camera_shift_mm * 1e-3, s["cam_pos"].shape)
-        for k in range(m.ncam):
-            turn = rng.normal(0, math.radians(c.camera_turn_deg), 3)
-            dq = np.zeros(4)
-            mujoco.mju_axisAngle2Quat(
-                dq, turn / (np.linalg.norm(turn) + 1e-12), float(np.linalg.norm(turn))
-            )
-            out = np.zeros(4)
-            mujoco.mju_mulQuat(out, s["cam_quat"][k], dq)
-            m.cam_quat[k] = out
+from peg_in_hole.sim.looks import SceneRandomizer, VisualRandomizationConfig
 
 
 @dataclass(frozen=True)
@@ -424,3 +318,15 @@ def hole_quat_of(tilt_deg: np.ndarray) -> np.ndarray:
     out = np.zeros(4)
     mujoco.mju_mulQuat(out, qy, qx)
     return out
+
+
+__all__ = [
+    "DEFAULT_RANDOMIZATION",
+    "PhysicsRandomizationConfig",
+    "PhysicsRandomizer",
+    "SceneRandomizer",
+    "SensorErrors",
+    "VisualRandomizationConfig",
+    "hole_quat_of",
+    "randomize_keys",
+]
