@@ -121,6 +121,7 @@ def table9(quick: bool = False) -> Spec:
         "and y, unknown to the robot)",
         cells,
         {"PPO (shipped), touch-off": TABLE_9["insertion_success"][-1]},
+        stage_paper=("Table 9", TABLE_9),
     )
 
 

@@ -267,8 +267,11 @@ def reproduce(
     table = format_rows(spec, rows, quick)
     assembly = [(r["label"], r["summary"]) for r in ordered if "table6" in r["summary"]]
     if assembly:
-        table += "\n" + format_table6(assembly) + "\n\n"
-        table += "\n".join(line for label, s in assembly for line in assembly_lines(label, s))
+        paper = spec.stage_paper
+        table += "\n" + format_table6(assembly, paper) + "\n\n"
+        table += "\n".join(
+            line for label, s in assembly for line in assembly_lines(label, s, paper)
+        )
         table += "\n"
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)

@@ -33,8 +33,15 @@ def _average(summary: dict[str, Any], key: str) -> float | None:
     return None if value is None else float(value)
 
 
-def format_table6(rows: list[tuple[str, dict[str, Any]]]) -> str:
-    """Table 6 for each labelled assembly summary, the paper's rows after ours."""
+PaperStages = tuple[str, dict[str, tuple[float, ...]]]
+"""A paper table in Table 6's layout: its name and its rows (Table 6, or Table 9 under tilt)."""
+TABLE_6_PAPER: PaperStages = ("Table 6", TABLE_6)
+
+
+def format_table6(
+    rows: list[tuple[str, dict[str, Any]]], paper: PaperStages = TABLE_6_PAPER
+) -> str:
+    """Table 6 for each labelled assembly summary, the paper's rows (``paper``) after ours."""
     n_groups = len(rows[0][1]["groups"]) if rows else 5
     head = ["", *(f"exp {g + 1}" for g in range(n_groups)), "average"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -44,24 +51,27 @@ def format_table6(rows: list[tuple[str, dict[str, Any]]]) -> str:
             cells = [_cell(v, percent) for v in table[key]]
             cells.append(_cell(_average(summary, key), percent))
             lines.append(f"| {name}: {label} | " + " | ".join(cells) + " |")
-    if n_groups == len(TABLE_6["search_success"]) - 1:
+    title, numbers = paper
+    if n_groups == len(numbers["search_success"]) - 1:
         for key, name, percent in _ROWS:
-            cells = [_cell(v, percent) for v in TABLE_6[key]]
-            lines.append(f"| {name}: paper Table 6 | " + " | ".join(cells) + " |")
+            cells = [_cell(v, percent) for v in numbers[key]]
+            lines.append(f"| {name}: paper {title} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def assembly_lines(label: str, s: dict[str, Any]) -> list[str]:
-    """The assembly's figures beside its targets, one line each."""
+def assembly_lines(label: str, s: dict[str, Any], paper: PaperStages = TABLE_6_PAPER) -> list[str]:
+    """The assembly's figures beside its targets (``paper``'s averages), one line each."""
+    numbers = paper[1]
     h = s["handoff"]
     peaks = s["stage_peaks"]
     total = s["steps"]["median"]
     steps = s["stage_steps"]
     return [
-        f"{label}: overall {100 * s['success_rate']:.1f}% of {s['n_trials']} (paper 98%), "
+        f"{label}: overall {100 * s['success_rate']:.1f}% of {s['n_trials']} "
+        f"(paper {100 * numbers['insertion_success'][-1]:.0f}%), "
         f"search {_cell(s['search_success_rate'], True)}, insertion after a hand-off "
         f"{_cell(s['insertion_success_rate'], True)}, mean simulated time "
-        f"{_cell(s['time_s']['mean'], False)} s (paper 5.72 s)",
+        f"{_cell(s['time_s']['mean'], False)} s (paper {numbers['assembly_time_s'][-1]:.2f} s)",
         f"  steps of the successes: median total {total if total is None else f'{total:g}'} "
         f"(paper Fig. 17: {FIG_17_STEPS[0]}-{FIG_17_STEPS[1]}), search median "
         f"{steps['search']['median']}, insertion median {steps['insertion']['median']}",
@@ -77,4 +87,4 @@ def assembly_lines(label: str, s: dict[str, Any]) -> list[str]:
     ]
 
 
-__all__ = ["assembly_lines", "format_table6"]
+__all__ = ["TABLE_6_PAPER", "PaperStages", "assembly_lines", "format_table6"]
