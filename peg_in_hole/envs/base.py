@@ -100,7 +100,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         scene's."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
-        # A tool float takes the impact of a guarded move (about 7 N at 2 mm a step, against
+        # A tool float takes the impact of a guarded move (about 9 N at 2 mm a step, against
         # 70 N for a rigid tool at 1 mm): the floating tool touches off four times as fast.
         floating = self.scene.tool.stiffness_n_per_m > 0
         self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=2.0 if floating else 0.5))
