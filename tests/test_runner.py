@@ -51,8 +51,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     }
     default = (100_000, 6_000) if name == "table11" else (200_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
-    # Tables 6, 8, 9 and 10 run the shipped policies
-    assert bool(trained) == (name not in ("table6", "table8", "table9", "table10"))
+    # Tables 6, 8, 9, 10 and the grid run the shipped policies
+    assert bool(trained) == (name not in ("table6", "table8", "table9", "table10", "grid"))
     for c in trained:
         full, short = budgets.get(c.label, default)
         assert c.train is not None and c.train.timesteps == (short if quick else full), c.label
