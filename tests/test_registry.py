@@ -52,7 +52,7 @@ def test_every_task_is_found_by_name_by_config_and_by_gym_id(name: str) -> None:
             for part, stage in zip(combo.split("+"), spec.stages, strict=True):
                 assert part in task(stage).policies
     else:
-        assert set(spec.policies[1:]) <= set(BUILDERS) | set(spec.aliases)
+        assert set(spec.policies[1:]) <= set(BUILDERS) | set(spec.aliases) | set(spec.shipped)
     assert task_of(default_train_config(name).env) is spec
 
 
