@@ -46,9 +46,10 @@ def main() -> None:
         shutil.rmtree(out)
     cfg = override(default_train_config("insertion"), ROBUST_TRAINING)
     resume = (out / "config.json").is_file()
-    if not (out / "result.json").is_file() or read_json(out / "result.json")[
-        "num_timesteps"
-    ] < cfg.timesteps:
+    if (
+        not (out / "result.json").is_file()
+        or read_json(out / "result.json")["num_timesteps"] < cfg.timesteps
+    ):
         train(cfg, out, resume=resume, command="benchmarks/train_robust.py")
     result = read_json(out / "result.json")
     policy = str(out / "best" / "model.zip")
