@@ -66,6 +66,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             self.controller = ComplianceController(self.model, share.controller.arm, control)
             self.controller.loop_steps = share.controller.loop_steps
         self._mouth_site = self.model.site(names.HOLE_MOUTH_SITE).id
+        self._peg_body = self.model.body(names.PEG_BODY).id
         mujoco.mj_kinematics(self.model, self.data)
         self.mouth = self.data.site_xpos[self._mouth_site].copy()  # world, m
         self.hole_rot = self.data.site_xmat[self._mouth_site].reshape(3, 3).copy()  # hole → world
@@ -172,7 +173,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self._errors = (errors.bias, noise, errors.latency_ticks)
         self.controller.set_errors(*self._errors)
         self._fluctuation_n = errors.force_fluctuation_n
-        self.data.xfrc_applied[self.model.body(names.PEG_BODY).id] = 0.0
+        self.data.xfrc_applied[self._peg_body] = 0.0
         self._disturbance_rng = rng
         mujoco.mj_kinematics(self.model, self.data)
         self.true_mouth = self.data.site_xpos[self._mouth_site].copy()
@@ -195,8 +196,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         """The contact-force fluctuation of this policy step: a random force on the peg (none
         when the randomization draws none)."""
         if self._fluctuation_n > 0:
-            peg = self.model.body(names.PEG_BODY).id
-            self.data.xfrc_applied[peg, :3] = self._disturbance_rng.normal(
+            self.data.xfrc_applied[self._peg_body, :3] = self._disturbance_rng.normal(
                 0.0, self._fluctuation_n, 3
             )
 

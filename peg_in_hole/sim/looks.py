@@ -107,16 +107,30 @@ class SceneRandomizer:
             m.geom_rgba[g, :3] = np.clip(
                 s["geom_rgba"][g, :3] + shift[int(m.geom_bodyid[g])], 0.02, 0.98
             )
-        m.cam_pos[:] = s["cam_pos"] + rng.normal(0, c.camera_shift_mm * 1e-3, s["cam_pos"].shape)
-        for k in range(m.ncam):
-            turn = rng.normal(0, math.radians(c.camera_turn_deg), 3)
-            dq = np.zeros(4)
-            mujoco.mju_axisAngle2Quat(
-                dq, turn / (np.linalg.norm(turn) + 1e-12), float(np.linalg.norm(turn))
-            )
-            out = np.zeros(4)
-            mujoco.mju_mulQuat(out, s["cam_quat"][k], dq)
-            m.cam_quat[k] = out
+        jitter_cameras(m, s["cam_pos"], s["cam_quat"], rng, c.camera_shift_mm, c.camera_turn_deg)
 
 
-__all__ = ["SceneRandomizer", "VisualRandomizationConfig"]
+def jitter_cameras(
+    model: mujoco.MjModel,
+    cam_pos: np.ndarray,
+    cam_quat: np.ndarray,
+    rng: np.random.Generator,
+    shift_mm: float,
+    turn_deg: float,
+) -> None:
+    """Put every camera of ``model`` at its pose (``cam_pos``, ``cam_quat``) moved by a random
+    error: a normal shift of ``shift_mm`` per axis, then for each camera a normal turn of
+    ``turn_deg`` about each axis (in that order of draws)."""
+    model.cam_pos[:] = cam_pos + rng.normal(0, shift_mm * 1e-3, cam_pos.shape)
+    for k in range(model.ncam):
+        turn = rng.normal(0, math.radians(turn_deg), 3)
+        dq = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(
+            dq, turn / (np.linalg.norm(turn) + 1e-12), float(np.linalg.norm(turn))
+        )
+        out = np.zeros(4)
+        mujoco.mju_mulQuat(out, cam_quat[k], dq)
+        model.cam_quat[k] = out
+
+
+__all__ = ["SceneRandomizer", "VisualRandomizationConfig", "jitter_cameras"]

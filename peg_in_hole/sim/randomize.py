@@ -23,6 +23,7 @@ import numpy as np
 
 from peg_in_hole.sim import names
 from peg_in_hole.sim.looks import SceneRandomizer, VisualRandomizationConfig
+from peg_in_hole.sim.scene import hole_quat
 
 
 @dataclass(frozen=True)
@@ -256,7 +257,9 @@ class PhysicsRandomizer:
             tilt = rng.uniform(*c.hole_tilt_deg, size=2)
             out["hole_tilt_x_deg"], out["hole_tilt_y_deg"] = (float(v) for v in tilt)
             turned = np.zeros(4)
-            mujoco.mju_mulQuat(turned, hole_quat_of(tilt), s["body_quat"][self._hole])
+            mujoco.mju_mulQuat(
+                turned, hole_quat((float(tilt[0]), float(tilt[1]))), s["body_quat"][self._hole]
+            )
             m.body_quat[self._hole] = turned
         errors: dict[str, object] = {}
         bias = [0.0] * 6
@@ -310,16 +313,6 @@ def _wall_pieces(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return np.array(ids, dtype=int), np.array(normals, dtype=float).reshape(-1, 2)
 
 
-def hole_quat_of(tilt_deg: np.ndarray) -> np.ndarray:
-    """The rotation (world) of a tilt about world x by ``tilt_deg[0]`` then about world y."""
-    ax, ay = (math.radians(float(v)) for v in tilt_deg)
-    qx = np.array([math.cos(ax / 2), math.sin(ax / 2), 0.0, 0.0])
-    qy = np.array([math.cos(ay / 2), 0.0, math.sin(ay / 2), 0.0])
-    out = np.zeros(4)
-    mujoco.mju_mulQuat(out, qy, qx)
-    return out
-
-
 __all__ = [
     "DEFAULT_RANDOMIZATION",
     "PhysicsRandomizationConfig",
@@ -327,6 +320,5 @@ __all__ = [
     "SceneRandomizer",
     "SensorErrors",
     "VisualRandomizationConfig",
-    "hole_quat_of",
     "randomize_keys",
 ]

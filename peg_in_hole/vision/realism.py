@@ -16,6 +16,8 @@ from dataclasses import dataclass, fields
 import mujoco
 import numpy as np
 
+from peg_in_hole.sim.looks import jitter_cameras
+
 
 @dataclass(frozen=True)
 class CameraRealismConfig:
@@ -92,16 +94,7 @@ class CameraRealism:
         self.blur_sigma = float(rng.uniform(*c.blur_sigma_px))
         self.noise_std = float(rng.uniform(*c.noise_std))
         self.restore()
-        m.cam_pos[:] = self._cam_pos + rng.normal(0, c.camera_shift_mm * 1e-3, self._cam_pos.shape)
-        for k in range(m.ncam):
-            turn = rng.normal(0, math.radians(c.camera_turn_deg), 3)
-            angle = float(np.linalg.norm(turn))
-            dq = np.array([1.0, 0.0, 0.0, 0.0])
-            if angle > 0:
-                mujoco.mju_axisAngle2Quat(dq, turn / angle, angle)
-            out = np.zeros(4)
-            mujoco.mju_mulQuat(out, self._cam_quat[k], dq)
-            m.cam_quat[k] = out
+        jitter_cameras(m, self._cam_pos, self._cam_quat, rng, c.camera_shift_mm, c.camera_turn_deg)
         self._rng = np.random.default_rng(int(rng.integers(2**31)))
         return {
             "exposure": exposure,
