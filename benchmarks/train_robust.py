@@ -1,6 +1,7 @@
 """Training cost of the robust insertion policy, then its 5×50 evaluations.
 
     python benchmarks/train_robust.py [--out runs/robust/bench] [--fresh]
+    python benchmarks/train_robust.py --policy bundled      # another policy on the same cases
 
 Trains the spec ``peg_in_hole.experiments.robustness.ROBUST_TRAINING`` (from the shipped
 nominal policy, domain randomization on, a clearance drawn in 0.1-1.0 mm per episode) into
@@ -21,6 +22,7 @@ from typing import Any
 
 from peg_in_hole.agents.training import default_train_config, train
 from peg_in_hole.config import override
+from peg_in_hole.envs.insertion import InsertionEnvConfig
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.robustness import ROBUST_TRAINING
 from peg_in_hole.io import read_json
@@ -36,11 +38,28 @@ CASES: dict[str, dict[str, Any]] = {
 """The evaluations of the trained policy."""
 
 
+def evaluate_cases(policy: str) -> list[tuple[str, dict[str, Any]]]:
+    """The insertion ``policy`` on every case, 5x50 of seed 2024."""
+    rows = []
+    for label, keys in CASES.items():
+        env = override(InsertionEnvConfig(), keys)
+        rows.append(
+            (label, evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False))
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="runs/robust/bench")
     parser.add_argument("--fresh", action="store_true", help="delete --out and train anew")
+    parser.add_argument(
+        "--policy", help="evaluate this policy (a name or a model .zip) instead; no training"
+    )
     args = parser.parse_args()
+    if args.policy:
+        print(format_table(evaluate_cases(args.policy)))
+        return
     out = Path(args.out)
     if args.fresh and out.exists():
         shutil.rmtree(out)
@@ -52,13 +71,7 @@ def main() -> None:
     ):
         train(cfg, out, resume=resume, command="benchmarks/train_robust.py")
     result = read_json(out / "result.json")
-    policy = str(out / "best" / "model.zip")
-    rows = []
-    for label, keys in CASES.items():
-        env = override(cfg.env.__class__(), keys)
-        summary = evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False)
-        rows.append((label, summary))
-    print(format_table(rows))
+    print(format_table(evaluate_cases(str(out / "best" / "model.zip"))))
     wall = float(result["wall_time_s"])
     best = result["best_selection"]
     print(
