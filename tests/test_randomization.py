@@ -173,7 +173,15 @@ def test_init_from_copies_the_weights_and_the_normalizer() -> None:
     np.testing.assert_array_equal(
         model.predict(obs, deterministic=True)[0], shipped.predict(obs, deterministic=True)[0]
     )
+    quieter = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, None)
+    initialize_from(quieter, venv, source, log_std=-1.5)
+    assert np.allclose(quieter.policy.log_std.detach().numpy(), -1.5)
+    np.testing.assert_array_equal(  # the mean action is the source's still
+        quieter.predict(obs, deterministic=True)[0], shipped.predict(obs, deterministic=True)[0]
+    )
     venv.close()
+    with pytest.raises(ValueError, match="init_log_std needs init_from"):
+        override(cfg, {"init_log_std": -1.0}).validate()
     with pytest.raises(ValueError, match="init_from must be bundled"):
         init_source("no/such/run", "insertion")
     assert TrainConfig().init_from == ""

@@ -269,11 +269,18 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     cell = Cell("PPO", TrainConfig())
     data = {k: v for k, v in as_dict(cell).items() if k not in ("label", "task", "env")}
     data["train"]["env"] = legacy_layout(data["train"]["env"], ("tool", "safety"))
-    del data["train"]["ppo"]["log_std_init"]  # the config as it was before the option existed
+    # the config as it was before these options existed
+    del data["train"]["ppo"]["log_std_init"]
+    del data["train"]["init_from"]
+    del data["train"]["init_log_std"]
+    del data["train"]["env"]["randomize"]
+    del data["train"]["env"]["task"]["touch_off"]
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
     assert changed.key != old
+    tilted = Cell("PPO", override(TrainConfig(), {"env.randomize.hole_tilt_deg": "[0, 5]"}))
+    assert tilted.key != old
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"

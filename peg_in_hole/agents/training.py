@@ -96,6 +96,10 @@ class TrainConfig:
     """Start from a trained policy instead of from scratch (transfer learning): ``bundled``
     (the task's shipped policy), a run folder (its selected model, else its final one) or a
     model .zip; its weights and its observation and return normalizer are copied in."""
+    init_log_std: float | None = None
+    """With ``init_from``: the copied policy's log standard deviation restarts at this value on
+    every action axis (PPO; fine-tuning a narrow skill with less exploration noise than the
+    source ended with); None keeps the source's."""
     torch_threads: int = 0
     """Threads of torch in the learner; 0 keeps torch's default (the shipped policy's setting).
     One is faster for the off-policy agents' many small updates beside env subprocesses."""
@@ -118,6 +122,13 @@ class TrainConfig:
             raise ValueError(f"torch_threads must be an integer >= 0, got {self.torch_threads!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.init_log_std is not None:
+            if not self.init_from or self.algo != "ppo":
+                raise ValueError("init_log_std needs init_from and algo ppo (or leave it null)")
+            if not isinstance(self.init_log_std, (int, float)) or not -5 <= self.init_log_std <= 1:
+                raise ValueError(
+                    f"init_log_std must be a number in [-5, 1] or null, got {self.init_log_std!r}"
+                )
 
 
 def _make_env(cfg: Any) -> Any:
@@ -252,7 +263,8 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
     else:
         model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
         if cfg.init_from:
-            initialize_from(model, venv, init_source(cfg.init_from, task_of(cfg.env).name))
+            source = init_source(cfg.init_from, task_of(cfg.env).name)
+            initialize_from(model, venv, source, log_std=cfg.init_log_std)
     prior = _wall_so_far(out, resume)
     start = time.perf_counter()
 
@@ -307,9 +319,10 @@ def init_source(name: str, task_name: str) -> Path:
     )
 
 
-def initialize_from(model: Any, venv: Any, source: Path) -> None:
+def initialize_from(model: Any, venv: Any, source: Path, log_std: float | None = None) -> None:
     """Copy a trained policy's weights and its normalizer into a new ``model`` and ``venv``
-    (the same algorithm and spaces; one clear error otherwise)."""
+    (the same algorithm and spaces; one clear error otherwise); ``log_std`` restarts the
+    Gaussian policy's exploration there (None keeps the source's)."""
     trained = type(model).load(source, device="cpu")
     for name in ("observation_space", "action_space"):
         if getattr(trained, name) != getattr(model, name):
@@ -321,6 +334,9 @@ def initialize_from(model: Any, venv: Any, source: Path) -> None:
     if stats is not None:
         venv.obs_rms = copy.deepcopy(stats.obs_rms)
         venv.ret_rms = copy.deepcopy(stats.ret_rms)
+    if log_std is not None:
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)
 
 
 def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

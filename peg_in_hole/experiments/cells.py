@@ -100,6 +100,7 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.camera_realism": False,
     "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
+    "train.init_log_std": None,
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
