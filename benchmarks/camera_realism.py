@@ -1,11 +1,12 @@
 """Which part of a real camera costs the search: the shipped search policy under camera realism,
-whole, with its image effects only, and with its camera pose errors only.
+whole, with its image effects only, and with its camera pose errors only; each without and with
+the views registered on the peg (``task.camera_registration``).
 
     python benchmarks/camera_realism.py [--groups 1] [--trials 50] [--seed 2024]
 
 Each variant replaces the search env's realism preset (``vision.realism.REALISTIC``) for this
 process only; the search runs on the U-Net trained on realistic frames. Prints success and
-range violations per variant.
+range violations per variant and registration.
 """
 
 from __future__ import annotations
@@ -37,22 +38,31 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=2024)
     args = parser.parse_args()
     spec = task("search")
-    env = override(spec.config_class(), {"task.masks": "unet", "task.camera_realism": True})
-    for label, camera in VARIANTS.items():
-        vars(search_env)["REALISTIC"] = camera  # what SearchEnv builds its CameraRealism from
-        cfg = EvalConfig(
-            task="search",
-            policy="bundled",
-            groups=args.groups,
-            trials=args.trials,
-            seed=args.seed,
-            env=env,
+    for registered in (False, True):
+        env = override(
+            spec.config_class(),
+            {
+                "task.masks": "unet",
+                "task.camera_realism": True,
+                "task.camera_registration": registered,
+            },
         )
-        s = evaluate(cfg, progress=False)
-        print(
-            f"{label}: {100 * s['success_rate']:.1f}% of {s['n_trials']}, "
-            f"{s['range_violations']} out of range"
-        )
+        for label, camera in VARIANTS.items():
+            vars(search_env)["REALISTIC"] = camera  # what SearchEnv builds its CameraRealism from
+            cfg = EvalConfig(
+                task="search",
+                policy="bundled",
+                groups=args.groups,
+                trials=args.trials,
+                seed=args.seed,
+                env=env,
+            )
+            s = evaluate(cfg, progress=False)
+            print(
+                f"{label}, {'registered' if registered else 'as seen'}: "
+                f"{100 * s['success_rate']:.1f}% of {s['n_trials']}, "
+                f"{s['range_violations']} out of range"
+            )
 
 
 if __name__ == "__main__":

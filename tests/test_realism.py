@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -69,3 +70,45 @@ def test_a_clean_camera_changes_nothing_and_bad_ranges_are_refused() -> None:
     np.testing.assert_array_equal(clean.apply(frames), frames)
     with pytest.raises(ValueError, match=r"camera_realism\.noise_std must be finite"):
         CameraRealism(build_model(), replace(REALISTIC, noise_std=(5.0, 1.0)))
+
+
+def test_a_shifted_view_is_found_from_the_peg_and_moved_back() -> None:
+    from peg_in_hole.vision.registration import peg_shift, shift_masks
+    from peg_in_hole.vision.render import HOLE, PEG
+
+    expected = np.zeros((2, 32, 32), dtype=np.uint8)
+    expected[:, 10:16, 12:18] = PEG
+    expected[:, 20:26, 4:12] = HOLE
+    seen = shift_masks(expected, np.array([[2, -3], [-1, 0]]))
+    assert (seen[0, 12:18, 9:15] == PEG).all()  # moved 2 rows down, 3 columns left
+    shifts = peg_shift(seen, expected)
+    np.testing.assert_array_equal(shifts, [[-2, 3], [1, 0]])
+    np.testing.assert_array_equal(shift_masks(seen, shifts)[:, 2:30, 3:29], expected[:, 2:30, 3:29])
+    no_peg = np.zeros_like(expected)
+    np.testing.assert_array_equal(peg_shift(no_peg, expected), 0)  # nothing to register on
+
+
+def test_registration_takes_back_the_cameras_mounting_error() -> None:
+    from peg_in_hole.envs.search import SearchEnv
+    from peg_in_hole.vision.render import PEG
+
+    def peg_at(masks: np.ndarray) -> np.ndarray:
+        return np.array([np.argwhere(view == PEG).mean(axis=0) for view in masks])
+
+    env = SearchEnv(task__camera_realism=True, task__camera_registration=True)
+    for seed in range(4):
+        _, info = env.reset(seed=seed)
+        assert np.abs(info["image_shift_px"]).sum() > 0  # a 0.5° error is pixels in these views
+        with env._realism.calibrated():  # what a calibrated camera shows
+            mujoco.mj_camlight(env.model, env.data)
+            truth = env._cameras.labels(env.data)
+        mujoco.mj_camlight(env.model, env.data)
+        raw, registered = env._seen_masks(), env.masks()
+        before = np.linalg.norm(peg_at(raw) - peg_at(truth), axis=1)
+        after = np.linalg.norm(peg_at(registered) - peg_at(truth), axis=1)
+        assert (after < 0.75).all() and after.sum() < before.sum()  # to within the rounding
+    env.close()
+    plain = SearchEnv(task__camera_registration=True)  # calibrated cameras: nothing to take back
+    _, info = plain.reset(seed=0)
+    assert info["image_shift_px"] == [[0, 0], [0, 0]]
+    plain.close()

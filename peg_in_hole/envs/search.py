@@ -28,6 +28,7 @@ from peg_in_hole.envs.search_config import (
 )
 from peg_in_hole.rewards import SearchReward
 from peg_in_hole.vision.realism import REALISTIC, CameraRealism
+from peg_in_hole.vision.registration import peg_shift, shift_masks
 from peg_in_hole.vision.render import SegmentedCameras
 
 
@@ -113,6 +114,7 @@ class SearchEnv(MujocoTaskEnv):
         self._cameras: Any = None
         self._segmenter: Any = None
         self._realism: CameraRealism | None = None
+        self._image_shift: np.ndarray | None = None
         if task.observation == "tri-modal":
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
@@ -177,6 +179,13 @@ class SearchEnv(MujocoTaskEnv):
 
     def masks(self) -> np.ndarray:
         """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
+        seen = self._seen_masks()
+        if self._image_shift is not None:
+            return shift_masks(seen, self._image_shift)
+        return seen
+
+    def _seen_masks(self) -> np.ndarray:
+        """The masks as the cameras give them (before any registration)."""
         if self._segmenter is not None:
             rgb = self._cameras.rgb(self.data)
             if self._realism is not None:
@@ -185,6 +194,19 @@ class SearchEnv(MujocoTaskEnv):
             return labels
         truth: np.ndarray = self._cameras.labels(self.data)
         return truth
+
+    def _register_cameras(self) -> np.ndarray:
+        """Each camera's view offset, whole pixels (n_cameras, 2): the peg as a calibrated
+        camera would show it at its pose now against the peg as the camera shows it."""
+        seen = self._seen_masks()
+        if self._realism is None:
+            expected = self._cameras.labels(self.data)
+        else:
+            with self._realism.calibrated():  # the renderer reads the cameras' poses in data
+                mujoco.mj_camlight(self.model, self.data)
+                expected = self._cameras.labels(self.data)
+            mujoco.mj_camlight(self.model, self.data)
+        return peg_shift(seen, expected)
 
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
@@ -223,6 +245,9 @@ class SearchEnv(MujocoTaskEnv):
             self._yield_normal = axis if self.config.control.safety.yield_at_halt else None
         for _ in range(t.settle_steps):
             self.controller.step(np.zeros(6))
+        self._image_shift = None
+        if t.camera_registration and self._cameras is not None:
+            self._image_shift = self._register_cameras()
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured
@@ -239,6 +264,8 @@ class SearchEnv(MujocoTaskEnv):
         }
         if drawn:
             info["randomization"] = drawn
+        if self._image_shift is not None:
+            info["image_shift_px"] = self._image_shift.tolist()
         if touch is not None:
             info.update(self.touch_off_info(touch))
         return self._observe(raw), info

@@ -64,6 +64,11 @@ class SearchTaskConfig:
     blur, exposure, colour balance, pose errors drawn per episode) before the U-Net, which is
     then the one trained on such frames (``policies/unet_realism``) unless ``unet_weights``
     names another."""
+    camera_registration: bool = False
+    """At each reset, register each camera's view on the peg (:mod:`peg_in_hole.vision.
+    registration`): where a calibrated camera would show the peg at its known pose against
+    where the camera shows it gives the view's offset, and the episode's masks are moved back
+    by it (a camera mounted off its calibration, ``camera_realism``)."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""

@@ -98,6 +98,8 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.task.camera_realism": False,
     "train.env.search.task.touch_off": False,
     "train.env.search.task.camera_realism": False,
+    "train.env.task.camera_registration": False,
+    "train.env.search.task.camera_registration": False,
     "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
     "train.init_log_std": None,

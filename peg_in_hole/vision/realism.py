@@ -11,6 +11,8 @@ scored on such frames (``vision dataset --realism``) and the search runs on them
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, fields
 
 import mujoco
@@ -83,6 +85,17 @@ class CameraRealism:
         """The calibrated camera poses."""
         self.model.cam_pos[:] = self._cam_pos
         self.model.cam_quat[:] = self._cam_quat
+
+    @contextmanager
+    def calibrated(self) -> Iterator[None]:
+        """The calibrated camera poses for the duration (the drawn ones back after)."""
+        drawn_pos, drawn_quat = self.model.cam_pos.copy(), self.model.cam_quat.copy()
+        self.restore()
+        try:
+            yield
+        finally:
+            self.model.cam_pos[:] = drawn_pos
+            self.model.cam_quat[:] = drawn_quat
 
     def draw(self, rng: np.random.Generator) -> dict[str, float]:
         """A camera for the next frames: exposure, colour, blur, noise level and pose errors;
