@@ -281,6 +281,25 @@ def test_the_search_touches_off_and_the_insertion_inherits_the_measured_axis() -
     np.testing.assert_array_equal(env.insertion.true_rot, search.true_rot)
 
 
+def test_a_touch_off_from_the_truth_starts_where_the_measured_one_does() -> None:
+    from peg_in_hole.envs.search import SearchEnv
+
+    keys = {"task__touch_off": True, "randomize__hole_tilt_deg": (-10.0, 10.0)}
+    measured, given = SearchEnv(**keys), SearchEnv(**keys, task__touch_off_from_truth=True)
+    for seed in range(3):
+        obs_m, info_m = measured.reset(seed=seed)
+        obs_g, info_g = given.reset(seed=seed)
+        assert info_g["touch_off"]["axis_error_deg"] < 1e-3  # the true axis, no touches
+        assert info_g["touch_off"]["time_s"] < info_m["touch_off"]["time_s"] / 3
+        angle = np.degrees(np.arccos(min(1.0, measured.hole_rot[:, 2] @ given.hole_rot[:, 2])))
+        assert angle < 0.1  # the frame the measured touch-off finds
+        np.testing.assert_allclose(obs_g["features"][:6], obs_m["features"][:6], atol=0.01)
+    measured.close()
+    given.close()
+    with pytest.raises(ValueError, match=r"touch_off_from_truth needs task\.touch_off"):
+        SearchEnv(task__touch_off_from_truth=True)
+
+
 def test_every_selection_evaluation_is_logged(tmp_path) -> None:
     from peg_in_hole.agents.selection import selection_history, steps_to_selection
 

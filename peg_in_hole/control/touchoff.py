@@ -101,12 +101,17 @@ class FaceProbe:
         radius_m: float,
         rise_m: float,
         end: Array,
+        given_normal: Array | None = None,
     ) -> TouchOff:
         """Touch the face at ``radius_m`` from the believed axis (``hole_rot``'s z through
         ``mouth``), each descent starting ``rise_m`` (the most the face can stand above its
         believed plane there) plus the lift above it; then carry the peg, turned onto the
         measured axis, to ``end`` along that axis (hole frame, m: a start above the mouth) and
-        hand the arm back to the task's controller."""
+        hand the arm back to the task's controller.
+
+        ``given_normal`` (world) skips the touches and takes that axis as measured: a training
+        shortcut for a touch-off whose measured axis is within 0.06° of the true one, at a
+        fraction of its simulated time (the moves to the start are made all the same)."""
         cfg, probe = self.config, self.probe
         probe.take_over(self.task_controller)
         self._torque = 0.0
@@ -116,8 +121,8 @@ class FaceProbe:
         height = float((probe.nominal[:3] - mouth) @ axis)
         if height < above:  # straight up first: the face may stand high around the mouth
             time_s, peak = self._move_to(probe.nominal[:3] + axis * (above - height))
-        points = []
-        for k in range(cfg.points):
+        points: list[Array] = []
+        for k in range(cfg.points if given_normal is None else 0):
             phi = 2.0 * math.pi * k / cfg.points
             spot = mouth + hole_rot @ np.array(
                 [radius_m * math.cos(phi), radius_m * math.sin(phi), 0]
@@ -130,8 +135,11 @@ class FaceProbe:
             points.append(probe.tcp_pose()[0])
             t, f = self._move_to(spot + axis * above)
             time_s, peak = time_s + t, max(peak, f)
-        pts = np.array(points)
-        normal = _plane_normal(pts, axis) if touched else axis
+        pts = np.array(points).reshape(-1, 3)
+        if given_normal is not None:
+            normal = np.asarray(given_normal, dtype=float)
+        else:
+            normal = _plane_normal(pts, axis) if touched else axis
         rotvec = _least_rotation(axis, normal)
         flat = np.zeros(9)
         mujoco.mju_quat2Mat(flat, quat_from_rotvec(rotvec))

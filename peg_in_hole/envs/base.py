@@ -91,20 +91,24 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self.aligned_quat: np.ndarray | None = None
         """The tool's orientation along a measured axis (None: tool-down, the nominal)."""
         self.probe: FaceProbe | None = None
+        self.probe_from_truth = False
+        """The touch-off takes the true axis instead of touching (a training shortcut)."""
         self._probe_at = (0.0, 0.0)
         self.setup_s = 0.0
         """Simulated time of the moves before the episode's first step (a touch-off), s."""
 
-    def make_probe(self, clearance_mm: float) -> None:
+    def make_probe(self, clearance_mm: float, from_truth: bool = False) -> None:
         """Measure the hole's axis at every reset (a touch-off, :mod:`peg_in_hole.control.
         touchoff`) with the tolerances of the randomized ranges; ``clearance_mm``: the
-        scene's."""
+        scene's; ``from_truth``: take the true axis instead of touching (a training
+        shortcut, :meth:`FaceProbe.run`'s ``given_normal``)."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
         # A tool float takes the impact of a guarded move (about 9 N at 2 mm a step, against
         # 70 N for a rigid tool at 1 mm): the floating tool touches off four times as fast.
         floating = self.scene.tool.stiffness_n_per_m > 0
         self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=2.0 if floating else 0.5))
+        self.probe_from_truth = from_truth
         r, p = self.randomize_config, self.scene.peg
         self._probe_at = probe_geometry(
             p.shape,
@@ -123,7 +127,8 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self.hole_rot, self.aligned_quat, self.setup_s = self.nominal_rot, None, 0.0
         if self.probe is None:
             return None
-        touch = self.probe.run(self.mouth, self.nominal_rot, *self._probe_at, end)
+        given = self.true_rot[:, 2] if self.probe_from_truth else None
+        touch = self.probe.run(self.mouth, self.nominal_rot, *self._probe_at, end, given)
         self.adopt_frame(
             touch.rotation @ self.nominal_rot, self.controller.target_quat(touch.rotvec)
         )

@@ -152,7 +152,7 @@ class SearchEnv(MujocoTaskEnv):
         """Lift of the first pose over the believed face: the most a tilt within the
         randomized range can raise the face under the peg (0 with no tilt range)."""
         if task.touch_off:
-            self.make_probe(config.scene.hole.clearance_mm)
+            self.make_probe(config.scene.hole.clearance_mm, task.touch_off_from_truth)
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step = 0
         self.last_log: StepLog | None = None

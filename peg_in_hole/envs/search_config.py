@@ -59,6 +59,11 @@ class SearchTaskConfig:
     :mod:`peg_in_hole.control.touchoff`) and search in the measured face plane with the tool
     along the measured axis: the way to a hole whose tilt is not known
     (``randomize.hole_tilt_deg``). Its time counts in the episode's."""
+    touch_off_from_truth: bool = False
+    """With ``touch_off``: skip the three touches and take the simulator's true axis as the
+    measured one (the touch-off measures it within 0.06°), the moves to the start made all
+    the same: a training shortcut at a fraction of the touch-off's simulated time. Never for
+    an evaluation."""
     camera_realism: bool = False
     """The cameras see like real ones (:data:`peg_in_hole.vision.realism.REALISTIC`: noise,
     blur, exposure, colour balance, pose errors drawn per episode) before the U-Net, which is
@@ -112,6 +117,8 @@ class SearchTaskConfig:
             )
         if self.masks not in MASK_SOURCES:
             raise ValueError(f"task.masks must be one of {MASK_SOURCES}, got {self.masks!r}")
+        if self.touch_off_from_truth and not self.touch_off:
+            raise ValueError("task.touch_off_from_truth needs task.touch_off=true")
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
         if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):

@@ -99,6 +99,8 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.touch_off": False,
     "train.env.search.task.camera_realism": False,
     "train.env.task.camera_registration": False,
+    "train.env.task.touch_off_from_truth": False,
+    "train.env.search.task.touch_off_from_truth": False,
     "train.env.search.task.camera_registration": False,
     "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
