@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -99,10 +98,8 @@ def test_registration_takes_back_the_cameras_mounting_error() -> None:
     for seed in range(4):
         _, info = env.reset(seed=seed)
         assert np.abs(info["image_shift_px"]).sum() > 0  # a 0.5° error is pixels in these views
-        with env._realism.calibrated():  # what a calibrated camera shows
-            mujoco.mj_camlight(env.model, env.data)
+        with env._realism.calibrated(env.data):  # what a calibrated camera shows
             truth = env._cameras.labels(env.data)
-        mujoco.mj_camlight(env.model, env.data)
         raw, registered = env._seen_masks(), env.masks()
         before = np.linalg.norm(peg_at(raw) - peg_at(truth), axis=1)
         after = np.linalg.norm(peg_at(registered) - peg_at(truth), axis=1)

@@ -202,10 +202,8 @@ class SearchEnv(MujocoTaskEnv):
         if self._realism is None:
             expected = self._cameras.labels(self.data)
         else:
-            with self._realism.calibrated():  # the renderer reads the cameras' poses in data
-                mujoco.mj_camlight(self.model, self.data)
+            with self._realism.calibrated(self.data):
                 expected = self._cameras.labels(self.data)
-            mujoco.mj_camlight(self.model, self.data)
         return peg_shift(seen, expected)
 
     def offset_mm(self) -> np.ndarray:

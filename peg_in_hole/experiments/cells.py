@@ -14,7 +14,7 @@ from typing import Any
 from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.config import as_dict, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
-from peg_in_hole.experiments.paper import TABLE_6
+from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
@@ -139,7 +139,7 @@ class Spec:
     """The paper's average success per row label, 0–1."""
     figure: Callable[[Spec, list[dict[str, Any]], Path], Path] | None = None
     """A figure of the spec's own (its rows, the output folder → the file written)."""
-    stage_paper: tuple[str, dict[str, tuple[float, ...]]] = ("Table 6", TABLE_6)
+    stage_paper: PaperStages = TABLE_6_PAPER
     """The paper table an assembly row's stages are set beside (name, rows)."""
 
 

@@ -87,15 +87,18 @@ class CameraRealism:
         self.model.cam_quat[:] = self._cam_quat
 
     @contextmanager
-    def calibrated(self) -> Iterator[None]:
-        """The calibrated camera poses for the duration (the drawn ones back after)."""
+    def calibrated(self, data: mujoco.MjData) -> Iterator[None]:
+        """The calibrated camera poses for the duration, in the model and in ``data`` (what
+        the renderer reads); the drawn ones back in both after."""
         drawn_pos, drawn_quat = self.model.cam_pos.copy(), self.model.cam_quat.copy()
         self.restore()
+        mujoco.mj_camlight(self.model, data)
         try:
             yield
         finally:
             self.model.cam_pos[:] = drawn_pos
             self.model.cam_quat[:] = drawn_quat
+            mujoco.mj_camlight(self.model, data)
 
     def draw(self, rng: np.random.Generator) -> dict[str, float]:
         """A camera for the next frames: exposure, colour, blur, noise level and pose errors;
