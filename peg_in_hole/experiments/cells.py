@@ -141,6 +141,9 @@ class Spec:
     """A figure of the spec's own (its rows, the output folder → the file written)."""
     stage_paper: PaperStages = TABLE_6_PAPER
     """The paper table an assembly row's stages are set beside (name, rows)."""
+    reference: str = "PPO"
+    """The row the others are measured against in the interval estimates (the probability
+    that a seed of it scores above a seed of another row)."""
 
 
 CELL_REF = "cell:"

@@ -35,6 +35,14 @@ from peg_in_hole.envs.registry import default_rewards, task
 from peg_in_hole.experiments.cells import Cell, Spec, resolve, resolve_train
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.experiments.statistics import (
+    REPS,
+    SEED,
+    Interval,
+    improvement_probabilities,
+    iqm_intervals,
+    plot_performance_profiles,
+)
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
 from peg_in_hole.io import read_json, save_figure, write_json, write_text
 from peg_in_hole.locks import LockBusyError, acquire
@@ -123,8 +131,10 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
 def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows: dict[str, list[dict[str, Any]]] = {}
     learned: dict[str, list[float | None]] = {}
+    tasks: dict[str, str] = {}
     for r in results:
         rows.setdefault(r["label"], []).append(r["summary"])
+        tasks[r["label"]] = r.get("task", "")
         if r.get("trained"):
             learned.setdefault(r["label"], []).append(r.get("steps_to_90"))
     out = []
@@ -137,6 +147,7 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         out.append(
             {
                 "label": label,
+                "task": tasks[label],
                 "seeds": len(runs),
                 "success_per_seed": success,
                 "success": ours,
@@ -170,6 +181,52 @@ def steps_to_success(monitor: Path, level: float = 0.9, window: int = 100) -> fl
     rolling = np.convolve(success, np.ones(window) / window, mode="valid")
     hit = np.flatnonzero(rolling >= level)
     return float(done[hit[0] + window - 1]) if hit.size else None
+
+
+def interval_rows(spec: Spec, rows: list[dict[str, Any]], reps: int = REPS) -> list[dict[str, Any]]:
+    """The interval estimates of every row with two seeds or more (rliable,
+    :mod:`peg_in_hole.experiments.statistics`): the IQM of its seeds' success with its 95%
+    stratified bootstrap interval and, for a row of the same task as the spec's reference row,
+    the probability that a seed of the reference scores above a seed of this row."""
+    seeded = {r["label"]: r["success_per_seed"] for r in rows if r["seeds"] >= 2}
+    if not seeded:
+        return []
+    iqms = iqm_intervals(seeded, reps=reps)
+    # the reference beside the rows of its own task (a skill alone is not an assembly)
+    task_of = {r["label"]: r.get("task", "") for r in rows}
+    same = {k: v for k, v in seeded.items() if task_of[k] == task_of.get(spec.reference)}
+    better = (
+        improvement_probabilities(same, spec.reference, reps=reps) if spec.reference in same else {}
+    )
+    return [
+        {
+            "label": label,
+            "seeds": len(scores),
+            "iqm": iqms[label].as_dict(),
+            f"p_{spec.reference}_better": better[label].as_dict() if label in better else None,
+        }
+        for label, scores in seeded.items()
+    ]
+
+
+def format_intervals(spec: Spec, intervals: list[dict[str, Any]], reps: int = REPS) -> str:
+    """The interval estimates as a Markdown table ('' with none)."""
+    if not intervals:
+        return ""
+    ref = spec.reference
+    lines = [
+        f"Over seeds (rliable: {reps:,} stratified bootstrap resamples, seed {SEED}, 95% "
+        "intervals):",
+        "",
+        f"| row | seeds | IQM of success [95% CI] | P({ref} seed > row seed) [95% CI] |",
+        "|---|---|---|---|",
+    ]
+    for r in intervals:
+        iqm = Interval(**r["iqm"]).percent()
+        p = r[f"p_{ref}_better"]
+        better = "–" if p is None else f"{p['point']:.2f} [{p['low']:.2f}, {p['high']:.2f}]"
+        lines.append(f"| {r['label']} | {r['seeds']} | {iqm} | {better} |")
+    return "\n".join(lines) + "\n"
 
 
 def _reach(value: float | str | None) -> str:
@@ -240,6 +297,7 @@ def reproduce(
                 results[k] = {
                     **run_cell(cell, root, progress=progress),
                     "label": cell.label,
+                    "task": cell.task_name,
                     "trained": trained,
                     "steps_to_90": steps_to_success(monitor) if trained else None,
                 }
@@ -265,6 +323,15 @@ def reproduce(
     ordered = [results[k] for k in range(len(spec.cells))]
     rows = _rows(spec, ordered)
     table = format_rows(spec, rows, quick)
+    intervals = interval_rows(spec, rows)
+    if intervals:
+        table += "\n" + format_intervals(spec, intervals)
+        profiles = plot_performance_profiles(
+            {r["label"]: r["success_per_seed"] for r in rows if r["seeds"] >= 2},
+            out / f"{spec.name}_profiles.png",
+            f"{spec.name}: performance profiles over seeds",
+        )
+        table += f"\n![{profiles.stem}]({profiles.name})\n"
     assembly = [(r["label"], r["summary"]) for r in ordered if "table6" in r["summary"]]
     if assembly:
         paper = spec.stage_paper
@@ -287,6 +354,7 @@ def reproduce(
         "spec": spec.name,
         "quick": quick,
         "rows": rows,
+        "intervals": intervals,
         "cells": [{"label": c.label, "key": c.key} for c in spec.cells],
         **provenance(),
     }

@@ -144,6 +144,7 @@ def table11(quick: bool = False) -> Spec:
         "Paper Table 11: search by observation mode; phased against unphased learning",
         tuple(cells) + rows,
         {**paper, **paper_rows},
+        reference="phased learning (assembly)",
     )
 
 
@@ -206,7 +207,11 @@ def phased(quick: bool = False) -> Spec:
     """Table 11's bottom rows alone (their cells are table11's too)."""
     rows, paper = phased_rows(quick)
     return Spec(
-        "phased", "Paper Table 11 (bottom rows): phased against unphased learning", rows, paper
+        "phased",
+        "Paper Table 11 (bottom rows): phased against unphased learning",
+        rows,
+        paper,
+        reference="phased learning (assembly)",
     )
 
 
