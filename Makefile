@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml setup.py constraints.txt peg_in_hole/control/_tickloop.
 	# The CPU build of torch first: a bare `torch` requirement would pull a multi-GB CUDA build.
 	$(BIN)/pip install --quiet torch==2.13.0
 	# Every other package at the version the committed results were made with (constraints.txt).
-	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev,ray]'
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -117,6 +117,17 @@ def _build_parser() -> argparse.ArgumentParser:
         help="folder whose cells/ caches trained cells, shared by every result and by parallel runs "
         "(default runs/reproduce)",
     )
+    rep.add_argument(
+        "--backend",
+        default="local",
+        help="where the cells are computed: local (this process, the default) or ray (one Ray "
+        "task of one CPU per cell, the same cache)",
+    )
+    rep.add_argument(
+        "--address",
+        help="with --backend ray: a running Ray cluster (ray start --head prints it; auto: the "
+        "local one); default: start a local one on 127.0.0.1",
+    )
     rep.set_defaults(func=commands.reproduce_command)
 
     vision = sub.add_parser("vision", help="the segmentation network of the search stage")

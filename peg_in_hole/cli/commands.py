@@ -176,7 +176,14 @@ def reproduce_command(args: argparse.Namespace) -> int:
     cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
     check_writable(out)
     check_writable(cells)
-    reproduce(spec, out, quick=args.quick, cells_root=cells)
+    reproduce(
+        spec,
+        out,
+        quick=args.quick,
+        cells_root=cells,
+        backend=args.backend,
+        address=args.address,
+    )
     print((out / f"{spec.name}.md").read_text())
     print(f"table and JSON in {out}/ (cells cached under {cells}/cells/)")
     return 0

@@ -32,6 +32,7 @@ from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
+from peg_in_hole.experiments.backends import check_backend, compute_on_ray
 from peg_in_hole.experiments.cells import Cell, Spec, resolve, resolve_train
 from peg_in_hole.experiments.comparison import write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
@@ -271,14 +272,23 @@ def reproduce(
     cells_root: Path | None = None,
     poll_s: float = 30.0,
     max_wait_s: float = 6 * 3600.0,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run every cell of ``spec`` (cached), write ``<name>.md``, ``<name>.json`` and figures.
 
     Cells live under ``cells_root/cells`` (default ``out/cells``). A cell another process is
     computing is passed over and its result awaited (polling every ``poll_s``) at the end, for
     at most ``max_wait_s`` with nothing else to do; then CellBusyError names the holder.
+
+    ``backend`` ``ray`` computes the uncached cells first as Ray tasks
+    (:mod:`peg_in_hole.experiments.backends`; ``address``: a running cluster, None: a local
+    one), into the same cache; the table is then made from the cache as with ``local``.
     """
+    check_backend(backend, address)
     root = out if cells_root is None else cells_root
+    if backend == "ray":
+        compute_on_ray(spec.cells, root, run_cell, address=address)
     results: dict[int, dict[str, Any]] = {}
     bar = tqdm(
         total=len(spec.cells), desc=f"reproduce {spec.name}", unit="cell", disable=not progress

@@ -189,20 +189,24 @@ def plot_performance_profiles(
 ) -> Path:
     """The rows' performance profiles (fraction of seeds above each success level, with the
     95% band), as a PNG at ``path``."""
-    levels = np.linspace(0.0, 1.0, 101)
+    lowest = min(float(as_matrix(v).min()) for v in scores.values())
+    start = max(0.0, np.floor(100 * lowest - 5.0) / 100)  # from just below the lowest score
+    levels = np.linspace(start, 1.0, 201)
     profiles = performance_profiles(scores, levels, seed=seed)
     fig = Figure(figsize=(5.2, 3.4), layout="constrained")
     ax = fig.add_subplot()
     for label, (fraction, band) in profiles.items():
-        (line,) = ax.plot(
-            100 * levels, fraction, label=f"{label} ({len(as_matrix(scores[label]))} seeds)"
+        seeds = len(as_matrix(scores[label]))
+        (line,) = ax.step(100 * levels, fraction, where="post", label=f"{label} ({seeds} seeds)")
+        ax.fill_between(
+            100 * levels, band[0], band[1], step="post", color=line.get_color(), alpha=0.15
         )
-        ax.fill_between(100 * levels, band[0], band[1], color=line.get_color(), alpha=0.2)
     ax.set_xlabel("success rate τ, %")
     ax.set_ylabel("fraction of seeds with success > τ")
+    ax.set_xlim(100 * start, 100.0)
     ax.set_ylim(-0.02, 1.02)
-    ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, loc="lower left")
     return save_figure(fig, Path(path))
 
 
