@@ -106,6 +106,25 @@ def _build_parser() -> argparse.ArgumentParser:
         )
         tr.set_defaults(func=commands.train_command)
 
+    tune = sub.add_parser(
+        "tune", help="tune an algorithm's hyperparameters with Optuna on an equal budget"
+    )
+    tune.add_argument("task", choices=tuple(TASKS), help="the task trained")
+    tune.add_argument("--algo", default="ppo", choices=ALGORITHMS)
+    tune.add_argument("--trials", type=int, default=20, help="configurations tried (default 20)")
+    tune.add_argument(
+        "--timesteps", type=int, default=20_000, help="steps each configuration trains for"
+    )
+    tune.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    tune.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="a TrainConfig key every trial starts from (n_envs=1, env.scene...)",
+    )
+    tune.add_argument("--out", help="study folder (default runs/tune/TASK_ALGO); resumes there")
+    tune.set_defaults(func=commands.tune_command)
+
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")
     rep.add_argument("result", choices=tuple(SPECS))
     rep.add_argument("--quick", action="store_true", help="shrunk budgets (about 15 minutes)")

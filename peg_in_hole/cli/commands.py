@@ -11,6 +11,7 @@ from pathlib import Path
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.agents.training import load_train_config, train
+from peg_in_hole.agents.tuning import TuneConfig, tune
 from peg_in_hole.cli.flags import (
     RESUME_FIXED,
     TASK_FLAGS,
@@ -159,6 +160,31 @@ def bundle_command(args: argparse.Namespace) -> int:
     )
     print(format_table(rows))
     print(f"bundled into {manifest.parent} ({manifest})")
+    return 0
+
+
+def tune_command(args: argparse.Namespace) -> int:
+    cfg = TuneConfig(
+        task=args.task,
+        algo=args.algo,
+        trials=args.trials,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        base=parse_assignments(args.set or []),
+    )
+    cfg.validate()
+    out = Path(args.out) if args.out else Path("runs") / "tune" / f"{args.task}_{args.algo}"
+    check_writable(out)
+    report = tune(cfg, out, progress=True)
+    best = report["best"]
+    print(
+        f"{args.algo} on {args.task}: {len(report['all'])} trials of {cfg.timesteps} steps, "
+        f"{report['wall_s']:.0f} s of training"
+    )
+    if best is not None:
+        changes = " ".join(f"--set {k}={v}" for k, v in (best["changes"] or {}).items())
+        print(f"best: trial {best['number']}, success {100 * best['success']:.1f}%: {changes}")
+    print(f"every trial in {out / 'tuning.json'} (study {out / 'study.db'})")
     return 0
 
 

@@ -1,0 +1,229 @@
+"""An equal hyperparameter-tuning budget for every algorithm, searched with Optuna.
+
+Each algorithm gets the same number of configurations (``trials``), each trained for the same
+number of environment steps (``timesteps``) and scored on the same selection episodes, as the
+RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm). The
+seeds never meet the tables' (a table trains on seeds 1–5, selects its models on episodes from
+900,000 and evaluates on 2024): trial ``k`` trains on seed ``100 + k`` and is scored on 40
+episodes from 800,000.
+
+A study lives in ``<out>/study.db`` (SQLite), so a killed tuning resumes where it stopped: the
+trials it finished are kept, and the budget counts finished trials only. A trial it was
+running is marked failed once its heartbeat is three minutes old, and it is tried again with
+the same configuration. Each trial's
+training run is ``<out>/trial_<k>/``; ``<out>/tuning.json`` records every trial and the best
+configuration as dotted ``TrainConfig`` keys (``--set`` them, or give them to a spec).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
+from optuna.trial import TrialState
+
+from peg_in_hole.agents.algorithms import ALGORITHMS
+from peg_in_hole.agents.training import TrainConfig, default_train_config, train
+from peg_in_hole.config import override
+from peg_in_hole.envs.registry import task
+from peg_in_hole.io import write_json
+
+TUNING_SEED_BASE = 100
+"""Trial ``k`` trains on seed ``TUNING_SEED_BASE + k`` (the tables train on seeds 1–5)."""
+TUNING_EVAL_SEED = 800_000
+"""First start seed of a trial's score (model selection uses 900,000, evaluation 2024)."""
+
+Space = Callable[[optuna.Trial], dict[str, Any]]
+
+
+def _ppo_space(trial: optuna.Trial) -> dict[str, Any]:
+    return {
+        "ppo.learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "ppo.n_steps": trial.suggest_categorical("n_steps", [256, 512, 1024, 2048]),
+        "ppo.batch_size": trial.suggest_categorical("batch_size", [32, 64, 128, 256]),
+        "ppo.gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99]),
+        "ppo.gae_lambda": trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98]),
+        "ppo.ent_coef": trial.suggest_float("ent_coef", 1e-8, 1e-2, log=True),
+        "ppo.net_arch": _arch(trial),
+        "ppo.log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
+        "normalize_reward": trial.suggest_categorical("normalize_reward", [True, False]),
+    }
+
+
+def _off_policy_space(noise: bool) -> Space:
+    def space(trial: optuna.Trial) -> dict[str, Any]:
+        out = {
+            "off_policy.learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
+            "off_policy.batch_size": trial.suggest_categorical("batch_size", [64, 128, 256]),
+            "off_policy.gamma": trial.suggest_categorical("gamma", [0.95, 0.98, 0.99]),
+            "off_policy.tau": trial.suggest_categorical("tau", [0.005, 0.01, 0.02]),
+            "off_policy.learning_starts": trial.suggest_categorical(
+                "learning_starts", [100, 1000, 5000]
+            ),
+            "off_policy.train_freq": trial.suggest_categorical("train_freq", [1, 4]),
+            "off_policy.net_arch": _arch(trial),
+            "normalize_reward": trial.suggest_categorical("normalize_reward", [True, False]),
+        }
+        if noise:
+            out["off_policy.action_noise_std"] = trial.suggest_float("action_noise_std", 0.05, 0.5)
+        return out
+
+    return space
+
+
+def _arch(trial: optuna.Trial) -> tuple[int, ...]:
+    name = trial.suggest_categorical("net_arch", ["64x64", "256x256"])
+    return tuple(int(n) for n in str(name).split("x"))
+
+
+SPACES: dict[str, Space] = {
+    "ppo": _ppo_space,
+    "sac": _off_policy_space(noise=False),
+    "td3": _off_policy_space(noise=True),
+    "ddpg": _off_policy_space(noise=True),
+}
+"""The search space of each algorithm: Optuna trial → dotted ``TrainConfig`` keys."""
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """One tuning study: an algorithm, its budget and the training it varies."""
+
+    task: str = "insertion"
+    """The task trained (its training defaults are every trial's start)."""
+    algo: str = "ppo"
+    """The algorithm tuned (one of ``ALGORITHMS``)."""
+    trials: int = 20
+    """Configurations tried (finished trials; a resumed study counts the earlier ones)."""
+    timesteps: int = 20_000
+    """Environment steps each configuration trains for."""
+    seed: int = 0
+    """The sampler's seed."""
+    eval_episodes: int = 40
+    """Selection episodes scoring each trial (from ``TUNING_EVAL_SEED``)."""
+    base: Mapping[str, Any] = field(default_factory=dict)
+    """Dotted ``TrainConfig`` keys every trial starts from (the task's env, ``n_envs``...)."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        task(self.task)  # one clear error for an unknown task
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
+        for name in ("trials", "timesteps", "eval_episodes"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+def trial_config(cfg: TuneConfig, number: int, changes: Mapping[str, Any]) -> TrainConfig:
+    """The training run of trial ``number`` with the sampled ``changes``."""
+    return override(
+        default_train_config(cfg.task),
+        {
+            **cfg.base,
+            "algo": cfg.algo,
+            "seed": TUNING_SEED_BASE + number,
+            "timesteps": cfg.timesteps,
+            # two scores a run: the trial is scored on its last (the Zoo's objective)
+            "eval_every": max(1, cfg.timesteps // 2),
+            "eval_episodes": cfg.eval_episodes,
+            "eval_seed": TUNING_EVAL_SEED,
+            "checkpoint_every": max(1, cfg.timesteps // 2),
+            **changes,
+        },
+    )
+
+
+def _last_success(run: Path) -> float:
+    lines = (run / "selection.jsonl").read_text().splitlines()
+    return float(json.loads(lines[-1])["success_rate"])
+
+
+def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, Any]:
+    """Run (or resume) the study into ``out``; returns what ``tuning.json`` holds."""
+    cfg.validate()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with warnings.catch_warnings():  # the heartbeat is an experimental feature of Optuna
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        storage = RDBStorage(
+            f"sqlite:///{(out / 'study.db').resolve()}",
+            heartbeat_interval=60,
+            grace_period=180,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+        )
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(
+        study_name=f"{cfg.task}_{cfg.algo}",
+        storage=storage,
+        direction="maximize",
+        sampler=optuna.samplers.TPESampler(seed=cfg.seed),
+        load_if_exists=True,
+    )
+    space = SPACES[cfg.algo]
+
+    def objective(trial: optuna.Trial) -> float:
+        changes = space(trial)
+        run = out / f"trial_{trial.number:03d}"
+        start = time.perf_counter()
+        train(
+            trial_config(cfg, trial.number, changes),
+            run,
+            progress=progress,
+            command=f"tune {cfg.algo} trial {trial.number}",
+        )
+        trial.set_user_attr("wall_s", time.perf_counter() - start)
+        trial.set_user_attr(
+            "changes", {k: list(v) if isinstance(v, tuple) else v for k, v in changes.items()}
+        )
+        return _last_success(run)
+
+    finished = sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False))
+    if finished < cfg.trials:
+        study.optimize(objective, n_trials=cfg.trials - finished)
+    report = _report(cfg, study)
+    write_json(out / "tuning.json", report)
+    return report
+
+
+def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
+    trials: list[dict[str, Any]] = [
+        {
+            "number": t.number,
+            "state": t.state.name,
+            "success": t.value,
+            "params": t.params,
+            "changes": t.user_attrs.get("changes"),
+            "wall_s": t.user_attrs.get("wall_s"),
+        }
+        for t in study.get_trials(deepcopy=False)
+    ]
+    done = [t for t in trials if t["state"] == "COMPLETE" and t["success"] is not None]
+    best = max(done, key=lambda t: (float(t["success"]), -int(t["number"]))) if done else None
+    return {
+        "task": cfg.task,
+        "algo": cfg.algo,
+        "trials": cfg.trials,
+        "timesteps": cfg.timesteps,
+        "sampler_seed": cfg.seed,
+        "training_seeds": f"{TUNING_SEED_BASE} + trial number",
+        "score": f"success on {cfg.eval_episodes} selection episodes from {TUNING_EVAL_SEED}, "
+        "at the end of the trial's training",
+        "base": dict(cfg.base),
+        "best": best,
+        "wall_s": math.fsum(float(t["wall_s"] or 0.0) for t in trials),
+        "all": trials,
+    }
+
+
+__all__ = ["SPACES", "TUNING_EVAL_SEED", "TUNING_SEED_BASE", "TuneConfig", "trial_config", "tune"]

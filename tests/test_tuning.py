@@ -1,0 +1,80 @@
+"""The Optuna tuning loop on a tiny budget: every trial trained and scored, a study that resumes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from peg_in_hole.agents.tuning import (
+    SPACES,
+    TUNING_EVAL_SEED,
+    TUNING_SEED_BASE,
+    TuneConfig,
+    trial_config,
+    tune,
+)
+
+TINY = {"n_envs": 1, "torch_threads": 1, "ppo.n_steps": 64, "ppo.batch_size": 32}
+
+
+def test_a_tiny_study_trains_scores_and_resumes(tmp_path: Path) -> None:
+    cfg = TuneConfig(algo="ppo", trials=2, timesteps=64, eval_episodes=2, base=TINY)
+    report = tune(cfg, tmp_path)
+    assert [t["state"] for t in report["all"]] == ["COMPLETE", "COMPLETE"]
+    for t in report["all"]:
+        run = tmp_path / f"trial_{t['number']:03d}"
+        config = json.loads((run / "config.json").read_text())["config"]
+        assert config["seed"] == TUNING_SEED_BASE + t["number"]  # never a table's seed
+        assert config["eval_seed"] == TUNING_EVAL_SEED
+        assert config["timesteps"] == 64
+        assert 0.0 <= t["success"] <= 1.0
+        assert t["changes"]["ppo.n_steps"] in (256, 512, 1024, 2048)
+    assert report["best"]["success"] == max(t["success"] for t in report["all"])
+    assert json.loads((tmp_path / "tuning.json").read_text())["best"] == report["best"]
+    # a larger budget resumes the same study: the two finished trials stay, one more runs
+    more = tune(TuneConfig(**{**cfg.__dict__, "trials": 3}), tmp_path)
+    assert len(more["all"]) == 3
+    assert more["all"][:2] == report["all"]
+
+
+def test_every_algorithm_has_a_search_space_of_train_config_keys() -> None:
+    import optuna
+
+    for algo, space in SPACES.items():
+        trial = optuna.trial.FixedTrial(
+            {
+                "learning_rate": 3e-4,
+                "n_steps": 256,
+                "batch_size": 64,
+                "gamma": 0.99,
+                "gae_lambda": 0.95,
+                "ent_coef": 1e-3,
+                "net_arch": "64x64",
+                "log_std_init": -1.0,
+                "normalize_reward": False,
+                "tau": 0.005,
+                "learning_starts": 1000,
+                "train_freq": 4,
+                "action_noise_std": 0.2,
+            }
+        )
+        changes = space(trial)
+        cfg = trial_config(TuneConfig(algo=algo, timesteps=1000), 3, changes)
+        cfg.validate()
+        assert cfg.algo == algo and cfg.seed == TUNING_SEED_BASE + 3
+        assert cfg.normalize_reward is False
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("algo", "a2c", "algo must be one of"),
+        ("trials", 0, "trials must be"),
+        ("task", "x", "task"),
+    ],
+)
+def test_bad_tuning_options_get_one_clear_line(field: str, value: object, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        TuneConfig(**{field: value}).validate()  # type: ignore[arg-type]
