@@ -78,3 +78,21 @@ def test_every_algorithm_has_a_search_space_of_train_config_keys() -> None:
 def test_bad_tuning_options_get_one_clear_line(field: str, value: object, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         TuneConfig(**{field: value}).validate()  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("args", "named"),
+    [
+        (["tune", "insertion", "--trials", "0"], "trials must be an integer >= 1"),
+        (["reproduce", "table4", "--backend", "dask"], "--backend must be one of"),
+        (["reproduce", "table4", "--address", "auto"], "--address names a Ray cluster"),
+    ],
+)
+def test_bad_tune_and_backend_flags_get_one_line_and_exit_2(
+    args: list[str], named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from peg_in_hole.cli import main
+
+    assert main([*args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and named in err[0]

@@ -21,6 +21,7 @@ from peg_in_hole.cli.flags import (
 )
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.backends import check_backend
 from peg_in_hole.experiments.bundling import bundle_run
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.runner import reproduce
@@ -189,6 +190,7 @@ def tune_command(args: argparse.Namespace) -> int:
 
 
 def reproduce_command(args: argparse.Namespace) -> int:
+    check_backend(args.backend, args.address)  # before anything is built or written
     spec = SPECS[args.result](args.quick)
     out = (
         Path(args.out)
