@@ -46,7 +46,9 @@ def test_two_cells_on_a_local_ray_cluster_equal_the_local_backends(tmp_path: Pat
 def test_a_cell_that_fails_on_ray_is_named_in_one_line(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     broken = Cell("broken", None, policy=str(tmp_path / "missing.zip"), groups=1, trials=1)
-    with pytest.raises(ValueError, match=f"cell {broken.key} failed on Ray: ValueError: policy"):
+    with pytest.raises(
+        ValueError, match=f"cell {broken.key} \\('broken'\\) failed on Ray: ValueError: policy"
+    ):
         compute_on_ray([broken], tmp_path, run_cell, num_cpus=1)
 
 

@@ -89,6 +89,7 @@ def compute_on_ray(
     todo = {c.key: c for c in cells if not _done(root, c.key)}
     if not todo:
         return []
+    labels = {key: cell.label for key, cell in todo.items()}
     for cell in todo.values():
         missing = {k for k in dependencies(cell) if k not in todo and not _done(root, k)}
         if missing:
@@ -130,7 +131,7 @@ def compute_on_ray(
             except ray.exceptions.RayTaskError as why:  # one line naming the cell, as the CLI shows
                 cause = why.cause
                 raise ValueError(
-                    f"cell {key} failed on Ray: {type(cause).__name__}: {cause}"
+                    f"cell {key} ({labels[key]!r}) failed on Ray: {type(cause).__name__}: {cause}"
                 ) from None
             if status == "busy":
                 busy.append(key)
