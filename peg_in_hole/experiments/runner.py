@@ -225,7 +225,7 @@ def format_intervals(spec: Spec, intervals: list[dict[str, Any]], reps: int = RE
     for r in intervals:
         iqm = Interval(**r["iqm"]).percent()
         p = r[f"p_{ref}_better"]
-        better = "–" if p is None else f"{p['point']:.2f} [{p['low']:.2f}, {p['high']:.2f}]"
+        better = "–" if p is None else Interval(**p).fraction()
         lines.append(f"| {r['label']} | {r['seeds']} | {iqm} | {better} |")
     return "\n".join(lines) + "\n"
 

@@ -58,6 +58,10 @@ class Interval:
         """``93.3% [86.0, 100.0]``."""
         return f"{100 * self.point:.1f}% [{100 * self.low:.1f}, {100 * self.high:.1f}]"
 
+    def fraction(self) -> str:
+        """``0.78 [0.33, 1.00]``."""
+        return f"{self.point:.2f} [{self.low:.2f}, {self.high:.2f}]"
+
 
 def as_matrix(
     values: Sequence[float] | NDArray[np.float64], label: str = "scores"
