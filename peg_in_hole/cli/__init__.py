@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from peg_in_hole.agents.algorithms import ALGORITHMS
-from peg_in_hole.cli import commands, tools
+from peg_in_hole.cli import commands, deploy, tools
 from peg_in_hole.cli.flags import TASK_FLAGS, TRAIN_FLAGS, add_randomize_flags, dest
 from peg_in_hole.envs.registry import TASKS
 from peg_in_hole.experiments.specs import SPECS
@@ -188,6 +188,8 @@ def _build_parser() -> argparse.ArgumentParser:
         help="ship the model even if it evaluates worse than the policy shipped now",
     )
     bundle.set_defaults(func=commands.bundle_command)
+
+    deploy.add_parsers(sub)
 
     rewards = sub.add_parser("rewards", help="inspect the reward functions")
     rsub = rewards.add_subparsers(dest="rewards_command", required=True)

@@ -132,11 +132,19 @@ class ComplianceController:
         """Policy steps each tick loop has run (results record which loop made them)."""
 
     @property
+    def simulated_sensor(self) -> ForceTorqueSensor | None:
+        """The simulated F/T sensor behind the arm, or None (a real arm's sensor)."""
+        sensor = getattr(self.arm, "sensor", None)
+        return sensor if isinstance(sensor, ForceTorqueSensor) else None
+
+    @property
     def sensor(self) -> ForceTorqueSensor:
-        """The simulated F/T sensor of a :class:`MujocoArm` (its held reading, its noise)."""
-        if not isinstance(self.arm, MujocoArm):
+        """The simulated F/T sensor of a :class:`MujocoArm`, or of an arm wrapping one (its
+        held reading, its noise)."""
+        sensor = self.simulated_sensor
+        if sensor is None:
             raise TypeError(f"only a MujocoArm has a simulated sensor, not {type(self.arm)}")
-        return self.arm.sensor
+        return sensor
 
     def set_errors(
         self,
@@ -184,6 +192,30 @@ class ComplianceController:
         self.force.reset()
         self.ik.reset(other.ik.q)
         self._prev_action[:] = 0.0
+        self._pending[:] = 0.0
+
+    def hold(self) -> tuple[float, ...]:
+        """One control tick with no policy motion: the force law acts on the held reading and
+        the nominal pose stays (what a real-time loop runs while it waits for a late action).
+        Returns the reading latched during the tick."""
+        arm, ik = self.arm, self.ik
+        target = self.nominal + self.force.output
+        ik.correct(target[:3], self.target_quat(target[3:]))  # as a step starts
+        arm.begin_step(1)
+        change = np.asarray(self.force.update_floats(arm.wrench()), dtype=np.float64)
+        ik.q += ik.map @ change
+        arm.command(ik.q.tolist())
+        return arm.advance()
+
+    def anchor(self, q: Array) -> None:
+        """Go on from commanded joints ``q`` the arm was held at (a motion stopped in the
+        middle of a step): the pose target becomes the pose of ``q`` less the force law's
+        compliant displacement, so the next step starts where the arm is held."""
+        self.ik.reset(q)
+        pos, quat = self.kinematics.forward(np.asarray(q, dtype=np.float64))
+        self.nominal[:3] = pos
+        self.nominal[3:] = rotvec_between(quat, self.reference_quat)
+        self.nominal -= np.asarray(self.force.output, dtype=np.float64)
         self._pending[:] = 0.0
 
     def _delay(self, shares: Array, n: int) -> Array:

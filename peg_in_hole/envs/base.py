@@ -243,8 +243,10 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         return result.q
 
     def seed_controller(self, seed: int) -> None:
-        """Reseed the sensor noise from the env's generator."""
-        self.controller.sensor.rng = np.random.default_rng(seed)
+        """Reseed the sensor noise from the env's generator (a real sensor has none)."""
+        sensor = self.controller.simulated_sensor
+        if sensor is not None:
+            sensor.rng = np.random.default_rng(seed)
 
     def render(self) -> np.ndarray | None:
         """An RGB frame from the front camera when ``render_mode == "rgb_array"``."""

@@ -227,7 +227,7 @@ class InsertionEnv(MujocoTaskEnv):
         self._step = 0
         self.last_log = None
         rotvec = np.zeros(3) if touch is None else self.controller.tcp_pose()[1]
-        raw = self._raw_obs(start, rotvec, self.controller.sensor.wrench)
+        raw = self._raw_obs(start, rotvec, self.controller.wrench)
         # the first step's progress counts from the start height (in the real hole's frame)
         self._depth_mm = self._true_depth_mm(start)
         info: dict[str, Any] = {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}

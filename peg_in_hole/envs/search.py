@@ -112,13 +112,17 @@ class SearchEnv(MujocoTaskEnv):
         n = self._features.stop - self._features.start
         feature_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self._cameras: Any = None
+        self.observe_masks = True
+        """Segment the camera frames into the observation's masks (a deployment that runs the
+        segmentation in its decision process turns it off: the masks are then zeros)."""
         self._segmenter: Any = None
         self._realism: CameraRealism | None = None
         self._image_shift: np.ndarray | None = None
         if task.observation == "tri-modal":
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
-            masks = spaces.Box(0, 2, (len(self._cameras.cameras), h, w), np.uint8)
+            self._mask_shape = (len(self._cameras.cameras), h, w)
+            masks = spaces.Box(0, 2, self._mask_shape, np.uint8)
             self.observation_space: spaces.Space[Any] = spaces.Dict(
                 {"masks": masks, "features": feature_space}
             )
@@ -175,7 +179,15 @@ class SearchEnv(MujocoTaskEnv):
         features = out[self._features].copy()
         if self._cameras is None:
             return features
+        if not self.observe_masks:
+            return {"masks": np.zeros(self._mask_shape, np.uint8), "features": features}
         return {"masks": self.masks(), "features": features}
+
+    @property
+    def cameras(self) -> Any:
+        """The two search cameras (:class:`~peg_in_hole.vision.render.SegmentedCameras`), or
+        None in the two-modal observation."""
+        return self._cameras
 
     def masks(self) -> np.ndarray:
         """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
@@ -254,7 +266,7 @@ class SearchEnv(MujocoTaskEnv):
         self.detector.reset(0.0)
         self._step = 0
         self.last_log = None
-        raw = self._features_raw(pos, rotvec, self.controller.sensor.wrench)
+        raw = self._features_raw(pos, rotvec, self.controller.wrench)
         truth = self.to_true_hole(pos) * 1e3
         info: dict[str, Any] = {
             "start_offset_mm": (dx, dy),

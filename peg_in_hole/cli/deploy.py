@@ -1,0 +1,103 @@
+"""The deployment commands: ``export onnx`` and ``run``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from peg_in_hole.deploy.control import ControlProcessConfig
+from peg_in_hole.deploy.link import LinkConfig
+from peg_in_hole.deploy.onnxpolicy import export_assembly
+from peg_in_hole.deploy.run import BACKENDS, RunConfig, run
+from peg_in_hole.deploy.ur import URConfig
+
+
+def add_parsers(sub: Any) -> None:
+    """``peg-in-hole export onnx`` and ``peg-in-hole run``."""
+    export = sub.add_parser("export", help="export the shipped policies for deployment")
+    esub = export.add_subparsers(dest="format", required=True)
+    onnx = esub.add_parser("onnx", help="both stages' policies and the U-Net as ONNX graphs")
+    onnx.add_argument("--out", default="runs/deploy/onnx", help="folder (default %(default)s)")
+    onnx.add_argument("--search", help="search model.zip (default: the shipped one)")
+    onnx.add_argument("--insertion", help="insertion model.zip (default: the shipped one)")
+    onnx.set_defaults(func=export_command)
+
+    r = sub.add_parser("run", help="whole assemblies through the decision and control processes")
+    r.add_argument("--backend", default="sim", choices=BACKENDS)
+    r.add_argument("--robot-ip", default=URConfig.robot_ip, help="the UR controller (ur backend)")
+    r.add_argument("--dry-run", action="store_true", help="ur backend: log commands, no robot")
+    r.add_argument("--trials", type=int, default=10, help="assemblies (default 10)")
+    r.add_argument("--seed", type=int, default=2024, help="seed of the start states")
+    r.add_argument("--latency-ms", type=float, default=0.0, help="injected action latency")
+    r.add_argument("--jitter-ms", type=float, default=0.0, help="injected ± jitter of it")
+    r.add_argument("--drop", type=float, default=0.0, help="probability an action is dropped")
+    r.add_argument("--host", default="127.0.0.1", help="address the control process binds")
+    r.add_argument("--port", type=int, default=LinkConfig.port, help="its port (0: any)")
+    r.add_argument("--token", default="", help="shared token (needed off 127.0.0.1)")
+    r.add_argument("--onnx", default="runs/deploy/onnx", help="exported policies' folder")
+    r.add_argument("--json", help="write the report (success, misses, lateness) here")
+    r.set_defaults(func=run_command)
+
+
+def export_command(args: argparse.Namespace) -> int:
+    sources = {k: v for k, v in (("search", args.search), ("insertion", args.insertion)) if v}
+    manifest = export_assembly(args.out, sources)
+    for stage, entry in manifest["stages"].items():
+        print(f"{stage}: {entry['source']} -> {args.out}/{entry['onnx']}")
+    print(f"segmenter: {manifest['segmenter']['source']} -> {args.out}/unet.onnx")
+    return 0
+
+
+def run_command(args: argparse.Namespace) -> int:
+    link = LinkConfig(
+        host=args.host,
+        port=args.port,
+        token=args.token,
+        latency_ms=args.latency_ms,
+        jitter_ms=args.jitter_ms,
+        drop=args.drop,
+        seed=args.seed,
+    )
+    config = RunConfig(
+        backend=args.backend,
+        control=ControlProcessConfig(link=link, trials=args.trials, seed=args.seed),
+        onnx=args.onnx,
+        ur=URConfig(robot_ip=args.robot_ip),
+        dry_run=args.dry_run,
+    )
+    try:
+        report = run(config, args.json)
+    except RuntimeError as err:  # a process died: its own message is printed above
+        print(f"error: {err}".splitlines()[0], file=sys.stderr)
+        return 1
+    print(format_report(report))
+    return 0 if report.get("aborted") is None else 3
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The run's report as a few lines."""
+    late = report.get("tick_lateness", {})
+    trip, decide = report.get("round_trip_ms", {}), report.get("decide_ms", {})
+    lines = [
+        f"backend {report['backend']}{' (dry run: no robot; successes are kinematic only)' if report.get('dry_run') else ''}: "
+        f"{report['trials']} assemblies, success {100 * report['success_rate']:.1f}%, "
+        f"median time {report['median_time_s']:.2f} s",
+        f"deadline misses {report['deadline_misses']} ({report['late_ticks']} late ticks), "
+        f"stale actions {report['stale_actions']}, resends {report['resends']}, "
+        f"dropped (injected) {report['dropped_injected']}, protocol errors "
+        f"{report['protocol_errors']}",
+    ]
+    if late.get("ticks"):
+        lines.append(
+            f"tick lateness over {late['ticks']} ticks: p50 {late['p50_ms']:.3f} ms, "
+            f"p99 {late['p99_ms']:.3f} ms, max {late['max_ms']:.3f} ms"
+        )
+    if trip:
+        lines.append(
+            f"observation -> action round trip: p50 {trip['p50']:.2f} ms, p99 {trip['p99']:.2f} "
+            f"ms; decision p50 {decide['p50']:.3f} ms, p99 {decide['p99']:.3f} ms"
+        )
+    if report.get("aborted"):
+        lines.append(f"stopped: {report['aborted']}")
+    return "\n".join(lines)

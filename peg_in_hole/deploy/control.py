@@ -1,0 +1,319 @@
+"""The control process: the interaction control layer on the wall clock, serving the decision
+process over TCP (paper §4.2's three layers; DESIGN.md, "Deployment").
+
+It runs the whole assembly's control side: the arm behind its backend, the PI force laws, the
+interpolation of each action over its ticks, the safety limits and the contact-state hand-off
+(the assembly env's stages, their arm paced by a :class:`~peg_in_hole.deploy.clock.TickClock`).
+After each policy step it sends the observation, stamped with the tick the answer must apply
+from; until an answer for that tick arrives, each due tick holds the compliant pose
+(:meth:`~peg_in_hole.control.ComplianceController.hold`): the first late tick is a deadline miss,
+and a late action applies from the tick it arrived at, never replayed from the past. An answer
+to an older observation is stale and discarded. Without an answer for ``resend_ticks`` the
+observation is sent again (a dropped message).
+
+If the decision link is lost, the arm freezes at its last joint targets within the tick; a
+decision process that reconnects within ``reconnect_s`` resumes the assembly from where the arm
+holds. Otherwise the peg is lifted clear and :class:`DecisionLostError` says what happened.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from peg_in_hole.control import ComplianceController
+from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report
+from peg_in_hole.deploy.link import Link, LinkConfig
+from peg_in_hole.deploy.messages import ConnectionClosedError
+
+
+class DecisionLostError(RuntimeError):
+    """The decision process went away and did not come back in time."""
+
+
+@dataclass(frozen=True)
+class ControlProcessConfig:
+    """The control process's run: its link, the trials, and what it does when things fail."""
+
+    link: LinkConfig = field(default_factory=LinkConfig)
+    """Where it listens; the sim backend's injected latency, jitter and drops."""
+    trials: int = 10
+    """Whole assemblies to run."""
+    seed: int = 2024
+    """Seed of the trials' start states."""
+    connect_s: float = 120.0
+    """How long to wait for the first decision process."""
+    reconnect_s: float = 2.0
+    """How long a lost decision process may take to come back, holding the arm meanwhile."""
+    resend_ticks: int = 25
+    """Ticks past its due tick without an answer after which the observation is sent again."""
+    allowance_ticks: int = 0
+    """Ticks the decision process has for an insertion action: it applies from the tick
+    after the observation plus these (0: the very next tick, 5 ms later at 200 Hz)."""
+    search_allowance_ticks: int = 3
+    """The same for a search action, which waits for the U-Net on two camera frames."""
+    lift_mm: float = 30.0
+    """How far the peg is lifted when the run stops on a lost decision process."""
+    lift_speed_mm_s: float = 50.0
+    """The lift's speed."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        self.link.validate()
+        if not (isinstance(self.trials, int) and self.trials >= 1):
+            raise ValueError(f"trials must be an integer >= 1, got {self.trials!r}")
+        for name in ("resend_ticks", "allowance_ticks", "search_allowance_ticks"):
+            value = getattr(self, name)
+            least = 1 if name == "resend_ticks" else 0
+            if not (isinstance(value, int) and value >= least):
+                raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
+        for name in ("connect_s", "reconnect_s", "lift_mm", "lift_speed_mm_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+@dataclass
+class _Counts:
+    misses: int = 0
+    late_ticks: int = 0
+    stale: int = 0
+    resends: int = 0
+    resumed: int = 0
+
+
+class ControlLoop:
+    """One run of assemblies on ``env`` (an :class:`~peg_in_hole.envs.assembly.AssemblyEnv`
+    whose arm is ``arm``, paced on ``clock``) for the decision process behind ``link``."""
+
+    def __init__(
+        self, config: ControlProcessConfig, env: Any, arm: PacedArm, clock: TickClock, link: Link
+    ) -> None:
+        config.validate()
+        self.config, self.env, self.arm, self.clock, self.link = config, env, arm, clock, link
+        control = env.search.controller.config
+        self.tick_s, self.ticks_per_step = control.tick_s, control.ticks_per_step
+        arm.watch = self._watch
+        self.round_trip_s: list[float] = []
+        self.decide_s: list[float] = []
+        self.records: list[dict[str, Any]] = []
+        self._counts = _Counts()
+        self._obs: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------ ticks
+    def controller(self) -> ComplianceController:
+        """The active stage's controller."""
+        env = self.env
+        out: ComplianceController = (
+            env.search.controller if env.stage == "search" else env.insertion.controller
+        )
+        return out
+
+    def _watch(self) -> None:
+        if not self.link.alive():
+            self.arm.frozen = True  # the motion stops at this tick
+
+    def _welcome(self) -> dict[str, float | int]:
+        return {"tick_s": self.tick_s, "ticks_per_step": self.ticks_per_step}
+
+    # ------------------------------------------------------------------ decisions
+    def _send_observation(self) -> tuple[int, int, float]:
+        """Send the observation; its ``seq``, the tick its action applies from, when sent."""
+        obs, tick, cfg = self._obs, self.clock.tick, self.config
+        search = self.env.stage == "search"
+        apply_tick = tick + (cfg.search_allowance_ticks if search else cfg.allowance_ticks)
+        fields: dict[str, Any] = {
+            "tick": tick,
+            "apply_tick": apply_tick,
+            "episode": obs["episode"],
+            "step": obs["step"],
+            "reset": obs["reset"],
+            "features": [float(v) for v in obs["features"]],
+        }
+        blob = b""
+        if search:  # the cameras' frames; the decision process segments them
+            with self.clock.paused():
+                frames = np.ascontiguousarray(self.env.search.cameras.rgb(self.env.data))
+            fields.update(blob_name="frames", blob_shape=list(frames.shape))
+            blob = frames.tobytes()
+        sent = time.perf_counter()
+        try:
+            seq = self.link.send("observation", fields, blob)
+        except ConnectionClosedError:
+            self._recover()
+            return self._send_observation()
+        return seq, apply_tick, sent
+
+    def decide(self) -> np.ndarray:
+        """Send the observation and hold the arm until its action is here and its tick due."""
+        seq, tick, sent = self._send_observation()
+        counts, clock = self._counts, self.clock
+        while True:
+            message = self.link.poll(clock.due_s(clock.tick))
+            if message is None:
+                if not self.link.connected:
+                    self._recover()
+                    seq, tick, sent = self._send_observation()
+                elif time.perf_counter() >= clock.due_s(clock.tick):
+                    self.controller().hold()
+                    if clock.tick - tick >= self.config.resend_ticks:
+                        counts.resends += 1
+                        seq, tick, sent = self._send_observation()
+                continue
+            if message["obs_seq"] != seq:
+                counts.stale += 1
+                continue
+            if message["apply_tick"] != tick:
+                self.link.drop_connection(
+                    f"action for observation {seq} names tick {message['apply_tick']}, not {tick}"
+                )
+                continue
+            while clock.tick < tick:  # early: it applies from the tick it names
+                self.controller().hold()
+            late = clock.tick - tick
+            if late > 0:
+                counts.misses += 1
+                counts.late_ticks += late
+            self.round_trip_s.append(time.perf_counter() - sent)
+            self.decide_s.append(float(message["decide_s"]))
+            self._obs["reset"] = False
+            return np.asarray(message["action"], dtype=np.float64)
+
+    # ------------------------------------------------------------------ failures
+    def _recover(self) -> None:
+        """The link is down: hold the arm frozen while waiting for a decision process; resume
+        from where the arm holds, or lift the peg clear and raise :class:`DecisionLostError`."""
+        arm, clock = self.arm, self.clock
+        arm.frozen = True
+        end = time.perf_counter() + self.config.reconnect_s
+        while not self.link.connected and time.perf_counter() < end:
+            wait = max(0.0, clock.due_s(clock.tick) - time.perf_counter())
+            if not self.link.accept(wait, self._welcome()):
+                self.controller().hold()
+        if not self.link.connected:
+            tick = clock.tick
+            self.lift()
+            raise DecisionLostError(
+                f"the decision process was lost and did not reconnect within "
+                f"{self.config.reconnect_s:g} s: the arm held from tick {tick} of episode "
+                f"{self._obs.get('episode')}, the peg was lifted {self.config.lift_mm:g} mm "
+                "clear; stopping"
+            )
+        self._counts.resumed += 1
+        self.controller().anchor(np.asarray(arm.commanded))
+        arm.frozen = False
+
+    def lift(self) -> None:
+        """Lift the peg straight up by ``lift_mm`` from where the arm holds (position only)."""
+        arm, ctrl = self.arm, self.controller()
+        arm.watch, arm.frozen = None, False
+        q = np.asarray(arm.commanded, dtype=np.float64)
+        ctrl.ik.reset(q)
+        pos, quat = ctrl.kinematics.forward(q)
+        height = self.config.lift_mm * 1e-3
+        n = max(1, math.ceil(height / (self.config.lift_speed_mm_s * 1e-3 * self.tick_s)))
+        arm.begin_step(n)
+        for j in range(1, n + 1):
+            ctrl.ik.correct(pos + np.array([0.0, 0.0, height * j / n]), quat)
+            arm.command(ctrl.ik.q.tolist())
+            arm.advance()
+
+    # ------------------------------------------------------------------ episodes
+    def episode(self, number: int, seed: int) -> dict[str, Any]:
+        """One whole assembly; its record."""
+        env, arm, clock = self.env, self.arm, self.clock
+        before = _Counts(**vars(self._counts))
+        arm.frozen = False
+        start = time.perf_counter()
+        obs, _ = env.reset(seed=seed)  # the arm's reset restarts the clock at tick 0
+        clock.rebase()  # the reset's own work (touch-off, settling) is not timed
+        peak = 0.0
+        info: dict[str, Any] = {}
+        step = 0
+        while True:
+            self._obs = {**obs, "episode": number, "step": step, "reset": step == 0}
+            action = self.decide()
+            obs, _, terminated, truncated, info = env.step(action)
+            step += 1
+            peak = max(peak, float(info.get("max_force_n", 0.0)))
+            if arm.frozen:  # the link went down during the step
+                self._obs = {**obs, "episode": number, "step": step, "reset": False}
+                self._recover()
+            if terminated or truncated:
+                break
+        now = vars(self._counts)
+        record = {
+            "episode": number,
+            "seed": int(seed),
+            "is_success": bool(info.get("is_success", False)),
+            "steps": step,
+            "search_steps": int(info.get("search_steps", 0)),
+            "ticks": clock.tick,
+            "time_s": clock.tick * self.tick_s,
+            "wall_s": time.perf_counter() - start,
+            "max_force_n": peak,
+            "false_handoff": bool(info.get("false_handoff", False)),
+            "sim_unstable": bool(info.get("sim_unstable", False)),
+            **{name: now[name] - getattr(before, name) for name in now},
+        }
+        self.records.append(record)
+        return record
+
+    def run(self) -> dict[str, Any]:
+        """Wait for the decision process, run the trials, say bye; the report."""
+        if not self.link.accept(self.config.connect_s, self._welcome()):
+            raise DecisionLostError(
+                f"no decision process connected within {self.config.connect_s:g} s"
+            )
+        rng = np.random.default_rng(self.config.seed)
+        for number, seed in enumerate(rng.integers(2**31, size=self.config.trials)):
+            self.episode(number, int(seed))
+        self.link.close()
+        return self.report()
+
+    def report(self, aborted: str | None = None) -> dict[str, Any]:
+        """Success, times, deadline misses and the timing statistics of the run so far."""
+        records = self.records
+        counts = self.link.counts
+        ms = [1e3 * v for v in self.round_trip_s]
+        return {
+            "trials": len(records),
+            "success_rate": float(np.mean([r["is_success"] for r in records])) if records else 0.0,
+            "median_time_s": float(np.median([r["time_s"] for r in records])) if records else 0.0,
+            "deadline_misses": self._counts.misses,
+            "late_ticks": self._counts.late_ticks,
+            "stale_actions": self._counts.stale,
+            "resends": self._counts.resends,
+            "resumed": self._counts.resumed,
+            "dropped_injected": counts.dropped,
+            "protocol_errors": len(counts.protocol_errors),
+            "protocol_error_reasons": counts.protocol_errors[:20],
+            "connections": counts.connections,
+            "bad_tokens": counts.bad_tokens,
+            "tick_lateness": lateness_report(self.clock.lateness_s, self.tick_s),
+            "round_trip_ms": _stats(ms),
+            "decide_ms": _stats([1e3 * v for v in self.decide_s]),
+            "tick_s": self.tick_s,
+            "latency_ms": self.link.config.latency_ms,
+            "jitter_ms": self.link.config.jitter_ms,
+            "aborted": aborted,
+            "records": records,
+        }
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {}
+    v = np.asarray(values)
+    return {
+        "p50": float(np.percentile(v, 50)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(v.max()),
+    }
+
+
+__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError"]

@@ -1,0 +1,215 @@
+"""The two stages' policies as ONNX graphs, normalization folded in, run with ONNX Runtime.
+
+:func:`export_policy` writes one SB3 PPO model (an MLP on 12 features, or the search's
+``SearchExtractor`` on masks and features) as a graph that takes the raw observation, applies
+the frozen ``VecNormalize`` statistics to the features (``clip((x - mean) / sqrt(var + eps))``),
+runs the deterministic actor and clips the action to the action space: what
+:meth:`~peg_in_hole.agents.policies.ModelPolicy.act` returns. :class:`OnnxPolicy` runs it on one
+thread; :func:`export_assembly` writes both stages' graphs and a manifest naming their sources.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnxruntime as ort
+import torch
+from gymnasium import spaces
+from numpy.typing import NDArray
+from torch import nn
+
+from peg_in_hole.agents.policies import BasePolicy, ModelPolicy, StagedPolicy
+from peg_in_hole.envs.registry import task
+from peg_in_hole.io import write_json
+from peg_in_hole.vision.unet import SHIPPED, load_weights
+
+STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
+"""The task whose shipped policy each stage of the assembly runs (phased learning)."""
+
+
+class _Folded(nn.Module):
+    """Normalizer + actor + clip of one SB3 actor-critic policy, as one torch module."""
+
+    def __init__(self, policy: ModelPolicy) -> None:
+        super().__init__()
+        self.policy = policy.model.policy
+        self.dict_obs = isinstance(policy.model.observation_space, spaces.Dict)
+        norm = policy.normalizer
+        n = 12
+        mean, scale, clip = np.zeros(n), np.ones(n), np.inf
+        if norm is not None and norm.norm_obs:
+            rms = norm.obs_rms["features"] if self.dict_obs else norm.obs_rms
+            mean, scale = rms.mean, 1.0 / np.sqrt(rms.var + norm.epsilon)
+            clip = float(norm.clip_obs)
+        self.mean = nn.Buffer(torch.tensor(mean, dtype=torch.float32))
+        self.scale = nn.Buffer(torch.tensor(scale, dtype=torch.float32))
+        self.clip = float(min(clip, 1e9))
+        space = policy.model.action_space
+        self.low = nn.Buffer(torch.tensor(space.low, dtype=torch.float32))
+        self.high = nn.Buffer(torch.tensor(space.high, dtype=torch.float32))
+
+    def _act(self, obs: Any) -> torch.Tensor:
+        p = self.policy
+        latent = p.mlp_extractor.forward_actor(p.extract_features(obs, p.pi_features_extractor))
+        out: torch.Tensor = torch.maximum(torch.minimum(p.action_net(latent), self.high), self.low)
+        return out
+
+    def forward(self, features: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
+        x = torch.clamp((features - self.mean) * self.scale, -self.clip, self.clip)
+        return self._act({"masks": masks, "features": x} if masks is not None else x)
+
+
+def export_policy(policy: ModelPolicy, path: str | Path) -> Path:
+    """Write ``policy`` (a loaded PPO model and its normalizer) as ONNX to ``path``."""
+    folded = _Folded(policy).eval()
+    features = torch.zeros(1, 12)
+    inputs: tuple[torch.Tensor, ...] = (features,)
+    names = ["features"]
+    if folded.dict_obs:
+        shape = policy.model.observation_space["masks"].shape
+        inputs = (features, torch.zeros(1, *shape))
+        names.append("masks")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        torch.onnx.export(
+            folded,
+            inputs,
+            str(tmp),
+            input_names=names,
+            output_names=["action"],
+            dynamo=False,
+            opset_version=17,
+        )
+    tmp.replace(path)
+    return path
+
+
+class OnnxPolicy(BasePolicy):
+    """One exported stage policy on ONNX Runtime (one thread): raw observation → action."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.session = _session(path)
+        self.inputs = [i.name for i in self.session.get_inputs()]
+
+    def act(self, obs: Any) -> NDArray[np.float32]:
+        if isinstance(obs, dict):
+            feed = {"features": np.asarray(obs["features"], np.float32)[None]}
+            if "masks" in self.inputs:
+                feed["masks"] = np.asarray(obs["masks"], np.float32)[None]
+        else:
+            feed = {"features": np.asarray(obs, np.float32)[None]}
+        out: NDArray[np.float32] = self.session.run(None, feed)[0][0]
+        return out
+
+
+class _Segment(nn.Module):
+    """U-Net on uint8 RGB frames (N, H, W, 3) → per-pixel classes (N, H, W) uint8."""
+
+    def __init__(self, net: nn.Module) -> None:
+        super().__init__()
+        self.net = net.eval()
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        out: torch.Tensor = self.net(x).argmax(dim=1).to(torch.uint8)
+        return out
+
+
+def export_segmenter(path: str | Path, weights: str | Path | None = None) -> Path:
+    """Write the U-Net (default: the shipped weights) as ONNX: uint8 frames → classes."""
+    net, _ = load_weights(weights)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    frames = torch.zeros(2, 64, 64, 3, dtype=torch.uint8)
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(
+            _Segment(net),
+            (frames,),
+            str(tmp),
+            input_names=["frames"],
+            output_names=["classes"],
+            dynamic_axes={"frames": {0: "n", 1: "h", 2: "w"}, "classes": {0: "n", 1: "h", 2: "w"}},
+            dynamo=False,
+            opset_version=17,
+        )
+    tmp.replace(path)
+    return path
+
+
+class OnnxSegmenter:
+    """The exported U-Net on ONNX Runtime (one thread): what
+    :meth:`~peg_in_hole.vision.unet.Segmenter.predict` gives."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.session = _session(path)
+
+    def predict(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """(..., H, W, 3) uint8 → (..., H, W) uint8 classes."""
+        frames = np.ascontiguousarray(rgb.reshape(-1, *rgb.shape[-3:]), dtype=np.uint8)
+        out: NDArray[np.uint8] = self.session.run(None, {"frames": frames})[0]
+        return out.reshape(rgb.shape[:-1])
+
+
+def _session(path: str | Path) -> ort.InferenceSession:
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.inter_op_num_threads = 1
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+
+
+def export_assembly(out: str | Path, sources: dict[str, str] | None = None) -> dict[str, Any]:
+    """Write ``search.onnx`` and ``insertion.onnx`` (each stage's shipped policy, or the model
+    files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
+    ``out``; returns the manifest."""
+    out = Path(out)
+    manifest: dict[str, Any] = {"stages": {}}
+    for stage, task_name in STAGE_TASKS.items():
+        source = Path((sources or {}).get(stage) or task(task_name).bundled_model)
+        policy = ModelPolicy.load(source)
+        target = export_policy(policy, out / f"{stage}.onnx")
+        manifest["stages"][stage] = {
+            "source": str(source),
+            "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
+            "onnx": target.name,
+            "onnx_sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
+        }
+    unet = export_segmenter(out / "unet.onnx")
+    manifest["segmenter"] = {
+        "source": str(SHIPPED),
+        "source_sha256": hashlib.sha256(SHIPPED.read_bytes()).hexdigest(),
+        "onnx": unet.name,
+    }
+    write_json(out / "manifest.json", manifest)
+    return manifest
+
+
+def load_assembly(folder: str | Path) -> StagedPolicy:
+    """Both stages' exported policies as one staged policy (the assembly's observation)."""
+    folder = Path(folder)
+    missing = [s for s in (*STAGE_TASKS, "unet") if not (folder / f"{s}.onnx").is_file()]
+    if missing:
+        raise ValueError(
+            f"{folder} lacks {', '.join(f'{s}.onnx' for s in missing)}: run "
+            f"`peg-in-hole export onnx --out {folder}`"
+        )
+    return StagedPolicy(OnnxPolicy(folder / "search.onnx"), OnnxPolicy(folder / "insertion.onnx"))
+
+
+__all__ = [
+    "STAGE_TASKS",
+    "OnnxPolicy",
+    "OnnxSegmenter",
+    "export_assembly",
+    "export_policy",
+    "export_segmenter",
+    "load_assembly",
+]

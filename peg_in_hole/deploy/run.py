@@ -1,0 +1,256 @@
+"""``peg-in-hole run``: whole assemblies through the decision and the control process.
+
+:func:`run` exports the shipped policies to ONNX where the folder lacks them (or they are of
+other models), starts the control process (it binds its port and builds the arm's backend), then
+the decision process, and waits for the control process's report: success, times, deadline
+misses and the timing statistics (tick lateness, observation → action round trip, decision
+time). Both are separate OS processes (``multiprocessing``'s spawn) talking over TCP.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import queue
+import traceback
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import mujoco
+
+from peg_in_hole.config import override
+from peg_in_hole.control import ComplianceController
+from peg_in_hole.control.ik import ArmKinematics
+from peg_in_hole.deploy.clock import PacedArm, TickClock
+from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
+from peg_in_hole.deploy.decision import DecisionConfig, decision_main
+from peg_in_hole.deploy.link import Link
+from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
+from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
+from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
+from peg_in_hole.envs.registry import task
+from peg_in_hole.io import write_json
+from peg_in_hole.sim import names
+from peg_in_hole.vision.unet import SHIPPED
+
+BACKENDS = ("sim", "ur")
+"""The arms behind the control process."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One ``peg-in-hole run``."""
+
+    backend: str = "sim"
+    """``sim`` (MuJoCo at wall-clock pace) or ``ur`` (ur_rtde; see ``deploy/ur.py``)."""
+    control: ControlProcessConfig = field(default_factory=ControlProcessConfig)
+    """The control process: link, trials, seed, failure handling."""
+    onnx: str = "runs/deploy/onnx"
+    """Folder of the exported policies (exported there when missing)."""
+    env: tuple[tuple[str, Any], ...] = ()
+    """Dotted ``AssemblyEnvConfig`` keys on top of the shipped policies' settings."""
+    ur: URConfig = field(default_factory=URConfig)
+    """The ``ur`` backend's robot and streaming settings."""
+    dry_run: bool = False
+    """``ur`` backend: log the command stream to ``dry_run_log`` instead of a robot."""
+    dry_run_log: str = "runs/deploy/dry_run.jsonl"
+    """Where the dry run writes the commands it would send."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        self.control.validate()
+
+
+def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
+    """The assembly scene as the shipped policies run it, the masks left to the decision
+    process."""
+    spec = task("assembly")
+    config = override(AssemblyEnvConfig(), {**dict(spec.bundled_env), **dict(changes)})
+    search = config.search.task
+    if search.camera_realism or search.camera_registration:
+        raise ValueError(
+            "search.task.camera_realism and camera_registration must be off: the deployed "
+            "cameras send their frames as they are"
+        )
+    env = AssemblyEnv(config)
+    env.render_masks = False  # the phased insertion skill sees only the features
+    env.search.observe_masks = False  # the decision process segments the frames
+    return env
+
+
+def sim_env(changes: tuple[tuple[str, Any], ...] = ()) -> tuple[AssemblyEnv, PacedArm]:
+    """The ``sim`` backend: the deployed scene, its MuJoCo arm on a wall clock."""
+    env = deployed_env(changes)
+    return env, _pace(env, env.search.controller.arm)
+
+
+def _pace(env: AssemblyEnv, arm: Any) -> PacedArm:
+    """Put ``arm`` on a wall clock of the control period behind every controller of the
+    assembly (the C tick loop is turned off: it would bypass the clock)."""
+    inner = env.search.controller.arm
+    paced = PacedArm(arm, TickClock(env.search.controller.config.tick_s))
+    for controller in _controllers(env):
+        if controller.arm is inner:
+            controller.arm = paced
+            controller.use_compiled = False
+    return paced
+
+
+def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
+    """The assembly's control side on a UR arm (ur_rtde, or the dry run's logging stand-in):
+    the model is the arm's kinematic twin, mirrored from the measured joints."""
+    env = deployed_env(config.env)
+    model, data = env.model, env.data
+    mujoco.mj_kinematics(model, data)
+    base_body = model.body(names.LINK_BODIES[0]).parentid[0]
+    base = (data.xpos[base_body].copy(), data.xmat[base_body].reshape(3, 3).copy())
+    ur = replace(config.ur, tick_s=env.search.controller.config.tick_s)
+    if config.dry_run:
+        robot = DryRunRobot(ArmKinematics(model), base, Path(config.dry_run_log))
+        control, receive = robot, robot
+    else:
+        control, receive = connect_robot(ur)
+    return env, _pace(env, URArm(model, data, control, receive, ur, base))
+
+
+def _controllers(env: AssemblyEnv) -> list[ComplianceController]:
+    """Every controller on the assembly's arm: the stages' and their probes'."""
+    out: list[ComplianceController] = []
+    seen: set[int] = set()
+
+    def visit(obj: Any, depth: int) -> None:
+        if id(obj) in seen or depth > 2:
+            return
+        seen.add(id(obj))
+        if isinstance(obj, ComplianceController):
+            out.append(obj)
+            return
+        for value in getattr(obj, "__dict__", {}).values():
+            if isinstance(value, ComplianceController) or hasattr(value, "__dict__"):
+                visit(value, depth + 1)
+
+    visit(env.search, 0)
+    visit(env.insertion, 0)
+    return out
+
+
+def control_main(config: RunConfig, out: Any) -> None:
+    """The control process: bind, report the port on ``out``, serve, put the report there."""
+    try:
+        link = Link(config.control.link)
+    except ValueError as err:
+        out.put(("error", str(err)))
+        return
+    out.put(("port", link.port))
+    loop, arm = None, None
+    try:
+        env, arm = sim_env(config.env) if config.backend == "sim" else ur_env(config)
+        loop = ControlLoop(config.control, env, arm, arm.clock, link)
+        out.put(("report", loop.run()))
+    except DecisionLostError as err:
+        out.put(("report", loop.report(aborted=str(err)) if loop else {"aborted": str(err)}))
+    except Exception as err:  # the parent prints one line; the trace goes with it
+        out.put(("error", f"{type(err).__name__}: {err}\n{traceback.format_exc()}"))
+    finally:
+        link.close()
+        if arm is not None and isinstance(arm.inner, URArm):
+            arm.inner.close()  # stop servoing and the robot's control script
+
+
+def ensure_onnx(folder: str | Path) -> Path:
+    """``folder`` with both stages' ONNX graphs of the shipped models (exported if missing or
+    made from other model files)."""
+    folder = Path(folder)
+    manifest = folder / "manifest.json"
+    if manifest.is_file():
+        written = json.loads(manifest.read_text())
+        stages = written.get("stages", {})
+        unet = written.get("segmenter", {})
+        current = (folder / "unet.onnx").is_file() and unet.get("source_sha256") == _sha(SHIPPED)
+        current = current and all(
+            stage in stages
+            and (folder / f"{stage}.onnx").is_file()
+            and stages[stage]["source_sha256"] == _sha(task(name).bundled_model)
+            for stage, name in STAGE_TASKS.items()
+        )
+        if current:
+            return folder
+    export_assembly(folder)
+    return folder
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any]:
+    """Run the trials through the two processes; the control process's report."""
+    config.validate()
+    folder = ensure_onnx(config.onnx)
+    ctx = mp.get_context("spawn")
+    results = ctx.Queue()
+    control = ctx.Process(target=control_main, args=(config, results), name="control")
+    control.start()
+    kind, value = results.get(timeout=120)
+    if kind == "error":
+        control.join()
+        raise ValueError(value)
+    link = config.control.link
+    decision_cfg = DecisionConfig(
+        host=link.host if link.host != "0.0.0.0" else "127.0.0.1",
+        port=int(value),
+        token=link.token,
+        onnx=str(folder),
+    )
+    decision = ctx.Process(target=decision_main, args=(decision_cfg,), name="decision")
+    decision.start()
+    report: dict[str, Any] | None = None
+    while report is None:
+        try:
+            kind, value = results.get(timeout=1.0)
+        except queue.Empty:
+            if not control.is_alive():
+                raise RuntimeError("the control process died without a report") from None
+            if decision.exitcode not in (None, 0) and control.is_alive():
+                control.terminate()
+                control.join()
+                raise RuntimeError(
+                    f"the decision process exited with status {decision.exitcode} before "
+                    "the run ended (its message is above)"
+                ) from None
+            continue
+        if kind == "error":
+            raise RuntimeError(f"control process: {value}")
+        report = dict(value)
+    control.join(timeout=10)
+    decision.join(timeout=10)
+    if decision.is_alive():
+        decision.kill()
+    report["backend"] = config.backend
+    report["dry_run"] = config.backend == "ur" and config.dry_run
+    if json_path is not None:
+        write_json(json_path, report)
+    return report
+
+
+def with_link(config: RunConfig, **changes: Any) -> RunConfig:
+    """``config`` with link fields changed."""
+    control = replace(config.control, link=replace(config.control.link, **changes))
+    return replace(config, control=control)
+
+
+__all__ = [
+    "BACKENDS",
+    "RunConfig",
+    "control_main",
+    "deployed_env",
+    "ensure_onnx",
+    "run",
+    "sim_env",
+    "ur_env",
+    "with_link",
+]
