@@ -153,7 +153,10 @@ def _decision_thread(
 def _loop(deployed: Any, **changes: Any) -> ControlLoop:
     env, arm = deployed
     link = Link(LinkConfig(port=0))
-    config = ControlProcessConfig(trials=1, seed=7, connect_s=30.0, **changes)
+    # a test process is not made real-time, and sleeps between ticks
+    config = ControlProcessConfig(
+        trials=1, seed=7, connect_s=30.0, spin_ms=1.5, realtime=False, **changes
+    )
     return ControlLoop(config, env, arm, arm.clock, link)
 
 

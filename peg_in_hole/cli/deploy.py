@@ -36,6 +36,9 @@ def add_parsers(sub: Any) -> None:
     r.add_argument("--port", type=int, default=LinkConfig.port, help="its port (0: any)")
     r.add_argument("--token", default="", help="shared token (needed off 127.0.0.1)")
     r.add_argument("--onnx", default="runs/deploy/onnx", help="exported policies' folder")
+    r.add_argument(
+        "--spin-ms", type=float, help="busy-wait this long before each tick (default: always)"
+    )
     r.add_argument("--json", help="write the report (success, misses, lateness) here")
     r.set_defaults(func=run_command)
 
@@ -61,7 +64,9 @@ def run_command(args: argparse.Namespace) -> int:
     )
     config = RunConfig(
         backend=args.backend,
-        control=ControlProcessConfig(link=link, trials=args.trials, seed=args.seed),
+        control=ControlProcessConfig(
+            link=link, trials=args.trials, seed=args.seed, spin_ms=args.spin_ms
+        ),
         onnx=args.onnx,
         ur=URConfig(robot_ip=args.robot_ip),
         dry_run=args.dry_run,
@@ -78,7 +83,6 @@ def run_command(args: argparse.Namespace) -> int:
 def format_report(report: dict[str, Any]) -> str:
     """The run's report as a few lines."""
     late = report.get("tick_lateness", {})
-    trip, decide = report.get("round_trip_ms", {}), report.get("decide_ms", {})
     lines = [
         f"backend {report['backend']}{' (dry run: no robot; successes are kinematic only)' if report.get('dry_run') else ''}: "
         f"{report['trials']} assemblies, success {100 * report['success_rate']:.1f}%, "
@@ -93,11 +97,14 @@ def format_report(report: dict[str, Any]) -> str:
             f"tick lateness over {late['ticks']} ticks: p50 {late['p50_ms']:.3f} ms, "
             f"p99 {late['p99_ms']:.3f} ms, max {late['max_ms']:.3f} ms"
         )
-    if trip:
-        lines.append(
-            f"observation -> action round trip: p50 {trip['p50']:.2f} ms, p99 {trip['p99']:.2f} "
-            f"ms; decision p50 {decide['p50']:.3f} ms, p99 {decide['p99']:.3f} ms"
-        )
+    for stage in ("search", "insertion"):
+        trip, decide = report.get(f"{stage}_round_trip_ms"), report.get(f"{stage}_decide_ms")
+        if trip and decide:
+            lines.append(
+                f"{stage} observation -> action: p50 {trip['p50']:.2f} ms, p99 "
+                f"{trip['p99']:.2f} ms; its decision p50 {decide['p50']:.3f} ms, p99 "
+                f"{decide['p99']:.3f} ms"
+            )
     if report.get("aborted"):
         lines.append(f"stopped: {report['aborted']}")
     return "\n".join(lines)

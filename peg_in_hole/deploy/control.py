@@ -18,7 +18,10 @@ holds. Otherwise the peg is lifted clear and :class:`DecisionLostError` says wha
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -26,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from peg_in_hole.control import ComplianceController
+from peg_in_hole.deploy.cameras import Cameras, ModelCameras
 from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report
 from peg_in_hole.deploy.link import Link, LinkConfig
 from peg_in_hole.deploy.messages import ConnectionClosedError
@@ -51,19 +55,31 @@ class ControlProcessConfig:
     """How long a lost decision process may take to come back, holding the arm meanwhile."""
     resend_ticks: int = 25
     """Ticks past its due tick without an answer after which the observation is sent again."""
-    allowance_ticks: int = 0
+    allowance_ticks: int = 1
     """Ticks the decision process has for an insertion action: it applies from the tick
-    after the observation plus these (0: the very next tick, 5 ms later at 200 Hz)."""
-    search_allowance_ticks: int = 3
+    after the observation plus these (0: the very next tick, due 5 ms after the last one
+    began at 200 Hz, which the step's own reward and observation work already eats into)."""
+    search_allowance_ticks: int = 5
     """The same for a search action, which waits for the U-Net on two camera frames."""
     lift_mm: float = 30.0
     """How far the peg is lifted when the run stops on a lost decision process."""
     lift_speed_mm_s: float = 50.0
     """The lift's speed."""
 
+    spin_ms: float | None = None
+    """How long before each tick the loop stops sleeping and busy-waits, ms (None: the whole
+    period, a core to itself; here a sleep wakes more than 1 ms late on a few ticks in a
+    hundred, docs/deploy.md)."""
+    realtime: bool = False
+    """Ask for real-time (SCHED_FIFO) scheduling of the control process where the OS allows it
+    (the report says whether it did). Give it a ``spin_ms`` shorter than the period: a FIFO
+    process that never sleeps is throttled by the kernel for 50 ms of every second."""
+
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         self.link.validate()
+        if self.spin_ms is not None and not (math.isfinite(self.spin_ms) and self.spin_ms >= 0):
+            raise ValueError(f"spin_ms must be None or a number >= 0, got {self.spin_ms!r}")
         if not (isinstance(self.trials, int) and self.trials >= 1):
             raise ValueError(f"trials must be an integer >= 1, got {self.trials!r}")
         for name in ("resend_ticks", "allowance_ticks", "search_allowance_ticks"):
@@ -91,15 +107,29 @@ class ControlLoop:
     whose arm is ``arm``, paced on ``clock``) for the decision process behind ``link``."""
 
     def __init__(
-        self, config: ControlProcessConfig, env: Any, arm: PacedArm, clock: TickClock, link: Link
+        self,
+        config: ControlProcessConfig,
+        env: Any,
+        arm: PacedArm,
+        clock: TickClock,
+        link: Link,
+        cameras: Cameras | None = None,
     ) -> None:
         config.validate()
         self.config, self.env, self.arm, self.clock, self.link = config, env, arm, clock, link
+        self.cameras: Cameras = ModelCameras(env) if cameras is None else cameras
+        """Where the search's frames come from (default: the model's rendering)."""
         control = env.search.controller.config
         self.tick_s, self.ticks_per_step = control.tick_s, control.ticks_per_step
         arm.watch = self._watch
+        clock.spin_s = clock.period_s if config.spin_ms is None else config.spin_ms * 1e-3
+        self.realtime = realtime_priority() if config.realtime else False
         self.round_trip_s: list[float] = []
+        """Each answer's observation → usable action time, s (sent to received, after any
+        injected delay)."""
         self.decide_s: list[float] = []
+        self.stages: list[str] = []
+        """The stage of each answer."""
         self.records: list[dict[str, Any]] = []
         self._counts = _Counts()
         self._obs: dict[str, Any] = {}
@@ -136,8 +166,8 @@ class ControlLoop:
         }
         blob = b""
         if search:  # the cameras' frames; the decision process segments them
-            with self.clock.paused():
-                frames = np.ascontiguousarray(self.env.search.cameras.rgb(self.env.data))
+            with self.clock.paused() if self.cameras.simulated else contextlib.nullcontext():
+                frames = self.cameras.frames()
             fields.update(blob_name="frames", blob_shape=list(frames.shape))
             blob = frames.tobytes()
         sent = time.perf_counter()
@@ -172,14 +202,15 @@ class ControlLoop:
                     f"action for observation {seq} names tick {message['apply_tick']}, not {tick}"
                 )
                 continue
+            self.round_trip_s.append(time.perf_counter() - sent)  # out and back, as usable
             while clock.tick < tick:  # early: it applies from the tick it names
                 self.controller().hold()
             late = clock.tick - tick
             if late > 0:
                 counts.misses += 1
                 counts.late_ticks += late
-            self.round_trip_s.append(time.perf_counter() - sent)
             self.decide_s.append(float(message["decide_s"]))
+            self.stages.append(self.env.stage)
             self._obs["reset"] = False
             return np.asarray(message["action"], dtype=np.float64)
 
@@ -228,6 +259,7 @@ class ControlLoop:
         env, arm, clock = self.env, self.arm, self.clock
         before = _Counts(**vars(self._counts))
         arm.frozen = False
+        first = len(clock.lateness_s)
         start = time.perf_counter()
         obs, _ = env.reset(seed=seed)  # the arm's reset restarts the clock at tick 0
         clock.rebase()  # the reset's own work (touch-off, settling) is not timed
@@ -246,6 +278,7 @@ class ControlLoop:
             if terminated or truncated:
                 break
         now = vars(self._counts)
+        late_ms = clock.lateness_s[first:] * 1e3
         record = {
             "episode": number,
             "seed": int(seed),
@@ -256,6 +289,8 @@ class ControlLoop:
             "time_s": clock.tick * self.tick_s,
             "wall_s": time.perf_counter() - start,
             "max_force_n": peak,
+            "ticks_late_over_1ms": int((late_ms > 1.0).sum()),
+            "max_late_ms": float(late_ms.max()) if late_ms.size else 0.0,
             "false_handoff": bool(info.get("false_handoff", False)),
             "sim_unstable": bool(info.get("sim_unstable", False)),
             **{name: now[name] - getattr(before, name) for name in now},
@@ -265,6 +300,8 @@ class ControlLoop:
 
     def run(self) -> dict[str, Any]:
         """Wait for the decision process, run the trials, say bye; the report."""
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again: collections stay short
         if not self.link.accept(self.config.connect_s, self._welcome()):
             raise DecisionLostError(
                 f"no decision process connected within {self.config.connect_s:g} s"
@@ -297,12 +334,30 @@ class ControlLoop:
             "tick_lateness": lateness_report(self.clock.lateness_s, self.tick_s),
             "round_trip_ms": _stats(ms),
             "decide_ms": _stats([1e3 * v for v in self.decide_s]),
+            **{
+                f"{stage}_{name}_ms": _stats(
+                    [1e3 * v for v, s in zip(values, self.stages, strict=True) if s == stage]
+                )
+                for stage in ("search", "insertion")
+                for name, values in (("round_trip", self.round_trip_s), ("decide", self.decide_s))
+            },
             "tick_s": self.tick_s,
+            "spin_ms": 1e3 * self.clock.spin_s,
+            "realtime_scheduling": self.realtime,
             "latency_ms": self.link.config.latency_ms,
             "jitter_ms": self.link.config.jitter_ms,
             "aborted": aborted,
             "records": records,
         }
+
+
+def realtime_priority(priority: int = 10) -> bool:
+    """Put this process under SCHED_FIFO at ``priority``; False where the OS refuses."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError):  # not Linux, or not permitted
+        return False
+    return True
 
 
 def _stats(values: list[float]) -> dict[str, float]:
@@ -316,4 +371,4 @@ def _stats(values: list[float]) -> dict[str, float]:
     }
 
 
-__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError"]
+__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError", "realtime_priority"]

@@ -191,7 +191,8 @@ class Channel:
         """The next ``seq`` this side sends."""
         self.sent = 0
         self.received = 0
-        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # no Nagle delay
+        if sock.family in (socket.AF_INET, socket.AF_INET6):
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # no Nagle delay
 
     def send(self, kind: str, fields: dict[str, Any] | None = None, blob: bytes = b"") -> int:
         """Send one message (``seq`` and ``t_sent`` filled in); returns its ``seq``."""
