@@ -294,3 +294,25 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
     control.send("bye", {"reason": "done"})
     thread.join(timeout=5)
     assert done["answered"] == 1
+
+
+def test_a_hello_with_the_wrong_token_is_refused_and_counted() -> None:
+    link = Link(LinkConfig(port=0, token="s3cret"))
+    results: list[str] = []
+
+    def client(token: str) -> None:
+        channel = Channel(socket.create_connection(("127.0.0.1", link.port), timeout=5.0))
+        channel.send("hello", {"token": token, "role": "decision"})
+        results.append(channel.receive(timeout_s=5.0).kind)
+        channel.close()
+
+    thread = threading.Thread(target=client, args=("guess",))
+    thread.start()
+    assert not link.accept(0.5, {"tick_s": 0.005, "ticks_per_step": 25})
+    thread.join()
+    thread = threading.Thread(target=client, args=("s3cret",))
+    thread.start()
+    assert link.accept(5.0, {"tick_s": 0.005, "ticks_per_step": 25})
+    thread.join()
+    assert results == ["bye", "welcome"] and link.counts.bad_tokens == 1
+    link.close()
