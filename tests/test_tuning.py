@@ -37,6 +37,8 @@ def test_a_tiny_study_trains_scores_and_resumes(tmp_path: Path) -> None:
     more = tune(TuneConfig(**{**cfg.__dict__, "trials": 3}), tmp_path)
     assert len(more["all"]) == 3
     assert more["all"][:2] == report["all"]
+    # the resumed sampler draws a new configuration, not the study's first one again
+    assert more["all"][2]["params"] not in [t["params"] for t in report["all"]]
 
 
 def test_every_algorithm_has_a_search_space_of_train_config_keys() -> None:

@@ -163,13 +163,17 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
         )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    name = f"{cfg.task}_{cfg.algo}"
     study = optuna.create_study(
-        study_name=f"{cfg.task}_{cfg.algo}",
+        study_name=name,
         storage=storage,
         direction="maximize",
-        sampler=optuna.samplers.TPESampler(seed=cfg.seed),
+        sampler=_sampler(cfg, 0),
         load_if_exists=True,
     )
+    existing = len(study.get_trials(deepcopy=False))
+    if existing:  # a resumed study draws on from where it was, not its first draws again
+        study = optuna.load_study(study_name=name, storage=storage, sampler=_sampler(cfg, existing))
     space = SPACES[cfg.algo]
 
     def objective(trial: optuna.Trial) -> float:
@@ -194,6 +198,17 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
     report = _report(cfg, study)
     write_json(out / "tuning.json", report)
     return report
+
+
+def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
+    """TPE (multivariate, as the RL Zoo runs it) after ``trials // 3`` random configurations,
+    seeded past the ``existing`` trials of a resumed study: seeded with ``cfg.seed`` alone, a
+    resumed sampler would draw the study's first configurations again."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.TPESampler(
+            seed=cfg.seed + existing, n_startup_trials=max(1, cfg.trials // 3), multivariate=True
+        )
 
 
 def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:

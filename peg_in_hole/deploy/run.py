@@ -14,7 +14,8 @@ import json
 import multiprocessing as mp
 import queue
 import traceback
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,7 @@ from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import write_json
+from peg_in_hole.provenance import provenance
 from peg_in_hole.sim import names
 from peg_in_hole.vision.unet import SHIPPED
 
@@ -232,6 +234,10 @@ def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any
         decision.kill()
     report["backend"] = config.backend
     report["dry_run"] = config.backend == "ur" and config.dry_run
+    report["config"] = asdict(config)
+    report["onnx_manifest"] = json.loads((folder / "manifest.json").read_text())
+    report.update(provenance())
+    report["versions"]["onnxruntime"] = metadata.version("onnxruntime")
     if json_path is not None:
         write_json(json_path, report)
     return report
