@@ -61,6 +61,7 @@ def test_the_dry_run_logs_movej_zeroing_and_one_servol_a_tick(tmp_path: Path) ->
         (["run", "--host", "0.0.0.0"], "non-local bind needs a shared --token"),
         (["run", "--drop", "1.5"], "drop must be in [0, 1)"),
         (["run", "--trials", "0"], "trials must be an integer >= 1"),
+        (["run", "--backend", "ur"], "backend 'ur' needs ur_rtde"),
     ],
 )
 def test_the_run_command_refuses_bad_input_in_one_line(

@@ -10,6 +10,7 @@ over. It stops at the control process's bye, or when the connection goes.
 from __future__ import annotations
 
 import socket
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,13 +109,26 @@ def warm_up(policy: BasePolicy, segmenter: Any) -> None:
     policy.reset()
 
 
+def decision_process(config: DecisionConfig) -> None:
+    """A process target: :func:`decision_main`, its status the process's exit status."""
+    sys.exit(decision_main(config))
+
+
 def decision_main(config: DecisionConfig) -> int:
     """The decision process's entry point: load the policies, connect, serve; exit status."""
     folder = Path(config.onnx)
-    policy = load_assembly(folder)
+    try:
+        policy = load_assembly(folder)
+    except ValueError as err:
+        print(f"decision: {err}", flush=True)
+        return 2
     segmenter = OnnxSegmenter(folder / "unet.onnx")
     warm_up(policy, segmenter)
-    channel = connect(config)
+    try:
+        channel = connect(config)
+    except ConnectionClosedError as err:
+        print(f"decision: {err}", flush=True)
+        return 1
     try:
         serve(channel, policy, segmenter, config.token)
     except (ConnectionClosedError, ProtocolError) as err:
@@ -125,4 +139,4 @@ def decision_main(config: DecisionConfig) -> int:
     return 0
 
 
-__all__ = ["DecisionConfig", "connect", "decision_main", "serve", "warm_up"]
+__all__ = ["DecisionConfig", "connect", "decision_main", "decision_process", "serve", "warm_up"]

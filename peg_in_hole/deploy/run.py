@@ -16,6 +16,7 @@ import queue
 import traceback
 from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from peg_in_hole.control import ComplianceController
 from peg_in_hole.control.ik import ArmKinematics
 from peg_in_hole.deploy.clock import PacedArm, TickClock
 from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
-from peg_in_hole.deploy.decision import DecisionConfig, decision_main
+from peg_in_hole.deploy.decision import DecisionConfig, decision_process
 from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
@@ -192,6 +193,8 @@ def _sha(path: Path) -> str:
 def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any]:
     """Run the trials through the two processes; the control process's report."""
     config.validate()
+    if config.backend == "ur" and not config.dry_run and find_spec("rtde_control") is None:
+        raise ValueError("backend 'ur' needs ur_rtde: pip install 'peg_in_hole[ur]' (or --dry-run)")
     folder = ensure_onnx(config.onnx)
     ctx = mp.get_context("spawn")
     results = ctx.Queue()
@@ -208,7 +211,7 @@ def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any
         token=link.token,
         onnx=str(folder),
     )
-    decision = ctx.Process(target=decision_main, args=(decision_cfg,), name="decision")
+    decision = ctx.Process(target=decision_process, args=(decision_cfg,), name="decision")
     decision.start()
     report: dict[str, Any] | None = None
     while report is None:
@@ -226,6 +229,8 @@ def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any
                 ) from None
             continue
         if kind == "error":
+            decision.kill()
+            decision.join()
             raise RuntimeError(f"control process: {value}")
         report = dict(value)
     control.join(timeout=10)
