@@ -24,7 +24,7 @@ from torch import nn
 
 from peg_in_hole.agents.policies import BasePolicy, ModelPolicy, StagedPolicy
 from peg_in_hole.envs.registry import task
-from peg_in_hole.io import write_json
+from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.vision.unet import SHIPPED, load_weights
 
 STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
@@ -73,22 +73,18 @@ def export_policy(policy: ModelPolicy, path: str | Path) -> Path:
         shape = policy.model.observation_space["masks"].shape
         inputs = (features, torch.zeros(1, *shape))
         names.append("masks")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    with warnings.catch_warnings(), torch.no_grad():
+    return _export(folded, inputs, path, input_names=names, output_names=["action"])
+
+
+def _export(
+    module: nn.Module, inputs: tuple[torch.Tensor, ...], path: str | Path, **names: Any
+) -> Path:
+    """``torch.onnx.export`` of ``module`` to ``path``, written atomically; torch's TorchScript
+    exporter (``dynamo=False``) needs only ``onnx``, not ``onnxscript``."""
+    with atomic_path(path) as tmp, warnings.catch_warnings(), torch.no_grad():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(
-            folded,
-            inputs,
-            str(tmp),
-            input_names=names,
-            output_names=["action"],
-            dynamo=False,
-            opset_version=17,
-        )
-    tmp.replace(path)
-    return path
+        torch.onnx.export(module, inputs, str(tmp), dynamo=False, opset_version=17, **names)
+    return Path(path)
 
 
 class OnnxPolicy(BasePolicy):
@@ -125,24 +121,15 @@ class _Segment(nn.Module):
 def export_segmenter(path: str | Path, weights: str | Path | None = None) -> Path:
     """Write the U-Net (default: the shipped weights) as ONNX: uint8 frames → classes."""
     net, _ = load_weights(weights)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    frames = torch.zeros(2, 64, 64, 3, dtype=torch.uint8)
-    with warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(
-            _Segment(net),
-            (frames,),
-            str(tmp),
-            input_names=["frames"],
-            output_names=["classes"],
-            dynamic_axes={"frames": {0: "n", 1: "h", 2: "w"}, "classes": {0: "n", 1: "h", 2: "w"}},
-            dynamo=False,
-            opset_version=17,
-        )
-    tmp.replace(path)
-    return path
+    axes = {0: "n", 1: "h", 2: "w"}
+    return _export(
+        _Segment(net),
+        (torch.zeros(2, 64, 64, 3, dtype=torch.uint8),),
+        path,
+        input_names=["frames"],
+        output_names=["classes"],
+        dynamic_axes={"frames": axes, "classes": axes},
+    )
 
 
 class OnnxSegmenter:

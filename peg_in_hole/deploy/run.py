@@ -121,24 +121,10 @@ def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
 
 
 def _controllers(env: AssemblyEnv) -> list[ComplianceController]:
-    """Every controller on the assembly's arm: the stages' and their probes'."""
-    out: list[ComplianceController] = []
-    seen: set[int] = set()
-
-    def visit(obj: Any, depth: int) -> None:
-        if id(obj) in seen or depth > 2:
-            return
-        seen.add(id(obj))
-        if isinstance(obj, ComplianceController):
-            out.append(obj)
-            return
-        for value in getattr(obj, "__dict__", {}).values():
-            if isinstance(value, ComplianceController) or hasattr(value, "__dict__"):
-                visit(value, depth + 1)
-
-    visit(env.search, 0)
-    visit(env.insertion, 0)
-    return out
+    """Every controller on the assembly's arm: each stage's, and its touch-off probe's."""
+    stages = (env.search, env.insertion)
+    probes = [stage.probe.probe for stage in stages if stage.probe is not None]
+    return [stage.controller for stage in stages] + probes
 
 
 def control_main(config: RunConfig, out: Any) -> None:
