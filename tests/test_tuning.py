@@ -8,10 +8,12 @@ from pathlib import Path
 import pytest
 
 from peg_in_hole.agents.tuning import (
+    OBJECTIVE,
     SPACES,
     TUNING_EVAL_SEED,
     TUNING_SEED_BASE,
     TuneConfig,
+    run_scores,
     trial_config,
     tune,
 )
@@ -98,3 +100,42 @@ def test_bad_tune_and_backend_flags_get_one_line_and_exit_2(
     assert main([*args, "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and named in err[0]
+
+
+def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_path: Path) -> None:
+    import optuna
+    from optuna.distributions import CategoricalDistribution
+
+    log = [
+        {"num_timesteps": 10, "wall_time_s": 1.0, "success_rate": 0.5},
+        {"num_timesteps": 20, "wall_time_s": 2.0, "success_rate": 0.5},
+        {"num_timesteps": 30, "wall_time_s": 3.0, "success_rate": 0.0},
+    ]
+    run = tmp_path / "trial_000"
+    run.mkdir()
+    lines = [json.dumps(row) for row in log]
+    (run / "selection.jsonl").write_text("\n".join(lines) + '\n{"num_tim')  # a cut last line
+    assert run_scores(run) == {"success": 0.5, "selected_at": 10.0, "final_success": 0.0}
+    # a study of the first objective: trial 0 scored on its last evaluation, trial 1 killed
+    legacy = optuna.create_study(
+        study_name="insertion_ppo", storage=f"sqlite:///{tmp_path / 'study.db'}"
+    )
+    space = {"gamma": CategoricalDistribution([0.95, 0.99])}
+    for value, state in ((0.0, "COMPLETE"), (None, "FAIL")):
+        legacy.add_trial(
+            optuna.trial.create_trial(
+                params={"gamma": 0.99},
+                distributions=space,
+                value=value,
+                state=optuna.trial.TrialState[state],
+                user_attrs={"wall_s": 5.0, "changes": {"ppo.gamma": 0.99}},
+            )
+        )
+    report = tune(TuneConfig(algo="ppo", trials=1, timesteps=64, base=TINY), tmp_path)
+    first, killed = report["all"]
+    assert (first["number"], first["state"], first["success"]) == (0, "COMPLETE", 0.5)
+    assert (first["final_success"], first["selected_at"], first["wall_s"]) == (0.0, 10.0, 5.0)
+    assert (killed["number"], killed["state"]) == (1, "FAIL")
+    assert report["best"]["number"] == 0
+    names = optuna.get_all_study_names(f"sqlite:///{tmp_path / 'study.db'}")
+    assert sorted(names) == ["insertion_ppo", f"insertion_ppo_{OBJECTIVE}"]  # the old one kept

@@ -2,7 +2,10 @@
 
 Each algorithm gets the same number of configurations (``trials``), each trained for the same
 number of environment steps (``timesteps``) and scored on the same selection episodes, as the
-RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm). The
+RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm). A trial
+scores what a table would keep of its run: the success of its best model-selection evaluation
+(the model its ``best/`` holds), not of its last, because the tables evaluate each cell's best
+model and the off-policy agents often learn the task and then lose it. The
 seeds never meet the tables' (a table trains on seeds 1–5, selects its models on episodes from
 900,000 and evaluates on 2024): trial ``k`` trains on seed ``100 + k`` and is scored on 40
 episodes from 800,000.
@@ -13,11 +16,15 @@ running is marked failed once its heartbeat is three minutes old, and it is trie
 the same configuration. Each trial's
 training run is ``<out>/trial_<k>/``; ``<out>/tuning.json`` records every trial and the best
 configuration as dotted ``TrainConfig`` keys (``--set`` them, or give them to a spec).
+
+A study of the first objective (the last evaluation's success, study name ``TASK_ALGO``) is
+carried into the current one (``TASK_ALGO_selected``) on its first resume: every finished trial
+is rescored from its run folder, its last score kept as ``final_success``, and the trial numbers
+stay those of the run folders (an unfinished trial is carried as failed).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import warnings
@@ -31,6 +38,7 @@ from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from peg_in_hole.agents.algorithms import ALGORITHMS
+from peg_in_hole.agents.selection import selection_history
 from peg_in_hole.agents.training import TrainConfig, default_train_config, train
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import task
@@ -144,9 +152,48 @@ def trial_config(cfg: TuneConfig, number: int, changes: Mapping[str, Any]) -> Tr
     )
 
 
-def _last_success(run: Path) -> float:
-    lines = (run / "selection.jsonl").read_text().splitlines()
-    return float(json.loads(lines[-1])["success_rate"])
+OBJECTIVE = "selected"
+"""The objective's name, the suffix of the study's: the best selection success of a run."""
+
+
+def run_scores(run: Path) -> dict[str, float]:
+    """A trial run's scores from its model-selection log: ``success`` (the best evaluation's,
+    the objective), ``selected_at`` (its steps, the earliest of equal ones) and
+    ``final_success`` (the last evaluation's)."""
+    history = selection_history(run)
+    if not history:
+        raise ValueError(f"{run}: no model-selection evaluation was logged")
+    best = max(history, key=lambda row: float(row["success_rate"]))
+    return {
+        "success": float(best["success_rate"]),
+        "selected_at": float(best["num_timesteps"]),
+        "final_success": float(history[-1]["success_rate"]),
+    }
+
+
+def _carry_over(storage: RDBStorage, legacy: str, name: str, out: Path) -> None:
+    """Copy the study ``legacy`` (last-evaluation objective) into ``name``, every finished trial
+    rescored from its run folder, in order, so that trial numbers still name the run folders."""
+    previous = optuna.load_study(study_name=legacy, storage=storage)
+    study = optuna.create_study(study_name=name, storage=storage, direction="maximize")
+    for t in previous.get_trials(deepcopy=False):
+        attrs = {**t.user_attrs, "carried_from": legacy}
+        if t.state == TrialState.COMPLETE:
+            scores = run_scores(out / f"trial_{t.number:03d}")
+            attrs.update(selected_at=scores["selected_at"], final_success=scores["final_success"])
+            value: float | None = scores["success"]
+            state = TrialState.COMPLETE
+        else:
+            value, state = None, TrialState.FAIL
+        study.add_trial(
+            optuna.trial.create_trial(
+                params=t.params,
+                distributions=t.distributions,
+                value=value,
+                state=state,
+                user_attrs=attrs,
+            )
+        )
 
 
 def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, Any]:
@@ -163,7 +210,10 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
         )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    name = f"{cfg.task}_{cfg.algo}"
+    legacy, name = f"{cfg.task}_{cfg.algo}", f"{cfg.task}_{cfg.algo}_{OBJECTIVE}"
+    studies = optuna.get_all_study_names(storage)
+    if legacy in studies and name not in studies:
+        _carry_over(storage, legacy, name, out)
     study = optuna.create_study(
         study_name=name,
         storage=storage,
@@ -190,7 +240,10 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
         trial.set_user_attr(
             "changes", {k: list(v) if isinstance(v, tuple) else v for k, v in changes.items()}
         )
-        return _last_success(run)
+        scores = run_scores(run)
+        trial.set_user_attr("selected_at", scores["selected_at"])
+        trial.set_user_attr("final_success", scores["final_success"])
+        return scores["success"]
 
     finished = sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False))
     if finished < cfg.trials:
@@ -219,6 +272,8 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
             "success": t.value,
             "params": t.params,
             "changes": t.user_attrs.get("changes"),
+            "selected_at": t.user_attrs.get("selected_at"),
+            "final_success": t.user_attrs.get("final_success"),
             "wall_s": t.user_attrs.get("wall_s"),
         }
         for t in study.get_trials(deepcopy=False)
@@ -232,8 +287,9 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
         "timesteps": cfg.timesteps,
         "sampler_seed": cfg.seed,
         "training_seeds": f"{TUNING_SEED_BASE} + trial number",
-        "score": f"success on {cfg.eval_episodes} selection episodes from {TUNING_EVAL_SEED}, "
-        "at the end of the trial's training",
+        "score": f"success on {cfg.eval_episodes} selection episodes from {TUNING_EVAL_SEED} "
+        "of the run's best model-selection evaluation (one every half of its steps; "
+        "final_success: its last)",
         "base": dict(cfg.base),
         "best": best,
         "wall_s": math.fsum(float(t["wall_s"] or 0.0) for t in trials),
@@ -241,4 +297,13 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
     }
 
 
-__all__ = ["SPACES", "TUNING_EVAL_SEED", "TUNING_SEED_BASE", "TuneConfig", "trial_config", "tune"]
+__all__ = [
+    "OBJECTIVE",
+    "SPACES",
+    "TUNING_EVAL_SEED",
+    "TUNING_SEED_BASE",
+    "TuneConfig",
+    "run_scores",
+    "trial_config",
+    "tune",
+]
