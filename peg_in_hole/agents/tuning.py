@@ -253,6 +253,35 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
     return report
 
 
+def save_best(report: Mapping[str, Any], path: str | Path, command: str) -> Path:
+    """Write a study's chosen configuration where a spec reads it: every dotted key its
+    trials trained with (the study's ``base`` and the best trial's sampled ``changes``), the
+    trial, its scores, the study's budget and wall time, and ``command``, which made it."""
+    best = report["best"]
+    if best is None:
+        raise ValueError(f"{report['algo']} on {report['task']}: no finished trial to save")
+    return write_json(
+        Path(path),
+        {
+            "task": report["task"],
+            "algo": report["algo"],
+            "keys": {**report["base"], **(best["changes"] or {})},
+            "trial": best["number"],
+            "success": best["success"],
+            "selected_at": best["selected_at"],
+            "final_success": best["final_success"],
+            "score": report["score"],
+            "budget": {"trials": report["trials"], "timesteps": report["timesteps"]},
+            "wall_s": report["wall_s"],
+            "every_trial": [
+                {k: t[k] for k in ("number", "state", "success", "final_success", "wall_s")}
+                for t in report["all"]
+            ],
+            "command": command,
+        },
+    )
+
+
 def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
     """TPE (multivariate, as the RL Zoo runs it) after ``trials // 3`` random configurations,
     seeded past the ``existing`` trials of a resumed study: seeded with ``cfg.seed`` alone, a
@@ -304,6 +333,7 @@ __all__ = [
     "TUNING_SEED_BASE",
     "TuneConfig",
     "run_scores",
+    "save_best",
     "trial_config",
     "tune",
 ]

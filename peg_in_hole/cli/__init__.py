@@ -123,6 +123,12 @@ def _build_parser() -> argparse.ArgumentParser:
         help="a TrainConfig key every trial starts from (n_envs=1, env.scene...)",
     )
     tune.add_argument("--out", help="study folder (default runs/tune/TASK_ALGO); resumes there")
+    tune.add_argument(
+        "--save-best",
+        metavar="FILE",
+        help="also write the best configuration, its scores and this command to FILE "
+        "(the tables read peg_in_hole/experiments/tuned/TASK_ALGO.json)",
+    )
     tune.set_defaults(func=commands.tune_command)
 
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")

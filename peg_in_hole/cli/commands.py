@@ -11,7 +11,7 @@ from pathlib import Path
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.agents.training import load_train_config, train
-from peg_in_hole.agents.tuning import TuneConfig, tune
+from peg_in_hole.agents.tuning import TuneConfig, save_best, tune
 from peg_in_hole.cli.flags import (
     RESUME_FIXED,
     TASK_FLAGS,
@@ -176,6 +176,8 @@ def tune_command(args: argparse.Namespace) -> int:
     cfg.validate()
     out = Path(args.out) if args.out else Path("runs") / "tune" / f"{args.task}_{args.algo}"
     check_writable(out)
+    if args.save_best:  # refused now, not after the study's hours
+        check_writable(Path(args.save_best).parent)
     report = tune(cfg, out, progress=True)
     best = report["best"]
     print(
@@ -186,6 +188,13 @@ def tune_command(args: argparse.Namespace) -> int:
         changes = " ".join(f"--set {k}={v}" for k, v in (best["changes"] or {}).items())
         print(f"best: trial {best['number']}, success {100 * best['success']:.1f}%: {changes}")
     print(f"every trial in {out / 'tuning.json'} (study {out / 'study.db'})")
+    if args.save_best:
+        sets = "".join(f" --set {k}={v}" for k, v in cfg.base.items())
+        command = (
+            f"peg-in-hole tune {cfg.task} --algo {cfg.algo} --trials {cfg.trials} "
+            f"--timesteps {cfg.timesteps} --seed {cfg.seed}{sets} --out {out}"
+        )
+        print(f"best configuration in {save_best(report, args.save_best, command)}")
     return 0
 
 

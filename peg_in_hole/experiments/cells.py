@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.agents.training import TrainConfig
+from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
@@ -144,6 +144,45 @@ class Spec:
     reference: str = "PPO"
     """The row the others are measured against in the interval estimates (the probability
     that a seed of it scores above a seed of another row)."""
+
+
+def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def row_settings(spec: Spec) -> dict[str, dict[str, Any]]:
+    """Each trained row's training settings that differ from its task's defaults, as dotted
+    keys (its first cell's; a row's seeds differ only in ``seed``, which is left out)."""
+    out: dict[str, dict[str, Any]] = {}
+    for cell in spec.cells:
+        if cell.train is None or cell.label in out:
+            continue
+        mine = _flat(_plain(as_dict(cell.train)))
+        default = _flat(_plain(as_dict(default_train_config(cell.task_name))))
+        out[cell.label] = {k: v for k, v in mine.items() if k != "seed" and default.get(k, v) != v}
+    return out
+
+
+def format_settings(spec: Spec) -> str:
+    """Markdown: every trained row's settings (:func:`row_settings`), or "" if none."""
+    settings = row_settings(spec)
+    if not settings:
+        return ""
+    lines = [
+        "### Training settings (keys that differ from the task's training defaults)\n",
+        "| row | settings |",
+        "|---|---|",
+    ]
+    for label, keys in settings.items():
+        text = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in sorted(keys.items()))
+        lines.append(f"| {label} | {text or 'the defaults'} |")
+    return "\n".join(lines) + "\n"
 
 
 CELL_REF = "cell:"

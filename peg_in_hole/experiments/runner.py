@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from peg_in_hole.agents.curves import load_monitor
@@ -33,8 +32,15 @@ from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
 from peg_in_hole.experiments.backends import check_backend, compute_on_ray
-from peg_in_hole.experiments.cells import Cell, Spec, resolve, resolve_train
-from peg_in_hole.experiments.comparison import write_comparison
+from peg_in_hole.experiments.cells import (
+    Cell,
+    Spec,
+    format_settings,
+    resolve,
+    resolve_train,
+    row_settings,
+)
+from peg_in_hole.experiments.comparison import normalized_curves, write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.experiments.statistics import (
     REPS,
@@ -45,7 +51,7 @@ from peg_in_hole.experiments.statistics import (
     plot_performance_profiles,
 )
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
-from peg_in_hole.io import read_json, save_figure, write_json, write_text
+from peg_in_hole.io import read_json, write_json, write_text
 from peg_in_hole.locks import LockBusyError, acquire
 from peg_in_hole.provenance import provenance
 
@@ -353,10 +359,12 @@ def reproduce(
     if spec.name == "fig15":
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
+    if settings := format_settings(spec):
+        table += "\n" + settings
     if spec.figure is not None:
         figure = spec.figure(spec, rows, out)
         table += f"\n![{figure.stem}]({figure.name})\n"
-    curves = ("PPO", "DDPG") if spec.name == "table4" else ()
+    curves = tuple(dict.fromkeys(c.label for c in spec.cells if c.train is not None))
     for figure in write_comparison(spec, root, out, curves):
         table += f"\n![{figure.stem}]({figure.name})\n"
     write_text(out / f"{spec.name}.md", table)
@@ -365,34 +373,9 @@ def reproduce(
         "quick": quick,
         "rows": rows,
         "intervals": intervals,
+        "settings": row_settings(spec),
         "cells": [{"label": c.label, "key": c.key} for c in spec.cells],
         **provenance(),
     }
     write_json(out / f"{spec.name}.json", report)
     return report
-
-
-def normalized_curves(spec: Spec, root: Path, out: Path) -> Path:
-    """Fig. 15: each row's training reward per episode, min-max normalized to [0, 1], one plot."""
-    fig = Figure(figsize=(6.0, 3.6), layout="constrained")
-    ax = fig.add_subplot()
-    for cell in spec.cells:
-        if cell.train is None:
-            continue
-        episodes = load_monitor(root / "cells" / cell.key / "train" / "monitor")
-        if not episodes:
-            continue
-        r = np.array([e["r"] for e in episodes])
-        window = max(1, len(r) // 50)
-        smooth = np.convolve(r, np.ones(window) / window, mode="valid")
-        span = smooth.max() - smooth.min()
-        norm = (smooth - smooth.min()) / span if span > 0 else np.zeros_like(smooth)
-        ax.plot(
-            np.arange(len(norm)) + window,
-            norm,
-            lw=1.2,
-            label=f"{cell.label}, seed {cell.train.seed}",
-        )
-    ax.set(xlabel="episode", ylabel="normalized reward", title=spec.title)
-    ax.legend(fontsize=7)
-    return save_figure(fig, out / "fig15.png")
