@@ -77,7 +77,8 @@ def _echo(port: int) -> None:
                 "episode": 0,
                 "step": 0,
                 "reset": False,
-                "features": [0.25] * 13,
+                "stage": "insertion",
+                "raw": [0.25] * 12,
             },
         )
 

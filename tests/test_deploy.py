@@ -14,12 +14,21 @@ from typing import Any
 import numpy as np
 import pytest
 
-from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.agents.policies import ModelPolicy, make_policy
+from peg_in_hole.config import override
 from peg_in_hole.deploy.clock import TickClock
 from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
-from peg_in_hole.deploy.decision import DecisionConfig, decision_main, serve
+from peg_in_hole.deploy.decision import DecisionConfig, ObservationBuilder, decision_main, serve
 from peg_in_hole.deploy.link import Link, LinkConfig
-from peg_in_hole.deploy.messages import HEADER, MAGIC, VERSION, Channel, encode
+from peg_in_hole.deploy.messages import (
+    HEADER,
+    MAGIC,
+    VERSION,
+    Channel,
+    ConnectionClosedError,
+    ProtocolError,
+    encode,
+)
 from peg_in_hole.deploy.onnxpolicy import (
     STAGE_TASKS,
     OnnxPolicy,
@@ -28,6 +37,7 @@ from peg_in_hole.deploy.onnxpolicy import (
     load_assembly,
 )
 from peg_in_hole.deploy.run import sim_env
+from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.registry import task
 from peg_in_hole.vision.unet import Segmenter
 
@@ -111,6 +121,7 @@ def _decision_thread(
 ) -> threading.Thread:
     policy = load_assembly(onnx_dir)
     segmenter = OnnxSegmenter(onnx_dir / "unet.onnx")
+    builder = ObservationBuilder.load(onnx_dir)
 
     def main() -> None:
         count = 0
@@ -129,7 +140,7 @@ def _decision_thread(
                         break  # reconnect
                     frames = message.array("frames")
                     masks = segmenter.predict(frames) if frames is not None else None
-                    features = np.asarray(message["features"], np.float32)
+                    features = builder(message["stage"], message["raw"])
                     action = policy.act({"masks": masks, "features": features})
                     channel.send(
                         "action",
@@ -271,13 +282,13 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
     a, b = socket.socketpair()
     control, decision = Channel(a), Channel(b)
     done: dict[str, Any] = {}
+    builder = ObservationBuilder.load(onnx_dir)
     thread = threading.Thread(
-        target=lambda: done.update(serve(decision, load_assembly(onnx_dir), None))
+        target=lambda: done.update(serve(decision, load_assembly(onnx_dir), builder))
     )
     thread.start()
     assert control.receive(timeout_s=5.0).kind == "hello"
-    control.send("welcome", {"tick_s": 0.005, "ticks_per_step": 25})
-    features = [0.0] * 12 + [1.0]  # the insertion stage: no frames needed
+    control.send("welcome", {"tick_s": 0.005, "ticks_per_step": 25, "features": builder.as_dict()})
     control.send(
         "observation",
         {
@@ -286,7 +297,8 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
             "episode": 0,
             "step": 0,
             "reset": True,
-            "features": features,
+            "stage": "insertion",  # no frames needed
+            "raw": [0.0] * 12,
         },
     )
     action = control.receive(timeout_s=5.0)
@@ -294,6 +306,57 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
     control.send("bye", {"reason": "done"})
     thread.join(timeout=5)
     assert done["answered"] == 1
+
+
+def test_a_control_process_with_other_observation_bounds_is_refused(onnx_dir: Path) -> None:
+    a, b = socket.socketpair()
+    control, decision = Channel(a), Channel(b)
+    builder = ObservationBuilder.load(onnx_dir)
+    other = builder.as_dict()
+    other["insertion"] = {**other["insertion"], "high": [2 * v for v in other["insertion"]["high"]]}
+    errors: list[Exception] = []
+
+    def answer() -> None:
+        try:
+            serve(decision, load_assembly(onnx_dir), builder)
+        except ConnectionClosedError as err:
+            errors.append(err)
+
+    thread = threading.Thread(target=answer)
+    thread.start()
+    assert control.receive(timeout_s=5.0).kind == "hello"
+    control.send("welcome", {"tick_s": 0.005, "ticks_per_step": 25, "features": other})
+    thread.join(timeout=5)
+    assert len(errors) == 1 and "feature maps" in str(errors[0])
+
+
+def test_the_decision_side_builds_the_observations_the_env_builds(onnx_dir: Path) -> None:
+    # a whole assembly with the shipped policies (on the simulator's masks): at every step the
+    # decision process's features of the control process's measurement are the env's, bit for bit
+    spec = task("assembly")
+    env = AssemblyEnv(
+        override(
+            spec.config_class(), {**dict(spec.bundled_env), "search.task.masks": "ground-truth"}
+        )
+    )
+    policy = make_policy(spec, "bundled", env)
+    builder = ObservationBuilder.load(onnx_dir)
+    assert builder.as_dict() == {s: m.to_dict() for s, m in env.feature_maps.items()}
+    stages = set()
+    for seed in (5, 6):
+        obs, _ = env.reset(seed=seed)
+        policy.reset()
+        done = False
+        while not done:
+            stages.add(env.stage)
+            assert np.array_equal(builder(env.stage, env.last_raw.tolist()), obs["features"])
+            obs, _, terminated, truncated, _ = env.step(policy.act(obs))
+            done = terminated or truncated
+    assert stages == {"search", "insertion"}
+    with pytest.raises(ProtocolError, match="12 values"):
+        builder("insertion", [0.0] * 11)
+    with pytest.raises(ProtocolError, match="stage must be one of"):
+        builder("approach", [0.0] * 12)
 
 
 def test_a_hello_with_the_wrong_token_is_refused_and_counted() -> None:
@@ -308,11 +371,11 @@ def test_a_hello_with_the_wrong_token_is_refused_and_counted() -> None:
 
     thread = threading.Thread(target=client, args=("guess",))
     thread.start()
-    assert not link.accept(0.5, {"tick_s": 0.005, "ticks_per_step": 25})
+    assert not link.accept(0.5, {"tick_s": 0.005, "ticks_per_step": 25, "features": {}})
     thread.join()
     thread = threading.Thread(target=client, args=("s3cret",))
     thread.start()
-    assert link.accept(5.0, {"tick_s": 0.005, "ticks_per_step": 25})
+    assert link.accept(5.0, {"tick_s": 0.005, "ticks_per_step": 25, "features": {}})
     thread.join()
     assert results == ["bye", "welcome"] and link.counts.bad_tokens == 1
     link.close()

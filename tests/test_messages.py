@@ -30,7 +30,8 @@ OBS = {
     "episode": 0,
     "step": 4,
     "reset": False,
-    "features": [0.1] * 13,
+    "stage": "insertion",
+    "raw": [0.1] * 12,
 }
 ACTION = {
     "seq": 0,

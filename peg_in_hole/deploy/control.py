@@ -147,8 +147,21 @@ class ControlLoop:
         if not self.link.alive():
             self.arm.frozen = True  # the motion stops at this tick
 
-    def _welcome(self) -> dict[str, float | int]:
-        return {"tick_s": self.tick_s, "ticks_per_step": self.ticks_per_step}
+    def _measured(self, episode: int, step: int, reset: bool) -> dict[str, Any]:
+        """What the next observation message reports: the active stage and its raw
+        measurement (the decision process builds the features from it)."""
+        raw = [float(v) for v in self.env.last_raw]
+        return {
+            "episode": episode,
+            "step": step,
+            "reset": reset,
+            "stage": self.env.stage,
+            "raw": raw,
+        }
+
+    def _welcome(self) -> dict[str, Any]:
+        maps = {stage: fmap.to_dict() for stage, fmap in self.env.feature_maps.items()}
+        return {"tick_s": self.tick_s, "ticks_per_step": self.ticks_per_step, "features": maps}
 
     # ------------------------------------------------------------------ decisions
     def _send_observation(self) -> tuple[int, int, float]:
@@ -162,7 +175,8 @@ class ControlLoop:
             "episode": obs["episode"],
             "step": obs["step"],
             "reset": obs["reset"],
-            "features": [float(v) for v in obs["features"]],
+            "stage": obs["stage"],
+            "raw": obs["raw"],
         }
         blob = b""
         if search:  # the cameras' frames; the decision process segments them
@@ -261,19 +275,19 @@ class ControlLoop:
         arm.frozen = False
         first = len(clock.lateness_s)
         start = time.perf_counter()
-        obs, _ = env.reset(seed=seed)  # the arm's reset restarts the clock at tick 0
+        env.reset(seed=seed)  # the arm's reset restarts the clock at tick 0
         clock.rebase()  # the reset's own work (touch-off, settling) is not timed
         peak = 0.0
         info: dict[str, Any] = {}
         step = 0
         while True:
-            self._obs = {**obs, "episode": number, "step": step, "reset": step == 0}
+            self._obs = self._measured(number, step, reset=step == 0)
             action = self.decide()
-            obs, _, terminated, truncated, info = env.step(action)
+            _, _, terminated, truncated, info = env.step(action)
             step += 1
             peak = max(peak, float(info.get("max_force_n", 0.0)))
             if arm.frozen:  # the link went down during the step
-                self._obs = {**obs, "episode": number, "step": step, "reset": False}
+                self._obs = self._measured(number, step, reset=False)
                 self._recover()
             if terminated or truncated:
                 break

@@ -1,17 +1,23 @@
 """The decision process: both stages' policies on ONNX Runtime, answering the control process.
 
 It connects to the control process, says hello (with the shared token), and then answers each
-observation with an action for the tick the observation names: the search policy while the
-stage feature says search, the insertion policy after the hand-off (phased learning's two
-skills), each behind its folded-in normalizer. A ``reset`` observation starts both policies
-over. It stops at the control process's bye, or when the connection goes.
+observation with an action for the tick the observation names. The control process measures;
+this process builds the policy's observation from the measurements
+(:class:`ObservationBuilder`): the stage's Eq. 25 features of the raw pose and wrench (mm, deg,
+N, N·m, in the hole frame), the stage flag, and the masks the U-Net makes of the camera
+frames. The search policy answers while the stage is the search, the insertion policy after
+the hand-off (phased learning's two skills), each behind its folded-in normalizer. A ``reset``
+observation starts both policies over. It stops at the control process's bye, or when the
+connection goes.
 """
 
 from __future__ import annotations
 
+import json
 import socket
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +27,8 @@ import numpy as np
 from peg_in_hole.agents.policies import BasePolicy
 from peg_in_hole.deploy.messages import MAX_BYTES, Channel, ConnectionClosedError, ProtocolError
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter, load_assembly
+from peg_in_hole.envs.assembly import STAGES
+from peg_in_hole.envs.features import FeatureMap
 
 
 @dataclass(frozen=True)
@@ -39,6 +47,41 @@ class DecisionConfig:
     """How long to keep trying to connect."""
 
 
+class ObservationBuilder:
+    """Raw measurements → the assembly observation's 13 features: the stage's
+    :class:`~peg_in_hole.envs.features.FeatureMap` (from the ONNX manifest) and the stage flag
+    (−1 search, +1 insertion), as the assembly env builds them."""
+
+    def __init__(self, maps: Mapping[str, Mapping[str, Any]]) -> None:
+        if set(maps) != set(STAGES):
+            raise ValueError(f"feature maps must name the stages {STAGES}, got {sorted(maps)}")
+        self.maps = {stage: FeatureMap.from_dict(maps[stage]) for stage in STAGES}
+        self._flags = {STAGES[0]: np.float32(-1.0), STAGES[1]: np.float32(1.0)}
+
+    @classmethod
+    def load(cls, folder: str | Path) -> ObservationBuilder:
+        """The maps of an export's ``manifest.json``."""
+        manifest = json.loads((Path(folder) / "manifest.json").read_text())
+        if "features" not in manifest:
+            raise ValueError(
+                f"{folder}/manifest.json has no feature maps (an older export): run "
+                f"`peg-in-hole export onnx --out {folder}`"
+            )
+        return cls(manifest["features"])
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """The maps as the manifest and the control process's welcome write them."""
+        return {stage: fmap.to_dict() for stage, fmap in self.maps.items()}
+
+    def __call__(self, stage: str, raw: Sequence[float]) -> np.ndarray:
+        """The 13 features of ``raw`` in ``stage``."""
+        if stage not in self.maps:
+            raise ProtocolError(f"an observation's stage must be one of {STAGES}, got {stage!r}")
+        if len(raw) != 12:
+            raise ProtocolError(f"an observation's raw measurement has 12 values, got {len(raw)}")
+        return np.append(self.maps[stage](np.asarray(raw, np.float64)), self._flags[stage])
+
+
 def connect(config: DecisionConfig) -> Channel:
     """A channel to the control process, retried until ``connect_s`` passes."""
     end = time.perf_counter() + config.connect_s
@@ -55,15 +98,26 @@ def connect(config: DecisionConfig) -> Channel:
 
 
 def serve(
-    channel: Channel, policy: BasePolicy, segmenter: Any = None, token: str = ""
+    channel: Channel,
+    policy: BasePolicy,
+    builder: ObservationBuilder,
+    segmenter: Any = None,
+    token: str = "",
 ) -> dict[str, Any]:
-    """Say hello and answer observations until bye; returns what it did. Camera frames in an
-    observation are segmented into the search policy's masks by ``segmenter``."""
+    """Say hello and answer observations until bye; returns what it did. Each observation's
+    features are built by ``builder``; its camera frames are segmented into the search
+    policy's masks by ``segmenter``. A control process whose feature maps (in its welcome)
+    differ from ``builder``'s is refused: its measurements would be read wrongly."""
     channel.send("hello", {"token": token, "role": "decision"})
     welcome = channel.receive(timeout_s=10.0)
     if welcome.kind != "welcome":
         reason = welcome.fields.get("reason", welcome.kind)
         raise ConnectionClosedError(f"the control process refused the connection: {reason}")
+    if welcome.fields.get("features") != builder.as_dict():
+        raise ConnectionClosedError(
+            "the control process's observation bounds (its feature maps) differ from the "
+            "exported policies' manifest: export again with the same env settings"
+        )
     answered, decide = 0, []
     while True:
         message = channel.receive(timeout_s=None)
@@ -81,7 +135,7 @@ def serve(
             masks = segmenter.predict(frames)
         obs = {
             "masks": masks if masks is not None else np.zeros((2, 1, 1), np.uint8),
-            "features": np.asarray(message["features"], dtype=np.float32),
+            "features": builder(message["stage"], message["raw"]),
         }
         action = policy.act(obs)
         spent = time.perf_counter() - start
@@ -123,6 +177,7 @@ def decision_main(config: DecisionConfig) -> int:
         print(f"decision: {err}", flush=True)
         return 2
     segmenter = OnnxSegmenter(folder / "unet.onnx")
+    builder = ObservationBuilder.load(folder)
     warm_up(policy, segmenter)
     try:
         channel = connect(config)
@@ -130,7 +185,7 @@ def decision_main(config: DecisionConfig) -> int:
         print(f"decision: {err}", flush=True)
         return 1
     try:
-        serve(channel, policy, segmenter, config.token)
+        serve(channel, policy, builder, segmenter, config.token)
     except (ConnectionClosedError, ProtocolError) as err:
         print(f"decision: {err}", flush=True)
         return 1
@@ -139,4 +194,12 @@ def decision_main(config: DecisionConfig) -> int:
     return 0
 
 
-__all__ = ["DecisionConfig", "connect", "decision_main", "decision_process", "serve", "warm_up"]
+__all__ = [
+    "DecisionConfig",
+    "ObservationBuilder",
+    "connect",
+    "decision_main",
+    "decision_process",
+    "serve",
+    "warm_up",
+]

@@ -16,6 +16,7 @@ import select
 import socket
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -109,7 +110,7 @@ class Link:
     def connected(self) -> bool:
         return self.channel is not None
 
-    def accept(self, timeout_s: float, welcome: dict[str, float | int]) -> bool:
+    def accept(self, timeout_s: float, welcome: dict[str, Any]) -> bool:
         """Wait up to ``timeout_s`` for a decision process and its hello; True once one is
         connected (a bad token or a bad hello is refused and counted)."""
         end = time.perf_counter() + timeout_s

@@ -45,7 +45,13 @@ _NAMES = {code: name for name, code in KINDS.items()}
 
 REQUIRED: dict[str, dict[str, type | tuple[type, ...]]] = {
     "hello": {"seq": int, "t_sent": float, "token": str, "role": str},
-    "welcome": {"seq": int, "t_sent": float, "tick_s": float, "ticks_per_step": int},
+    "welcome": {
+        "seq": int,
+        "t_sent": float,
+        "tick_s": float,
+        "ticks_per_step": int,
+        "features": dict,
+    },
     "observation": {
         "seq": int,
         "t_sent": float,
@@ -53,7 +59,8 @@ REQUIRED: dict[str, dict[str, type | tuple[type, ...]]] = {
         "episode": int,
         "step": int,
         "reset": bool,
-        "features": list,
+        "stage": str,
+        "raw": list,
         "apply_tick": int,
     },
     "action": {
@@ -166,15 +173,16 @@ def _check(kind: str, fields: dict[str, Any]) -> None:
                 f"{kind} field {name!r} must be {getattr(kind_type, '__name__', kind_type)}, "
                 f"got {type(value).__name__}"
             )
-    numbers = fields.get("action" if kind == "action" else "features")
+    numbers = fields.get("action" if kind == "action" else "raw")
     if kind in ("action", "observation"):
         if not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
             for v in numbers or []
         ):
             raise ProtocolError(f"{kind} values must be finite numbers")
-        if kind == "action" and len(numbers or []) != 6:
-            raise ProtocolError(f"an action has 6 values, got {len(numbers or [])}")
+        size = 6 if kind == "action" else 12
+        if len(numbers or []) != size:
+            raise ProtocolError(f"an {kind} has {size} values, got {len(numbers or [])}")
 
 
 class Channel:

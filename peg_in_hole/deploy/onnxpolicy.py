@@ -23,6 +23,8 @@ from numpy.typing import NDArray
 from torch import nn
 
 from peg_in_hole.agents.policies import BasePolicy, ModelPolicy, StagedPolicy
+from peg_in_hole.config import override
+from peg_in_hole.envs.assembly import AssemblyEnvConfig
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.vision.unet import SHIPPED, load_weights
@@ -153,12 +155,25 @@ def _session(path: str | Path) -> ort.InferenceSession:
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
-def export_assembly(out: str | Path, sources: dict[str, str] | None = None) -> dict[str, Any]:
+def deployed_config(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnvConfig:
+    """The assembly's config as the shipped policies run it (with ``changes``)."""
+    return override(AssemblyEnvConfig(), {**dict(task("assembly").bundled_env), **dict(changes)})
+
+
+def export_assembly(
+    out: str | Path, sources: dict[str, str] | None = None, config: AssemblyEnvConfig | None = None
+) -> dict[str, Any]:
     """Write ``search.onnx`` and ``insertion.onnx`` (each stage's shipped policy, or the model
     files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
-    ``out``; returns the manifest."""
+    ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
+    bounds, from ``config``, default :func:`deployed_config`), with which the decision process
+    builds the observations from the control process's measurements."""
     out = Path(out)
-    manifest: dict[str, Any] = {"stages": {}}
+    maps = (config or deployed_config()).feature_maps()
+    manifest: dict[str, Any] = {
+        "stages": {},
+        "features": {stage: fmap.to_dict() for stage, fmap in maps.items()},
+    }
     for stage, task_name in STAGE_TASKS.items():
         source = Path((sources or {}).get(stage) or task(task_name).bundled_model)
         policy = ModelPolicy.load(source)
@@ -195,6 +210,7 @@ __all__ = [
     "STAGE_TASKS",
     "OnnxPolicy",
     "OnnxSegmenter",
+    "deployed_config",
     "export_assembly",
     "export_policy",
     "export_segmenter",

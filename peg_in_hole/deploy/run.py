@@ -22,16 +22,15 @@ from typing import Any
 
 import mujoco
 
-from peg_in_hole.config import override
 from peg_in_hole.control import ComplianceController
 from peg_in_hole.control.ik import ArmKinematics
 from peg_in_hole.deploy.clock import PacedArm, TickClock
 from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
 from peg_in_hole.deploy.decision import DecisionConfig, decision_process
 from peg_in_hole.deploy.link import Link
-from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
+from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, deployed_config, export_assembly
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
-from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
+from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
@@ -71,8 +70,7 @@ class RunConfig:
 def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
     """The assembly scene as the shipped policies run it, the masks left to the decision
     process."""
-    spec = task("assembly")
-    config = override(AssemblyEnvConfig(), {**dict(spec.bundled_env), **dict(changes)})
+    config = deployed_config(changes)
     search = config.search.task
     if search.camera_realism or search.camera_registration:
         raise ValueError(
@@ -150,10 +148,13 @@ def control_main(config: RunConfig, out: Any) -> None:
             arm.inner.close()  # stop servoing and the robot's control script
 
 
-def ensure_onnx(folder: str | Path) -> Path:
-    """``folder`` with both stages' ONNX graphs of the shipped models (exported if missing or
-    made from other model files)."""
+def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -> Path:
+    """``folder`` with both stages' ONNX graphs of the shipped models and the feature maps of
+    the deployed env with ``changes`` (exported again if missing, made from other model files
+    or with other maps)."""
     folder = Path(folder)
+    config = deployed_config(changes)
+    maps = {stage: fmap.to_dict() for stage, fmap in config.feature_maps().items()}
     manifest = folder / "manifest.json"
     if manifest.is_file():
         written = json.loads(manifest.read_text())
@@ -166,9 +167,9 @@ def ensure_onnx(folder: str | Path) -> Path:
             and stages[stage]["source_sha256"] == _sha(task(name).bundled_model)
             for stage, name in STAGE_TASKS.items()
         )
-        if current:
+        if current and written.get("features") == maps:
             return folder
-    export_assembly(folder)
+    export_assembly(folder, config=config)
     return folder
 
 
@@ -181,7 +182,7 @@ def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any
     config.validate()
     if config.backend == "ur" and not config.dry_run and find_spec("rtde_control") is None:
         raise ValueError("backend 'ur' needs ur_rtde: pip install 'peg_in_hole[ur]' (or --dry-run)")
-    folder = ensure_onnx(config.onnx)
+    folder = ensure_onnx(config.onnx, config.env)
     ctx = mp.get_context("spawn")
     results = ctx.Queue()
     control = ctx.Process(target=control_main, args=(config, results), name="control")

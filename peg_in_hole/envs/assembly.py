@@ -23,6 +23,7 @@ from gymnasium import spaces
 from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
+from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig, InsertionTaskConfig
 from peg_in_hole.envs.search import (
     SearchEnv,
@@ -86,6 +87,14 @@ class AssemblyEnvConfig:
             SearchEnvConfig(self.scene, s.control, s.reward, s.task, s.detector, self.randomize),
             InsertionEnvConfig(self.scene, i.control, i.reward, i.task),
         )
+
+    def feature_maps(self) -> dict[str, FeatureMap]:
+        """Each stage's map from its raw observation to its features (what the stage envs
+        build, and a deployment's decision process with them)."""
+        return {
+            STAGES[0]: self.search.task.feature_map(),
+            STAGES[1]: self.insertion.task.feature_map(),
+        }
 
 
 class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
@@ -178,6 +187,18 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def drawn(self) -> dict[str, float]:
         """This episode's randomized values (the scene's, drawn at the search's reset)."""
         return self.search.drawn
+
+    @property
+    def last_raw(self) -> np.ndarray:
+        """The raw observation (12,: mm, deg, N, N·m) behind the features of the last
+        observation, the active stage's (its :class:`~peg_in_hole.envs.features.FeatureMap`,
+        ``feature_maps[stage]``, and the stage flag make the features again)."""
+        return (self.search if self.stage == STAGES[0] else self.insertion).last_raw
+
+    @property
+    def feature_maps(self) -> dict[str, FeatureMap]:
+        """Each stage's map from its raw observation to its features."""
+        return {STAGES[0]: self.search.features, STAGES[1]: self.insertion.features}
 
     def _observe(self, stage_obs: Any, stage: str) -> dict[str, np.ndarray]:
         flag = np.float32(-1.0 if stage == STAGES[0] else 1.0)

@@ -13,6 +13,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, StepLog
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
+from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
 from peg_in_hole.sim import SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
@@ -61,6 +62,10 @@ class InsertionTaskConfig:
     three guarded touches of the top face around the mouth) and insert along it: the
     observation, the actions and the start pose then count in the measured frame. For a hole
     whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
+
+    def feature_map(self) -> FeatureMap:
+        """Eq. 25 on the raw observation (all 12 entries)."""
+        return FeatureMap(self.obs_low, self.obs_high)
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
@@ -159,10 +164,10 @@ class InsertionEnv(MujocoTaskEnv):
         self.reward_fn = InsertionReward(reward)
         self.action_space = spaces.Box(-1.0, 1.0, (6,), np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
-        self._obs_low = np.array(task.obs_low)
-        self._obs_span = np.array(task.obs_high) - self._obs_low
-        self._obs_scale = 2.0 / self._obs_span  # Eq. 25 with [a, b] = [-1, 1]
-        self._obs_shift = -1.0 - self._obs_low * self._obs_scale
+        self.features = task.feature_map()
+        """Eq. 25 (what a deployment's decision process builds the observation with)."""
+        self.last_raw = np.zeros(12)
+        """The raw observation (mm, deg, N, N·m) behind the last observation returned."""
         t, r = task.max_translation_mm * 1e-3, math.radians(task.max_rotation_deg)
         self._action_scale = np.array([t, t, t, r, r, r])
         self.start_height_mm = task.start_height_mm + _tilt_rise_mm(config)
@@ -182,26 +187,18 @@ class InsertionEnv(MujocoTaskEnv):
     # ------------------------------------------------------------------ helpers
     def normalize(self, raw: np.ndarray) -> np.ndarray:
         """Eq. 25: raw observation (12,) in mm, deg, N, N·m → [−1, 1], float32."""
-        out = raw * self._obs_scale + self._obs_shift
-        np.maximum(out, -1.0, out=out)
-        np.minimum(out, 1.0, out=out)
-        if not np.isfinite(out).all():
-            out = np.nan_to_num(out, nan=0.0)
-        normalized: np.ndarray = out.astype(np.float32)
-        return normalized
+        return self.features(raw)
 
     def denormalize(self, obs: np.ndarray) -> np.ndarray:
         """Inverse of :meth:`normalize` (inside the bounds)."""
-        out: np.ndarray = (
-            self._obs_low + (np.asarray(obs, dtype=np.float64) + 1.0) * 0.5 * self._obs_span
-        )
-        return out
+        return self.features.inverse(obs)
 
     def _raw_obs(self, tip_world: np.ndarray, rotvec: np.ndarray, wrench: np.ndarray) -> np.ndarray:
         raw = np.empty(12)
         raw[:3] = self.to_hole(tip_world) * 1e3 - self._origin_mm
         raw[3:6] = np.degrees(self.hole_rot.T @ self.tool_rotvec(rotvec))
         raw[6:] = wrench
+        self.last_raw = raw
         return raw
 
     # ------------------------------------------------------------------ API

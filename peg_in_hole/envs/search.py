@@ -135,10 +135,11 @@ class SearchEnv(MujocoTaskEnv):
                 self._segmenter = Segmenter.load(task.unet_weights or default)
         else:
             self.observation_space = feature_space
-        self._obs_low = np.array(task.obs_low)
-        span = np.array(task.obs_high) - self._obs_low
-        self._obs_scale = 2.0 / span
-        self._obs_shift = -1.0 - self._obs_low * self._obs_scale
+        self.features = task.feature_map()
+        """Eq. 25 and the observation mode's entries (what a deployment's decision process
+        builds the observation with)."""
+        self.last_raw = np.zeros(12)
+        """The raw observation (mm, deg, N, N·m) behind the last observation returned."""
         self._step_m = task.max_translation_mm * 1e-3
         axis = self.hole_rot[:, 2].copy()
         desired = config.control.force.desired_wrench[2]
@@ -171,12 +172,11 @@ class SearchEnv(MujocoTaskEnv):
         raw[2] = tip[2] * 1e3  # height above the face plane
         raw[3:6] = np.degrees(self.hole_rot.T @ self.tool_rotvec(rotvec))
         raw[6:] = wrench
+        self.last_raw = raw
         return raw
 
     def _observe(self, raw: np.ndarray) -> Any:
-        out = raw * self._obs_scale + self._obs_shift
-        out = np.nan_to_num(np.clip(out, -1.0, 1.0), nan=0.0).astype(np.float32)
-        features = out[self._features].copy()
+        features = self.features(raw)
         if self._cameras is None:
             return features
         if not self.observe_masks:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
 from peg_in_hole.control.safety import SafetyConfig
+from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import SearchRewardConfig
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
@@ -94,6 +95,11 @@ class SearchTaskConfig:
     """Lower normalization bounds of the 12 features (Eq. 25): mm, deg, N, N·m."""
     obs_high: tuple[float, ...] = (30.0, 15.0, 5.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
     """Upper normalization bounds of the 12 features."""
+
+    def feature_map(self) -> FeatureMap:
+        """Eq. 25 on the raw observation, and the entries this observation mode keeps."""
+        keep = _MODE_FEATURES[self.observation]
+        return FeatureMap(self.obs_low, self.obs_high, (keep.start, keep.stop))
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
