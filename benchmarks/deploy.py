@@ -26,9 +26,10 @@ import numpy as np
 
 from peg_in_hole.deploy.clock import PacedArm, TickClock
 from peg_in_hole.deploy.control import ControlProcessConfig
+from peg_in_hole.deploy.decision import ObservationBuilder
 from peg_in_hole.deploy.link import LinkConfig
 from peg_in_hole.deploy.messages import Channel
-from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter
+from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter, load_assembly
 from peg_in_hole.deploy.run import RunConfig, ensure_onnx, run
 from peg_in_hole.envs.insertion import InsertionEnv
 
@@ -43,11 +44,18 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
     insertion = OnnxPolicy(folder / "insertion.onnx")
     search = OnnxPolicy(folder / "search.onnx")
     unet = OnnxSegmenter(folder / "unet.onnx")
+    builder = ObservationBuilder.load(folder)
+    staged = load_assembly(folder)
+    raw = InsertionEnv().features.inverse(rng.uniform(-1, 1, 12)).tolist()  # mm, deg, N, N·m
     features = rng.uniform(-1, 1, 12).astype(np.float32)
     masks = rng.integers(0, 3, (2, 64, 64)).astype(np.uint8)
     frames = rng.integers(0, 255, (2, 64, 64, 3)).astype(np.uint8)
     cases: dict[str, Callable[[], object]] = {
         "insertion policy": lambda: insertion.act(features),
+        "insertion step as the decision process runs it (features of the raw measurement, "
+        "stage flag, staged policy)": lambda: staged.act(
+            {"masks": masks[:, :1, :1], "features": builder("insertion", raw)}
+        ),
         "search policy": lambda: search.act({"masks": masks, "features": features}),
         "U-Net, two 64x64 frames": lambda: unet.predict(frames),
     }
@@ -55,7 +63,7 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
     for name, fn in cases.items():
         fn()
         times = []
-        for _ in range(calls if name == "insertion policy" else calls // 4):
+        for _ in range(calls if name.startswith("insertion") else calls // 4):
             start = time.perf_counter()
             fn()
             times.append(time.perf_counter() - start)

@@ -13,6 +13,7 @@ connection goes.
 
 from __future__ import annotations
 
+import gc
 import json
 import socket
 import sys
@@ -179,6 +180,8 @@ def decision_main(config: DecisionConfig) -> int:
     segmenter = OnnxSegmenter(folder / "unet.onnx")
     builder = ObservationBuilder.load(folder)
     warm_up(policy, segmenter)
+    gc.collect()
+    gc.freeze()  # the loaded graphs are never scanned again: collections stay short
     try:
         channel = connect(config)
     except ConnectionClosedError as err:
