@@ -57,7 +57,7 @@ class ObservationBuilder:
         if set(maps) != set(STAGES):
             raise ValueError(f"feature maps must name the stages {STAGES}, got {sorted(maps)}")
         self.maps = {stage: FeatureMap.from_dict(maps[stage]) for stage in STAGES}
-        self._flags = {STAGES[0]: np.float32(-1.0), STAGES[1]: np.float32(1.0)}
+        self._flags = {STAGES[0]: -1.0, STAGES[1]: 1.0}
 
     @classmethod
     def load(cls, folder: str | Path) -> ObservationBuilder:
@@ -75,12 +75,15 @@ class ObservationBuilder:
         return {stage: fmap.to_dict() for stage, fmap in self.maps.items()}
 
     def __call__(self, stage: str, raw: Sequence[float]) -> np.ndarray:
-        """The 13 features of ``raw`` in ``stage``."""
+        """The features of ``raw`` in ``stage`` and the stage flag, float32 (the numbers the
+        assembly env's observation holds; ``raw`` is finite, as the protocol checks)."""
         if stage not in self.maps:
             raise ProtocolError(f"an observation's stage must be one of {STAGES}, got {stage!r}")
         if len(raw) != 12:
             raise ProtocolError(f"an observation's raw measurement has 12 values, got {len(raw)}")
-        return np.append(self.maps[stage](np.asarray(raw, np.float64)), self._flags[stage])
+        values = self.maps[stage].values(raw)
+        values.append(self._flags[stage])
+        return np.array(values, dtype=np.float32)
 
 
 def connect(config: DecisionConfig) -> Channel:

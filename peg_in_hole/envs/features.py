@@ -32,6 +32,7 @@ class FeatureMap:
         self.select = (int(start), int(stop))
         self._scale = 2.0 / self.span  # Eq. 25 with [a, b] = [-1, 1]
         self._shift = -1.0 - self.low * self._scale
+        self._pairs = list(zip(self._scale.tolist(), self._shift.tolist(), strict=True))[start:stop]
 
     def __call__(self, raw: np.ndarray) -> np.ndarray:
         """The features of ``raw`` (float32, ``stop − start`` entries)."""
@@ -43,6 +44,17 @@ class FeatureMap:
         start, stop = self.select
         features: np.ndarray = out[start:stop].astype(np.float32)
         return features
+
+    def values(self, raw: Sequence[float]) -> list[float]:
+        """The selected features of a finite ``raw`` in plain Python floats: the numbers of
+        :meth:`__call__` before its float32 rounding (the same IEEE operations), at a fraction
+        of numpy's per-call cost on 12 values (the decision process's hot path)."""
+        start, _ = self.select
+        out = []
+        for x, (scale, shift) in zip(raw[start:], self._pairs, strict=False):
+            v = x * scale + shift
+            out.append(-1.0 if v < -1.0 else 1.0 if v > 1.0 else v)
+        return out
 
     def inverse(self, features: np.ndarray) -> np.ndarray:
         """The raw values of all 12 ``features`` (inside the bounds)."""
