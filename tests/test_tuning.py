@@ -121,7 +121,12 @@ def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_pa
         study_name="insertion_ppo", storage=f"sqlite:///{tmp_path / 'study.db'}"
     )
     space = {"gamma": CategoricalDistribution([0.95, 0.99])}
-    for value, state in ((0.0, "COMPLETE"), (None, "FAIL")):
+    held = tmp_path / "trial_002"  # the same best score, kept to its last evaluation
+    held.mkdir()
+    (held / "selection.jsonl").write_text(
+        "\n".join(json.dumps({**row, "success_rate": 0.5}) for row in log) + "\n"
+    )
+    for value, state in ((0.0, "COMPLETE"), (None, "FAIL"), (0.5, "COMPLETE")):
         legacy.add_trial(
             optuna.trial.create_trial(
                 params={"gamma": 0.99},
@@ -131,11 +136,12 @@ def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_pa
                 user_attrs={"wall_s": 5.0, "changes": {"ppo.gamma": 0.99}},
             )
         )
-    report = tune(TuneConfig(algo="ppo", trials=1, timesteps=64, base=TINY), tmp_path)
-    first, killed = report["all"]
+    report = tune(TuneConfig(algo="ppo", trials=2, timesteps=64, base=TINY), tmp_path)
+    first, killed, kept = report["all"]
     assert (first["number"], first["state"], first["success"]) == (0, "COMPLETE", 0.5)
     assert (first["final_success"], first["selected_at"], first["wall_s"]) == (0.0, 10.0, 5.0)
     assert (killed["number"], killed["state"]) == (1, "FAIL")
-    assert report["best"]["number"] == 0
+    assert (kept["success"], kept["final_success"]) == (0.5, 0.5)
+    assert report["best"]["number"] == 2  # equal scores: the one that kept it
     names = optuna.get_all_study_names(f"sqlite:///{tmp_path / 'study.db'}")
     assert sorted(names) == ["insertion_ppo", f"insertion_ppo_{OBJECTIVE}"]  # the old one kept

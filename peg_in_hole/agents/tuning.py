@@ -5,7 +5,8 @@ number of environment steps (``timesteps``) and scored on the same selection epi
 RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm). A trial
 scores what a table would keep of its run: the success of its best model-selection evaluation
 (the model its ``best/`` holds), not of its last, because the tables evaluate each cell's best
-model and the off-policy agents often learn the task and then lose it. The
+model and the off-policy agents often learn the task and then lose it. Of trials with the same
+score the best is the one whose last evaluation kept more of it, then the earlier one. The
 seeds never meet the tables' (a table trains on seeds 1–5, selects its models on episodes from
 900,000 and evaluates on 2024): trial ``k`` trains on seed ``100 + k`` and is scored on 40
 episodes from 800,000.
@@ -293,6 +294,11 @@ def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
         )
 
 
+def _rank(trial: Mapping[str, Any]) -> tuple[float, float, int]:
+    final = trial.get("final_success")
+    return (float(trial["success"]), -1.0 if final is None else float(final), -int(trial["number"]))
+
+
 def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
     trials: list[dict[str, Any]] = [
         {
@@ -308,7 +314,9 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
         for t in study.get_trials(deepcopy=False)
     ]
     done = [t for t in trials if t["state"] == "COMPLETE" and t["success"] is not None]
-    best = max(done, key=lambda t: (float(t["success"]), -int(t["number"]))) if done else None
+    # equal scores: the configuration that kept more of it at its last evaluation, then the
+    # earlier trial
+    best = max(done, key=_rank) if done else None
     return {
         "task": cfg.task,
         "algo": cfg.algo,
