@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from peg_in_hole.agents.tuning import (
+    LIBRARY_DEFAULTS,
     OBJECTIVE,
     SPACES,
     TUNING_EVAL_SEED,
@@ -22,7 +23,9 @@ TINY = {"n_envs": 1, "torch_threads": 1, "ppo.n_steps": 64, "ppo.batch_size": 32
 
 
 def test_a_tiny_study_trains_scores_and_resumes(tmp_path: Path) -> None:
-    cfg = TuneConfig(algo="ppo", trials=2, timesteps=64, eval_episodes=2, base=TINY)
+    cfg = TuneConfig(
+        algo="ppo", trials=2, timesteps=64, eval_episodes=2, base=TINY, library_trial=False
+    )
     report = tune(cfg, tmp_path)
     assert [t["state"] for t in report["all"]] == ["COMPLETE", "COMPLETE"]
     for t in report["all"]:
@@ -136,7 +139,9 @@ def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_pa
                 user_attrs={"wall_s": 5.0, "changes": {"ppo.gamma": 0.99}},
             )
         )
-    report = tune(TuneConfig(algo="ppo", trials=2, timesteps=64, base=TINY), tmp_path)
+    report = tune(
+        TuneConfig(algo="ppo", trials=2, timesteps=64, base=TINY, library_trial=False), tmp_path
+    )
     first, killed, kept = report["all"]
     assert (first["number"], first["state"], first["success"]) == (0, "COMPLETE", 0.5)
     assert (first["final_success"], first["selected_at"], first["wall_s"]) == (0.0, 10.0, 5.0)
@@ -145,3 +150,14 @@ def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_pa
     assert report["best"]["number"] == 2  # equal scores: the one that kept it
     names = optuna.get_all_study_names(f"sqlite:///{tmp_path / 'study.db'}")
     assert sorted(names) == ["insertion_ppo", f"insertion_ppo_{OBJECTIVE}"]  # the old one kept
+
+
+def test_every_study_also_runs_its_algorithm_s_standard_configuration_once(tmp_path: Path) -> None:
+    base = {"n_envs": 1, "torch_threads": 1}
+    cfg = TuneConfig(algo="sac", trials=1, timesteps=64, eval_episodes=2, base=base)
+    report = tune(cfg, tmp_path)
+    first, sampled = report["all"]
+    assert first["library_defaults"] and not sampled["library_defaults"]
+    assert first["params"] == LIBRARY_DEFAULTS["sac"]
+    assert first["changes"]["off_policy.learning_starts"] == 100
+    assert tune(cfg, tmp_path)["all"] == report["all"]  # a resume runs it no second time

@@ -2,7 +2,8 @@
 
 Each algorithm gets the same number of configurations (``trials``), each trained for the same
 number of environment steps (``timesteps``) and scored on the same selection episodes, as the
-RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm). A trial
+RL Baselines3 Zoo tunes its agents (a TPE sampler over a search space per algorithm), and each
+study also tries its algorithm's standard configuration once (``LIBRARY_DEFAULTS``). A trial
 scores what a table would keep of its run: the success of its best model-selection evaluation
 (the model its ``best/`` holds), not of its last, because the tables evaluate each cell's best
 model and the off-policy agents often learn the task and then lose it. Of trials with the same
@@ -93,6 +94,46 @@ def _arch(trial: optuna.Trial) -> tuple[int, ...]:
     return tuple(int(n) for n in str(name).split("x"))
 
 
+LIBRARY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "ppo": {
+        "learning_rate": 3e-4,
+        "n_steps": 2048,
+        "batch_size": 64,
+        "gamma": 0.99,
+        "gae_lambda": 0.95,
+        "ent_coef": 1e-8,  # the space's floor: SB3's 0 has no logarithm
+        "net_arch": "64x64",
+        "log_std_init": 0.0,
+        "normalize_reward": True,
+    },
+    "sac": {
+        "learning_rate": 3e-4,
+        "batch_size": 256,
+        "gamma": 0.99,
+        "tau": 0.005,
+        "learning_starts": 100,
+        "train_freq": 1,
+        "net_arch": "256x256",
+        "normalize_reward": False,
+    },
+    "td3": {
+        "learning_rate": 1e-3,
+        "batch_size": 256,
+        "gamma": 0.99,
+        "tau": 0.005,
+        "learning_starts": 100,
+        "train_freq": 1,
+        "net_arch": "256x256",  # SB3's (400, 300) is not in the space; the nearer of its two
+        "normalize_reward": False,
+        "action_noise_std": 0.1,
+    },
+}
+LIBRARY_DEFAULTS["ddpg"] = dict(LIBRARY_DEFAULTS["td3"])
+"""Each algorithm's standard configuration in its search space's terms: Stable-Baselines3's
+defaults, the reward normalized for PPO and not for the off-policy agents (as the RL Zoo runs
+them), Gaussian action noise of 0.1 for TD3 and DDPG (the Zoo's). Every study runs it as one
+trial beyond its ``trials`` sampled ones."""
+
 SPACES: dict[str, Space] = {
     "ppo": _ppo_space,
     "sac": _off_policy_space(noise=False),
@@ -111,7 +152,9 @@ class TuneConfig:
     algo: str = "ppo"
     """The algorithm tuned (one of ``ALGORITHMS``)."""
     trials: int = 20
-    """Configurations tried (finished trials; a resumed study counts the earlier ones)."""
+    """Sampled configurations tried (finished trials; a resumed study counts the earlier ones)."""
+    library_trial: bool = True
+    """Also try the algorithm's standard configuration (:data:`LIBRARY_DEFAULTS`), once."""
     timesteps: int = 20_000
     """Environment steps each configuration trains for."""
     seed: int = 0
@@ -222,6 +265,9 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
         sampler=_sampler(cfg, 0),
         load_if_exists=True,
     )
+    marked = any("library_defaults" in t.user_attrs for t in study.get_trials(deepcopy=False))
+    if cfg.library_trial and not marked:
+        study.enqueue_trial(LIBRARY_DEFAULTS[cfg.algo], user_attrs={"library_defaults": True})
     existing = len(study.get_trials(deepcopy=False))
     if existing:  # a resumed study draws on from where it was, not its first draws again
         study = optuna.load_study(study_name=name, storage=storage, sampler=_sampler(cfg, existing))
@@ -247,8 +293,9 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
         return scores["success"]
 
     finished = sum(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False))
-    if finished < cfg.trials:
-        study.optimize(objective, n_trials=cfg.trials - finished)
+    budget = cfg.trials + int(cfg.library_trial)  # the sampled ones and the library's
+    if finished < budget:
+        study.optimize(objective, n_trials=budget - finished)
     report = _report(cfg, study)
     write_json(out / "tuning.json", report)
     return report
@@ -275,7 +322,17 @@ def save_best(report: Mapping[str, Any], path: str | Path, command: str) -> Path
             "budget": {"trials": report["trials"], "timesteps": report["timesteps"]},
             "wall_s": report["wall_s"],
             "every_trial": [
-                {k: t[k] for k in ("number", "state", "success", "final_success", "wall_s")}
+                {
+                    k: t[k]
+                    for k in (
+                        "number",
+                        "state",
+                        "success",
+                        "final_success",
+                        "wall_s",
+                        "library_defaults",
+                    )
+                }
                 for t in report["all"]
             ],
             "command": command,
@@ -310,6 +367,7 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
             "selected_at": t.user_attrs.get("selected_at"),
             "final_success": t.user_attrs.get("final_success"),
             "wall_s": t.user_attrs.get("wall_s"),
+            "library_defaults": bool(t.user_attrs.get("library_defaults", False)),
         }
         for t in study.get_trials(deepcopy=False)
     ]
