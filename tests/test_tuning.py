@@ -159,5 +159,5 @@ def test_every_study_also_runs_its_algorithm_s_standard_configuration_once(tmp_p
     first, sampled = report["all"]
     assert first["library_defaults"] and not sampled["library_defaults"]
     assert first["params"] == LIBRARY_DEFAULTS["sac"]
-    assert first["changes"]["off_policy.learning_starts"] == 100
+    assert first["changes"]["off_policy.learning_starts"] == 5000
     assert tune(cfg, tmp_path)["all"] == report["all"]  # a resume runs it no second time

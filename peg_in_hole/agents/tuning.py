@@ -111,7 +111,7 @@ LIBRARY_DEFAULTS: dict[str, dict[str, Any]] = {
         "batch_size": 256,
         "gamma": 0.99,
         "tau": 0.005,
-        "learning_starts": 100,
+        "learning_starts": 5000,
         "train_freq": 1,
         "net_arch": "256x256",
         "normalize_reward": False,
@@ -121,7 +121,7 @@ LIBRARY_DEFAULTS: dict[str, dict[str, Any]] = {
         "batch_size": 256,
         "gamma": 0.99,
         "tau": 0.005,
-        "learning_starts": 100,
+        "learning_starts": 5000,
         "train_freq": 1,
         "net_arch": "256x256",  # SB3's (400, 300) is not in the space; the nearer of its two
         "normalize_reward": False,
@@ -130,9 +130,10 @@ LIBRARY_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 LIBRARY_DEFAULTS["ddpg"] = dict(LIBRARY_DEFAULTS["td3"])
 """Each algorithm's standard configuration in its search space's terms: Stable-Baselines3's
-defaults, the reward normalized for PPO and not for the off-policy agents (as the RL Zoo runs
-them), Gaussian action noise of 0.1 for TD3 and DDPG (the Zoo's). Every study runs it as one
-trial beyond its ``trials`` sampled ones."""
+defaults, with what the RL Zoo changes for continuous control: the reward normalized for PPO
+and not for the off-policy agents, which start from random steps (the Zoo's 10,000 for its
+MuJoCo tasks; 5,000, the most the space holds) and, for TD3 and DDPG, Gaussian action noise of
+0.1. Every study runs it as one trial beyond its ``trials`` sampled ones."""
 
 SPACES: dict[str, Space] = {
     "ppo": _ppo_space,
