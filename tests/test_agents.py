@@ -103,6 +103,26 @@ def test_resume_continues_from_the_last_checkpoint(tmp_path: Path) -> None:
         train(tiny(), tmp_path, progress=False)
 
 
+def test_an_off_policy_resume_goes_on_with_its_replay_buffer(tmp_path: Path) -> None:
+    changes = {
+        **TINY,
+        "algo": "sac",
+        "timesteps": 128,
+        "checkpoint_every": 64,
+        "off_policy.learning_starts": 32,
+        "off_policy.buffer_size": 1000,
+    }
+    train(override(TrainConfig(), changes), tmp_path, progress=False)
+    state = json.loads((tmp_path / "last" / "state.json").read_text())
+    assert state["replay_transitions"] == state["num_timesteps"] >= 128  # one env: one a step
+    assert (tmp_path / "last" / "replay_buffer.pkl").is_file()
+    cfg = load_train_config(tmp_path / "config.json", {"timesteps": 192})
+    train(cfg, tmp_path, resume=True, progress=False)
+    after = json.loads((tmp_path / "last" / "state.json").read_text())
+    # the resumed run kept what the first had collected, and added its own
+    assert after["replay_transitions"] == after["num_timesteps"] >= 192
+
+
 def test_unknown_keys_are_refused_with_the_valid_ones() -> None:
     with pytest.raises(
         ValueError, match=r"unknown config key 'ppo\.lr'; valid keys: .*ppo\.learning_rate"

@@ -29,6 +29,36 @@ def save_policy(
         write_json(folder / "state.json", extra)
 
 
+REPLAY = "replay_buffer.pkl"
+"""An off-policy checkpoint's replay buffer, beside its model (a resumed run goes on learning
+from what it had collected, not from an empty buffer)."""
+
+
+def save_checkpoint(model: Any, normalizer: Any, folder: Path, state: dict[str, Any]) -> None:
+    """:func:`save_policy` with the training state, and an off-policy model's replay buffer
+    (written first: ``state.json`` records how many transitions the buffer beside it holds)."""
+    buffer = getattr(model, "replay_buffer", None)
+    if buffer is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+        with atomic_path(folder / REPLAY) as tmp:
+            model.save_replay_buffer(tmp)
+        state = {**state, "replay_transitions": int(buffer.size())}
+    save_policy(model, normalizer, folder, state)
+
+
+def load_replay(model: Any, folder: Path, state: dict[str, Any]) -> bool:
+    """Put the replay buffer saved in ``folder`` back into an off-policy ``model``; False when
+    there is none, or it is not the one ``state`` names (a kill between the two writes)."""
+    path = folder / REPLAY
+    if getattr(model, "replay_buffer", None) is None or not path.is_file():
+        return False
+    model.load_replay_buffer(path)
+    if int(model.replay_buffer.size()) != state.get("replay_transitions"):
+        model.replay_buffer.reset()
+        return False
+    return True
+
+
 def load_normalizer(model_path: str | Path) -> Any | None:
     """The frozen observation normalizer saved beside ``model_path`` by :func:`save_policy`.
 

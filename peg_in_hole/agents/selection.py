@@ -14,7 +14,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
-from peg_in_hole.agents.checkpoints import frozen_copy, save_policy
+from peg_in_hole.agents.checkpoints import frozen_copy, save_checkpoint, save_policy
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.episodes import run_episode, selection_score
@@ -104,7 +104,7 @@ def callbacks(
             if n >= self.next_ckpt:
                 self.next_ckpt += cfg.checkpoint_every
                 state = {"num_timesteps": n, "wall_time_s": clock()}
-                save_policy(self.model, venv, out / "last", state)
+                save_checkpoint(self.model, venv, out / "last", state)
                 write_curves(out, step_seconds(cfg.env))
             return True
 

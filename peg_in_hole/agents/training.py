@@ -5,7 +5,8 @@ A run folder holds everything needed to trust and to resume it::
     config.json           TrainConfig, command line, seeds, git revision, package versions
     tb/                   TensorBoard logs
     monitor/              per-episode reward, length and success (SB3 VecMonitor CSV)
-    last/                 the newest checkpoint: model.zip, vecnormalize.pkl, state.json
+    last/                 the newest checkpoint: model.zip, vecnormalize.pkl, state.json (and an
+                          off-policy run's replay_buffer.pkl)
     best/                 the best model on the selection seed: model.zip, vecnormalize.pkl, eval.json
     final/                the model when training ended
     curves.png            the paper's Fig. 12: reward, steps and time per episode
@@ -37,7 +38,12 @@ from peg_in_hole.agents.algorithms import (
     make_model,
     model_class,
 )
-from peg_in_hole.agents.checkpoints import load_normalizer, save_policy
+from peg_in_hole.agents.checkpoints import (
+    load_normalizer,
+    load_replay,
+    save_checkpoint,
+    save_policy,
+)
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.selection import callbacks
@@ -260,6 +266,7 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
         model = model_class(cfg.algo).load(
             last / "model.zip", env=venv, device="cpu", tensorboard_log=str(out / "tb")
         )
+        load_replay(model, last, json.loads((last / "state.json").read_text()))
     else:
         model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
         if cfg.init_from:
@@ -281,7 +288,9 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
         )
     wall = clock()
     save_policy(model, venv, out / "final")
-    save_policy(model, venv, last, {"num_timesteps": int(model.num_timesteps), "wall_time_s": wall})
+    save_checkpoint(
+        model, venv, last, {"num_timesteps": int(model.num_timesteps), "wall_time_s": wall}
+    )
     venv.close()
     write_curves(out, step_seconds(cfg.env))
     best = (
