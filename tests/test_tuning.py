@@ -153,7 +153,7 @@ def test_a_trial_scores_its_best_selection_and_an_older_study_is_rescored(tmp_pa
 
 
 def test_every_study_also_runs_its_algorithm_s_standard_configuration_once(tmp_path: Path) -> None:
-    base = {"n_envs": 1, "torch_threads": 1}
+    base = {"n_envs": 1, "torch_threads": 1, "off_policy.buffer_size": 1000}
     cfg = TuneConfig(algo="sac", trials=1, timesteps=64, eval_episodes=2, base=base)
     report = tune(cfg, tmp_path)
     first, sampled = report["all"]
