@@ -15,6 +15,7 @@ from peg_in_hole.agents.tuning import (
     TUNING_SEED_BASE,
     TuneConfig,
     run_scores,
+    training_peak,
     trial_config,
     tune,
 )
@@ -161,3 +162,14 @@ def test_every_study_also_runs_its_algorithm_s_standard_configuration_once(tmp_p
     assert first["params"] == LIBRARY_DEFAULTS["sac"]
     assert first["changes"]["off_policy.learning_starts"] == 5000
     assert tune(cfg, tmp_path)["all"] == report["all"]  # a resume runs it no second time
+
+
+def test_a_run_s_training_peak_is_its_best_moving_success(tmp_path: Path) -> None:
+    monitor = tmp_path / "monitor"
+    monitor.mkdir()
+    rows = [(1.0, 30, 0), (5.0, 9, 1), (5.0, 8, 1), (1.0, 30, 0)] + [(1.0, 30, 0)] * 200
+    lines = ['#{"t_start": 0}', "r,l,t,is_success"]
+    lines += [f"{r},{n},{k}.0,{'True' if s else 'False'}" for k, (r, n, s) in enumerate(rows)]
+    (monitor / "train.monitor.csv").write_text("\n".join(lines) + "\n")
+    assert training_peak(tmp_path) == pytest.approx(2 / 100)  # two successes in the best window
+    assert training_peak(tmp_path / "nothing") == 0.0

@@ -7,7 +7,9 @@ study also tries its algorithm's standard configuration once (``LIBRARY_DEFAULTS
 scores what a table would keep of its run: the success of its best model-selection evaluation
 (the model its ``best/`` holds), not of its last, because the tables evaluate each cell's best
 model and the off-policy agents often learn the task and then lose it. Of trials with the same
-score the best is the one whose last evaluation kept more of it, then the earlier one. The
+score the best is the one whose last evaluation kept more of it, then the one whose training
+episodes reached the higher moving success (``training_peak``: a run that learned the task
+between two evaluations), then the earlier one. The
 seeds never meet the tables' (a table trains on seeds 1–5, selects its models on episodes from
 900,000 and evaluates on 2024): trial ``k`` trains on seed ``100 + k`` and is scored on 40
 episodes from 800,000.
@@ -35,11 +37,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import optuna
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import TrialState
 
 from peg_in_hole.agents.algorithms import ALGORITHMS
+from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.selection import selection_history
 from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.agents.training import TrainConfig, default_train_config, train
@@ -125,6 +129,21 @@ def run_scores(run: Path) -> dict[str, float]:
     }
 
 
+TRAINING_WINDOW = 100
+"""Training episodes in the moving success rate of :func:`training_peak`."""
+
+
+def training_peak(run: Path) -> float:
+    """The highest moving success rate over ``TRAINING_WINDOW`` training episodes of a run
+    (its exploring policy, from the episode monitor; 0 without one): whether it ever learned
+    the task, even where no model-selection evaluation caught it."""
+    success = np.array([e.get("is_success", 0.0) for e in load_monitor(run / "monitor")])
+    if success.size == 0:
+        return 0.0
+    window = min(TRAINING_WINDOW, success.size)
+    return float(np.convolve(success, np.ones(window) / window, mode="valid").max())
+
+
 def _carry_over(storage: RDBStorage, legacy: str, name: str, out: Path) -> None:
     """Copy the study ``legacy`` (last-evaluation objective) into ``name``, every finished trial
     rescored from its run folder, in order, so that trial numbers still name the run folders."""
@@ -206,7 +225,7 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
     budget = cfg.trials + int(cfg.library_trial)  # the sampled ones and the library's
     if finished < budget:
         study.optimize(objective, n_trials=budget - finished)
-    report = _report(cfg, study)
+    report = _report(cfg, study, out)
     write_json(out / "tuning.json", report)
     return report
 
@@ -240,6 +259,7 @@ def save_best(report: Mapping[str, Any], path: str | Path, command: str) -> Path
                         "success",
                         "final_success",
                         "wall_s",
+                        "training_peak",
                         "library_defaults",
                     )
                 }
@@ -261,12 +281,17 @@ def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
         )
 
 
-def _rank(trial: Mapping[str, Any]) -> tuple[float, float, int]:
+def _rank(trial: Mapping[str, Any]) -> tuple[float, float, float, int]:
     final = trial.get("final_success")
-    return (float(trial["success"]), -1.0 if final is None else float(final), -int(trial["number"]))
+    return (
+        float(trial["success"]),
+        -1.0 if final is None else float(final),
+        float(trial.get("training_peak") or 0.0),
+        -int(trial["number"]),
+    )
 
 
-def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
+def _report(cfg: TuneConfig, study: optuna.Study, out: Path) -> dict[str, Any]:
     trials: list[dict[str, Any]] = [
         {
             "number": t.number,
@@ -278,12 +303,15 @@ def _report(cfg: TuneConfig, study: optuna.Study) -> dict[str, Any]:
             "final_success": t.user_attrs.get("final_success"),
             "wall_s": t.user_attrs.get("wall_s"),
             "library_defaults": bool(t.user_attrs.get("library_defaults", False)),
+            "training_peak": training_peak(out / f"trial_{t.number:03d}")
+            if t.state == TrialState.COMPLETE
+            else None,
         }
         for t in study.get_trials(deepcopy=False)
     ]
     done = [t for t in trials if t["state"] == "COMPLETE" and t["success"] is not None]
     # equal scores: the configuration that kept more of it at its last evaluation, then the
-    # earlier trial
+    # one whose training episodes came nearer to the task, then the earlier trial
     best = max(done, key=_rank) if done else None
     return {
         "task": cfg.task,
@@ -311,6 +339,7 @@ __all__ = [
     "TuneConfig",
     "run_scores",
     "save_best",
+    "training_peak",
     "trial_config",
     "tune",
 ]
