@@ -39,7 +39,7 @@ def behaviour(algo: str, path: str) -> str:
     a = np.array(actions)
     env.close()
     return (
-        f"- {algo} {path}: mean action {np.round(a.mean(axis=0), 2).tolist()}, "
+        f"- {algo} {path}: mean action {[round(float(v), 2) for v in a.mean(axis=0)]}, "
         f"{100 * float((np.abs(a) > 0.95).mean()):.0f}% of components at the edge; "
         + "; ".join(ends)
     )
