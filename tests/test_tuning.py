@@ -14,6 +14,7 @@ from peg_in_hole.agents.tuning import (
     TUNING_EVAL_SEED,
     TUNING_SEED_BASE,
     TuneConfig,
+    format_study,
     run_scores,
     training_peak,
     trial_config,
@@ -39,6 +40,8 @@ def test_a_tiny_study_trains_scores_and_resumes(tmp_path: Path) -> None:
         assert t["changes"]["ppo.n_steps"] in (256, 512, 1024, 2048)
     assert report["best"]["success"] == max(t["success"] for t in report["all"])
     assert json.loads((tmp_path / "tuning.json").read_text())["best"] == report["best"]
+    table = format_study(report, "peg-in-hole tune insertion")
+    assert table.count("(chosen)") == 1 and table.count("| sampled |") == 2
     # a larger budget resumes the same study: the two finished trials stay, one more runs
     more = tune(TuneConfig(**{**cfg.__dict__, "trials": 3}), tmp_path)
     assert len(more["all"]) == 3

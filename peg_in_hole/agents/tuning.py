@@ -270,6 +270,40 @@ def save_best(report: Mapping[str, Any], path: str | Path, command: str) -> Path
     )
 
 
+def format_study(report: Mapping[str, Any], command: str) -> str:
+    """Markdown of a study: every trial's scores and sampled settings, the chosen one first."""
+    best = report["best"]
+    finished = sum(t["state"] == "COMPLETE" for t in report["all"])
+    lines = [
+        f"## {report['algo'].upper()} on {report['task']}: {finished} trials of "
+        f"{report['timesteps']:,} steps ({len(report['all']) - finished} more killed), "
+        f"{report['wall_s'] / 60:.0f} min of training\n",
+        f"Command: `{command}`. Score: {report['score']}. Every trial trains with "
+        + ", ".join(f"`{k}={v}`" for k, v in report["base"].items())
+        + ".\n",
+        f"Chosen: trial {best['number']}." if best else "No trial finished.",
+        "",
+        "| trial | kind | score | last evaluation | training peak | wall s | sampled settings |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in report["all"]:
+        if t["state"] != "COMPLETE":
+            lines.append(f"| {t['number']} | {t['state'].lower()} | – | – | – | – | – |")
+            continue
+        kind = "standard" if t["library_defaults"] else "sampled"
+        changes = ", ".join(
+            f"`{k.split('.')[-1]}={f'{v:.3g}' if isinstance(v, float) else v}`"
+            for k, v in (t["changes"] or {}).items()
+        )
+        mark = " **(chosen)**" if best and t["number"] == best["number"] else ""
+        lines.append(
+            f"| {t['number']}{mark} | {kind} | {100 * t['success']:.1f}% "
+            f"| {100 * (t['final_success'] or 0):.1f}% | {100 * (t['training_peak'] or 0):.0f}% "
+            f"| {t['wall_s'] or 0:.0f} | {changes} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
     """TPE (multivariate, as the RL Zoo runs it) after ``trials // 3`` random configurations,
     seeded past the ``existing`` trials of a resumed study: seeded with ``cfg.seed`` alone, a
@@ -337,6 +371,7 @@ __all__ = [
     "TUNING_EVAL_SEED",
     "TUNING_SEED_BASE",
     "TuneConfig",
+    "format_study",
     "run_scores",
     "save_best",
     "training_peak",

@@ -129,6 +129,7 @@ def _build_parser() -> argparse.ArgumentParser:
         help="also write the best configuration, its scores and this command to FILE "
         "(the tables read peg_in_hole/experiments/tuned/TASK_ALGO.json)",
     )
+    tune.add_argument("--report", metavar="FILE", help="also write the study as Markdown to FILE")
     tune.set_defaults(func=commands.tune_command)
 
     rep = sub.add_parser("reproduce", help="reproduce a table or figure of the paper")

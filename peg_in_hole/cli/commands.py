@@ -11,7 +11,7 @@ from pathlib import Path
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.agents.training import load_train_config, train
-from peg_in_hole.agents.tuning import TuneConfig, save_best, tune
+from peg_in_hole.agents.tuning import TuneConfig, format_study, save_best, tune
 from peg_in_hole.cli.flags import (
     RESUME_FIXED,
     TASK_FLAGS,
@@ -27,7 +27,7 @@ from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
-from peg_in_hole.io import check_writable
+from peg_in_hole.io import check_writable, write_text
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
@@ -176,8 +176,9 @@ def tune_command(args: argparse.Namespace) -> int:
     cfg.validate()
     out = Path(args.out) if args.out else Path("runs") / "tune" / f"{args.task}_{args.algo}"
     check_writable(out)
-    if args.save_best:  # refused now, not after the study's hours
-        check_writable(Path(args.save_best).parent)
+    for path in (args.save_best, args.report):  # refused now, not after the study's hours
+        if path:
+            check_writable(Path(path).parent)
     report = tune(cfg, out, progress=True)
     best = report["best"]
     print(
@@ -188,13 +189,15 @@ def tune_command(args: argparse.Namespace) -> int:
         changes = " ".join(f"--set {k}={v}" for k, v in (best["changes"] or {}).items())
         print(f"best: trial {best['number']}, success {100 * best['success']:.1f}%: {changes}")
     print(f"every trial in {out / 'tuning.json'} (study {out / 'study.db'})")
+    sets = "".join(f" --set {k}={v}" for k, v in cfg.base.items())
+    command = (
+        f"peg-in-hole tune {cfg.task} --algo {cfg.algo} --trials {cfg.trials} "
+        f"--timesteps {cfg.timesteps} --seed {cfg.seed}{sets} --out {out}"
+    )
     if args.save_best:
-        sets = "".join(f" --set {k}={v}" for k, v in cfg.base.items())
-        command = (
-            f"peg-in-hole tune {cfg.task} --algo {cfg.algo} --trials {cfg.trials} "
-            f"--timesteps {cfg.timesteps} --seed {cfg.seed}{sets} --out {out}"
-        )
         print(f"best configuration in {save_best(report, args.save_best, command)}")
+    if args.report:
+        print(f"the study as Markdown in {write_text(args.report, format_study(report, command))}")
     return 0
 
 
