@@ -14,10 +14,11 @@ import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
 from peg_in_hole.agents.training import default_train_config
 from peg_in_hole.config import as_dict, legacy_layout, override
-from peg_in_hole.experiments.comparison import trials_by_row, write_comparison
+from peg_in_hole.experiments.cells import row_settings
+from peg_in_hole.experiments.comparison import seed_curves, trials_by_row, write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, run_trials
 from peg_in_hole.experiments.runner import Cell, Spec, reproduce, run_cell
-from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.experiments.specs import SPECS, TUNED_DIR
 from peg_in_hole.experiments.trials import load_trials, save_trials
 
 TINY = {
@@ -49,7 +50,7 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
         "phased: insertion skill": (15_000, 3_000),
         "unphased learning (assembly)": (25_000, 5_000),
     }
-    default = (100_000, 6_000) if name == "table11" else (200_000, 12_000)
+    default = (100_000, 6_000) if name == "table11" else (30_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
     # Tables 6, 8, 9, 10 and the grid run the shipped policies
     assert bool(trained) == (name not in ("table6", "table8", "table9", "table10", "grid"))
@@ -58,11 +59,18 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
         assert c.train is not None and c.train.timesteps == (short if quick else full), c.label
 
 
-def test_table4_has_two_seeds_per_algorithm_and_the_impedance_row() -> None:
+def test_table4_has_five_tuned_seeds_per_algorithm_and_the_impedance_row() -> None:
     spec = SPECS["table4"](False)
     labels = [c.label for c in spec.cells]
     for algo in ("PPO", "DDPG", "SAC", "TD3"):
-        assert labels.count(algo) == 2
+        assert labels.count(algo) == 5
+        cells = [c for c in spec.cells if c.label == algo and c.train is not None]
+        assert [c.train.seed for c in cells] == [1, 2, 3, 4, 5]
+        tuned = json.loads((TUNED_DIR / f"insertion_{algo.lower()}.json").read_text())["keys"]
+        for cell in cells:  # the tuned keys are set already: setting them again changes nothing
+            assert cell.train is not None and override(cell.train, tuned) == cell.train
+            assert (cell.train.timesteps, cell.train.eval_every) == (30_000, 1_000)
+        assert row_settings(spec)[algo]["timesteps"] == 30_000  # shown under the table
     assert labels.count("Adaptive impedance control") == 1
     assert labels.count("Force control alone (zero action)") == 1  # the floor, not a paper row
     assert spec.paper["PPO"] == pytest.approx(0.992)
@@ -225,6 +233,23 @@ def test_comparison_figures_come_from_the_cells_records(tmp_path: Path) -> None:
         "demo_fig12_curves.png",
     ]
     assert all(p.stat().st_size > 10_000 for p in written)
+    table = (tmp_path / "demo.md").read_text()  # the trained row's settings under the table
+    assert "### Training settings" in table and "| A | " in table and "`n_envs=1`" in table
+    assert "| B |" not in table.split("### Training settings")[1]  # B is not trained
+
+
+def test_a_seed_curve_is_the_moving_rate_against_environment_steps() -> None:
+    episodes = [
+        {"l": 10.0, "r": 1.0, "is_success": 0.0},
+        {"l": 10.0, "r": 3.0, "is_success": 1.0},
+        {"l": 5.0, "r": 5.0, "is_success": 1.0},
+        {"l": 20.0, "r": 7.0, "is_success": 0.0},
+    ]
+    x, curves = seed_curves(episodes, step_s=0.1, window=2)
+    assert x.tolist() == [20, 25, 45]
+    assert curves["success"].tolist() == [0.5, 1.0, 0.5]
+    assert curves["reward"].tolist() == [2.0, 4.0, 6.0]
+    assert np.allclose(curves["time"], [1.0, 0.75, 1.25])
 
 
 def test_a_search_cell_trains_and_runs_the_search_protocol(tmp_path: Path) -> None:
@@ -284,6 +309,10 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
+RESPECIFIED = {"table4", "table5", "fig15", "table11"}
+"""Specs changed on purpose since their committed tables were made (tuned algorithms, five
+seeds a row, the paper's 30,000-step budget: issue 16): their committed cells are not today's
+until the tables are made again, and then they leave this set."""
 
 
 @pytest.mark.parametrize("name", sorted(SPECS))
@@ -293,6 +322,8 @@ def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
     path = RESULTS / name / f"{name}.json"
     if not path.is_file():
         pytest.skip(f"no committed {name} table yet")
+    if name in RESPECIFIED:
+        pytest.skip(f"{name}'s spec changed on purpose; its committed table is not remade yet")
     committed = json.loads(path.read_text())["cells"]
     now = [{"label": c.label, "key": c.key} for c in SPECS[name](False).cells]
     assert now[: len(committed)] == committed  # rows added later come after the committed ones

@@ -6,7 +6,9 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig, default_train_config
@@ -16,8 +18,32 @@ from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import table8, table9, table10
 
-TIMESTEPS = 200_000
-"""Environment steps of every trained cell in the full specs (the shipped PPO's budget)."""
+SEEDS = (1, 2, 3, 4, 5)
+"""Training seeds of every learned row of Tables 4 and 5 and Fig. 15."""
+TIMESTEPS = 30_000
+"""Environment steps of every learned cell of Tables 4 and 5 and Fig. 15: the paper's training
+budget (1,000 episodes of at most 30 steps, §5.1), the same for every algorithm."""
+EVAL_EVERY = 1_000
+"""Model selection's interval in those cells: the off-policy agents can learn the task and lose
+it again within a few thousand steps (TD3's standard configuration, in its tuning study: 100% of
+its training episodes between 6,250 and 8,750 steps, 11% by 10,000)."""
+CHECKPOINT_EVERY = 5_000
+"""Checkpoint interval of those cells (a killed cell resumes from its last)."""
+TUNED_DIR = Path(__file__).resolve().parent / "tuned"
+"""The tuned configuration of each algorithm, ``TASK_ALGO.json`` (``peg-in-hole tune ...
+--save-best``): every algorithm had the same budget of configurations and steps."""
+
+
+def tuned(task_name: str, algo: str) -> dict[str, Any]:
+    """The dotted ``TrainConfig`` keys of ``algo``'s tuned configuration on ``task_name``."""
+    path = TUNED_DIR / f"{task_name}_{algo}.json"
+    if not path.is_file():
+        raise ValueError(
+            f"no tuned configuration of {algo} on {task_name} ({path}); make it with "
+            f"peg-in-hole tune {task_name} --algo {algo} --save-best {path}"
+        )
+    keys: dict[str, Any] = json.loads(path.read_text())["keys"]
+    return keys
 
 
 def _trained(
@@ -26,10 +52,16 @@ def _trained(
     cfg = override(
         TrainConfig(),
         {
+            **tuned("insertion", algo),
             "algo": algo,
             "seed": seed,
             "timesteps": TIMESTEPS,
+            "eval_every": EVAL_EVERY,
+            "checkpoint_every": CHECKPOINT_EVERY,
             "torch_threads": 1,
+            # a buffer the run never fills learns as the 1M default does, and its checkpoints
+            # (which keep it, for a resume) stay small
+            **({} if algo == "ppo" else {"off_policy.buffer_size": TIMESTEPS}),
             **(QUICK if quick else {}),
             **(changes or {}),
         },
@@ -38,12 +70,12 @@ def _trained(
 
 
 def table4(quick: bool = False) -> Spec:
-    """Paper Table 4: insertion success of PPO, DDPG, SAC, TD3 (two seeds each) and adaptive
-    impedance control, 5×50 each."""
+    """Paper Table 4: insertion success of PPO, DDPG, SAC and TD3, each tuned on the same
+    budget, five seeds each, and adaptive impedance control, 5×50 each."""
     cells = [
         _trained(label, algo, seed, quick)
         for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"), ("SAC", "sac"), ("TD3", "td3"))
-        for seed in (1, 2)
+        for seed in SEEDS
     ]
     cells.append(
         Cell(
@@ -74,7 +106,8 @@ def table4(quick: bool = False) -> Spec:
 
 
 def table5(quick: bool = False) -> Spec:
-    """Paper Table 5: PPO with the traditional reward at four (w1, w2) weightings."""
+    """Paper Table 5: PPO (tuned) with the traditional reward at four (w1, w2) weightings,
+    five seeds each."""
     paper = {
         "w1=0.2, w2=0.8": 0.902,
         "w1=0.15, w2=0.85": 0.708,
@@ -89,17 +122,18 @@ def table5(quick: bool = False) -> Spec:
             "env.reward.traditional.w1": w1,
             "env.reward.traditional.w2": w2,
         }
-        cells.append(_trained(label, "ppo", 1, quick, changes))
+        cells += [_trained(label, "ppo", seed, quick, changes) for seed in SEEDS]
     return Spec(
         "table5", "Paper Table 5: traditional reward, weight sensitivity", tuple(cells), paper
     )
 
 
 def fig15(quick: bool = False) -> Spec:
-    """Paper Fig. 15: PPO with the fuzzy reward against PPO with the traditional reward."""
-    cells = [_trained("fuzzy reward", "ppo", seed, quick) for seed in (1, 2)] + [
+    """Paper Fig. 15: PPO (tuned) with the fuzzy reward against PPO with the traditional
+    reward, five seeds each (the fuzzy row's cells are Table 4's PPO row)."""
+    cells = [_trained("fuzzy reward", "ppo", seed, quick) for seed in SEEDS] + [
         _trained("traditional reward", "ppo", seed, quick, {"env.reward.quality": "traditional"})
-        for seed in (1, 2)
+        for seed in SEEDS
     ]
     # The success rates the paper reports for this ablation are in its Table 11.
     return Spec(
@@ -118,7 +152,7 @@ def table11(quick: bool = False) -> Spec:
     """Paper Table 11, top rows: the search policy trained and evaluated per observation mode.
 
     The paper's force–position row is its full method; ours adds the two camera views
-    (tri-modal, the method of §4.1), whose paper figure is Table 3's 100%.
+    (tri-modal, the method of §4.1), whose paper figure is Table 3's 100%. Three seeds a row.
     """
     paper = {"tri-modal": 1.0, "force-position": 1.0, "position": 0.744, "force": 0.637}
     budget = {
@@ -129,15 +163,16 @@ def table11(quick: bool = False) -> Spec:
     }
     cells = []
     for mode in paper:
-        changes = {
-            "seed": 1,
-            "timesteps": SEARCH_TIMESTEPS,
-            "torch_threads": 1,
-            "env.task.observation": mode,
-            **(budget if quick else {}),
-        }
-        cfg = override(default_train_config("search"), changes)
-        cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
+        for seed in PHASED_SEEDS:
+            changes = {
+                "seed": seed,
+                "timesteps": SEARCH_TIMESTEPS,
+                "torch_threads": 1,
+                "env.task.observation": mode,
+                **(budget if quick else {}),
+            }
+            cfg = override(default_train_config("search"), changes)
+            cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
     rows, paper_rows = phased_rows(quick)
     return Spec(
         "table11",
