@@ -13,11 +13,13 @@ at three discounts: whether a hover could be what the reward asks for.
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import numpy as np
 
 from peg_in_hole.agents.policies import ModelPolicy
-from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.config import override
+from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
 
 
 def behaviour(algo: str, path: str) -> str:
@@ -26,7 +28,8 @@ def behaviour(algo: str, path: str) -> str:
     actions, ends = [], []
     for seed in (7000, 7001, 7002):
         obs, _ = env.reset(seed=seed)
-        done, steps, info = False, 0, {}
+        done, steps = False, 0
+        info: dict[str, Any] = {}
         while not done:
             action = policy.act(obs)
             actions.append(action)
@@ -46,7 +49,7 @@ def behaviour(algo: str, path: str) -> str:
 
 
 def reward_values() -> list[str]:
-    env = InsertionEnv(**{"reward.success_completion": True})
+    env = InsertionEnv(override(InsertionEnvConfig(), {"reward.success_completion": True}))
     out = []
     for gamma in (0.95, 0.98, 0.99):
         hover = sum(
