@@ -101,6 +101,17 @@ DERIVED_ENV_KEYS: dict[str, str] = {"control.force.tick_s": "control.tick_s"}
 """Old env config keys now derived from another (old key → the key it equals)."""
 
 
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested dict (``as_dict``'s) as dotted keys → leaf values."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            out.update(flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
 def upgrade_keys(flat: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Dotted keys of an older config file in today's layout (moved keys renamed, derived ones
     dropped); ``prefix`` is where the env config sits (``"env."`` in a TrainConfig)."""

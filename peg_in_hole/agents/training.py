@@ -47,7 +47,7 @@ from peg_in_hole.agents.checkpoints import (
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.selection import callbacks
-from peg_in_hole.config import as_dict, override, upgrade_keys
+from peg_in_hole.config import as_dict, flatten, override, upgrade_keys
 from peg_in_hole.control.tickloop import available, requested_loop
 from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
 from peg_in_hole.io import read_json, write_json
@@ -227,8 +227,8 @@ def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
     """Refuse a resume that changes the run's configuration (but for ``timesteps``); record
     the resume in ``config.json``."""
     record = json.loads((out / "config.json").read_text())
-    stored = _flatten(as_dict(load_train_config(out / "config.json", {})))
-    asked = _flatten(as_dict(cfg))
+    stored = flatten(as_dict(load_train_config(out / "config.json", {})))
+    asked = flatten(as_dict(cfg))
     changed = [k for k, v in asked.items() if k != "timesteps" and stored.get(k, v) != v]
     if changed:
         raise ValueError(
@@ -348,16 +348,6 @@ def initialize_from(model: Any, venv: Any, source: Path, log_std: float | None =
             model.policy.log_std.fill_(log_std)
 
 
-def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def default_train_config(name: str) -> TrainConfig:
     """A task's training defaults: its env config with the registry's training overrides."""
     spec = task(name)
@@ -385,5 +375,5 @@ def load_train_config(
         raise ValueError(f"task must be one of {tuple(TASKS)}, got {task_name!r}")
     cfg = default_train_config(task_name)
     if data:
-        cfg = override(cfg, upgrade_keys(_flatten(data), prefix="env."))
+        cfg = override(cfg, upgrade_keys(flatten(data), prefix="env."))
     return override(cfg, changes)

@@ -33,6 +33,7 @@ from peg_in_hole.deploy.cameras import Cameras, ModelCameras
 from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report
 from peg_in_hole.deploy.link import Link, LinkConfig
 from peg_in_hole.deploy.messages import ConnectionClosedError
+from peg_in_hole.envs.features import maps_to_dict
 
 
 class DecisionLostError(RuntimeError):
@@ -160,7 +161,7 @@ class ControlLoop:
         }
 
     def _welcome(self) -> dict[str, Any]:
-        maps = {stage: fmap.to_dict() for stage, fmap in self.env.feature_maps.items()}
+        maps = maps_to_dict(self.env.feature_maps)
         return {"tick_s": self.tick_s, "ticks_per_step": self.ticks_per_step, "features": maps}
 
     # ------------------------------------------------------------------ decisions

@@ -28,8 +28,8 @@ import numpy as np
 from peg_in_hole.agents.policies import BasePolicy
 from peg_in_hole.deploy.messages import MAX_BYTES, Channel, ConnectionClosedError, ProtocolError
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter, load_assembly
-from peg_in_hole.envs.assembly import STAGES
-from peg_in_hole.envs.features import FeatureMap
+from peg_in_hole.envs.assembly import STAGE_FLAGS, STAGES
+from peg_in_hole.envs.features import FeatureMap, maps_to_dict
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class ObservationBuilder:
         if set(maps) != set(STAGES):
             raise ValueError(f"feature maps must name the stages {STAGES}, got {sorted(maps)}")
         self.maps = {stage: FeatureMap.from_dict(maps[stage]) for stage in STAGES}
-        self._flags = {STAGES[0]: -1.0, STAGES[1]: 1.0}
+        self._flags = {stage: float(flag) for stage, flag in STAGE_FLAGS.items()}
 
     @classmethod
     def load(cls, folder: str | Path) -> ObservationBuilder:
@@ -72,7 +72,7 @@ class ObservationBuilder:
 
     def as_dict(self) -> dict[str, dict[str, Any]]:
         """The maps as the manifest and the control process's welcome write them."""
-        return {stage: fmap.to_dict() for stage, fmap in self.maps.items()}
+        return maps_to_dict(self.maps)
 
     def __call__(self, stage: str, raw: Sequence[float]) -> np.ndarray:
         """The features of ``raw`` in ``stage`` and the stage flag, float32 (the numbers the

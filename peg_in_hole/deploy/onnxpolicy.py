@@ -25,6 +25,7 @@ from torch import nn
 from peg_in_hole.agents.policies import BasePolicy, ModelPolicy, StagedPolicy
 from peg_in_hole.config import override
 from peg_in_hole.envs.assembly import AssemblyEnvConfig
+from peg_in_hole.envs.features import maps_to_dict
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.vision.unet import SHIPPED, load_weights
@@ -172,7 +173,7 @@ def export_assembly(
     maps = (config or deployed_config()).feature_maps()
     manifest: dict[str, Any] = {
         "stages": {},
-        "features": {stage: fmap.to_dict() for stage, fmap in maps.items()},
+        "features": maps_to_dict(maps),
     }
     for stage, task_name in STAGE_TASKS.items():
         source = Path((sources or {}).get(stage) or task(task_name).bundled_model)

@@ -31,6 +31,7 @@ from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, deployed_config, export_assembly
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv
+from peg_in_hole.envs.features import maps_to_dict
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
@@ -154,7 +155,7 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
     or with other maps)."""
     folder = Path(folder)
     config = deployed_config(changes)
-    maps = {stage: fmap.to_dict() for stage, fmap in config.feature_maps().items()}
+    maps = maps_to_dict(config.feature_maps())
     manifest = folder / "manifest.json"
     if manifest.is_file():
         written = json.loads(manifest.read_text())

@@ -38,6 +38,8 @@ from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 STAGES = ("search", "insertion")
 """The stages, in order; the observation's last feature is −1 in the search, +1 after."""
+STAGE_FLAGS = {STAGES[0]: np.float32(-1.0), STAGES[1]: np.float32(1.0)}
+"""The stage entry that ends the assembly's features (and a deployed decision process's)."""
 
 
 @dataclass(frozen=True)
@@ -201,7 +203,7 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return {STAGES[0]: self.search.features, STAGES[1]: self.insertion.features}
 
     def _observe(self, stage_obs: Any, stage: str) -> dict[str, np.ndarray]:
-        flag = np.float32(-1.0 if stage == STAGES[0] else 1.0)
+        flag = STAGE_FLAGS[stage]
         if stage == STAGES[0]:
             return {"masks": stage_obs["masks"], "features": np.append(stage_obs["features"], flag)}
         if self.render_masks:
@@ -310,6 +312,7 @@ def _float_joint(model: Any) -> int | None:
 
 __all__ = [
     "STAGES",
+    "STAGE_FLAGS",
     "AssemblyEnv",
     "AssemblyEnvConfig",
     "InsertionStageConfig",

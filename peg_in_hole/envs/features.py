@@ -76,4 +76,10 @@ class FeatureMap:
         return cls(data["low"], data["high"], (int(start), int(stop)))
 
 
-__all__ = ["FeatureMap"]
+def maps_to_dict(maps: Mapping[str, FeatureMap]) -> dict[str, dict[str, Any]]:
+    """Named maps as the ONNX manifest and the control process's welcome write them (the two
+    are compared as written)."""
+    return {name: fmap.to_dict() for name, fmap in maps.items()}
+
+
+__all__ = ["FeatureMap", "maps_to_dict"]

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig, default_train_config
-from peg_in_hole.config import as_dict, legacy_layout
+from peg_in_hole.config import as_dict, flatten, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
@@ -146,16 +146,6 @@ class Spec:
     that a seed of it scores above a seed of another row)."""
 
 
-def _flat(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
 def row_settings(spec: Spec) -> dict[str, dict[str, Any]]:
     """Each trained row's training settings that differ from its task's defaults, as dotted
     keys (its first cell's; a row's seeds differ only in ``seed``, which is left out)."""
@@ -163,8 +153,8 @@ def row_settings(spec: Spec) -> dict[str, dict[str, Any]]:
     for cell in spec.cells:
         if cell.train is None or cell.label in out:
             continue
-        mine = _flat(_plain(as_dict(cell.train)))
-        default = _flat(_plain(as_dict(default_train_config(cell.task_name))))
+        mine = flatten(_plain(as_dict(cell.train)))
+        default = flatten(_plain(as_dict(default_train_config(cell.task_name))))
         out[cell.label] = {k: v for k, v in mine.items() if k != "seed" and default.get(k, v) != v}
     return out
 
