@@ -25,8 +25,8 @@ TIMESTEPS = 30_000
 budget (1,000 episodes of at most 30 steps, §5.1), the same for every algorithm."""
 EVAL_EVERY = 1_000
 """Model selection's interval in those cells: the off-policy agents can learn the task and lose
-it again within a few thousand steps (TD3's standard configuration, in its tuning study: 100% of
-its training episodes between 6,250 and 8,750 steps, 11% by 10,000)."""
+it again between two evaluations 10,000 steps apart (TD3's standard configuration, in its tuning
+study: a moving training success of 100%, both evaluations 0%; results/tuning/insertion_td3.md)."""
 CHECKPOINT_EVERY = 5_000
 """Checkpoint interval of those cells (a killed cell resumes from its last)."""
 TUNED_DIR = Path(__file__).resolve().parent / "tuned"
