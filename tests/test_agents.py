@@ -13,7 +13,7 @@ from peg_in_hole.agents import ALGORITHMS, TrainConfig, load_train_config, train
 from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.export import load_numpy_policy
 from peg_in_hole.agents.policies import ModelPolicy, Policy
-from peg_in_hole.agents.training import default_train_config
+from peg_in_hole.agents.training import default_train_config, make_vec_env
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.bundling import bundle_run
@@ -121,6 +121,23 @@ def test_an_off_policy_resume_goes_on_with_its_replay_buffer(tmp_path: Path) -> 
     after = json.loads((tmp_path / "last" / "state.json").read_text())
     # the resumed run kept what the first had collected, and added its own
     assert after["replay_transitions"] == after["num_timesteps"] >= 192
+
+
+@pytest.mark.parametrize("time_limit", ["bootstrap", "terminal"])
+def test_the_step_limit_reaches_the_learner_as_a_truncation_or_as_the_end(time_limit: str) -> None:
+    cfg = tiny(time_limit=time_limit, **{"env.task.max_steps": 2})
+    venv = make_vec_env(cfg, None)
+    venv.reset()
+    zero = np.zeros((1, *venv.action_space.shape), dtype=np.float32)
+    _, _, done, infos = venv.step(zero)
+    assert not done[0]
+    _, _, done, infos = venv.step(zero)
+    assert done[0]  # the limit ends the episode either way (2 steps cannot reach the depth)
+    # SB3's replay buffers and PPO bootstrap past exactly the episodes this flag marks
+    assert infos[0]["TimeLimit.truncated"] is (time_limit == "bootstrap")
+    venv.close()
+    with pytest.raises(ValueError, match=r"time_limit must be one of \('bootstrap', 'terminal'\)"):
+        tiny(time_limit="episodic").validate()
 
 
 def test_unknown_keys_are_refused_with_the_valid_ones() -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from peg_in_hole.agents.amend import amend
 from peg_in_hole.agents.tuning import (
     LIBRARY_DEFAULTS,
     OBJECTIVE,
@@ -15,6 +16,7 @@ from peg_in_hole.agents.tuning import (
     TUNING_SEED_BASE,
     TuneConfig,
     format_study,
+    rank,
     run_scores,
     training_peak,
     trial_config,
@@ -176,3 +178,32 @@ def test_a_run_s_training_peak_is_its_best_moving_success(tmp_path: Path) -> Non
     (monitor / "train.monitor.csv").write_text("\n".join(lines) + "\n")
     assert training_peak(tmp_path) == pytest.approx(2 / 100)  # two successes in the best window
     assert training_peak(tmp_path / "nothing") == 0.0
+
+
+def test_an_amended_chosen_trial_trains_on_its_seed_and_replaces_it_only_if_it_ranks_higher(
+    tmp_path: Path,
+) -> None:
+    cfg = TuneConfig(
+        algo="ppo", trials=1, timesteps=64, eval_episodes=2, base=TINY, library_trial=False
+    )
+    report = tune(cfg, tmp_path)
+    chosen = report["best"]
+    amended = amend(cfg, tmp_path, report, {"env.task.time_feature": True})
+    run = tmp_path / f"trial_{chosen['number']:03d}_amended"
+    config = json.loads((run / "config.json").read_text())["config"]
+    assert config["seed"] == TUNING_SEED_BASE + chosen["number"]  # the chosen trial's seed
+    assert config["timesteps"] == 64 and config["env"]["task"]["time_feature"] is True
+    assert config["ppo"]["n_steps"] == chosen["changes"]["ppo.n_steps"]  # its settings kept
+    entry = amended["all"][-1]
+    assert entry["amended"] == {"env.task.time_feature": True}
+    assert entry["success"] == run_scores(run)["success"]
+    higher = rank(entry) > rank(chosen)
+    assert amended["amendment"]["kept"] is higher
+    assert amended["best"] == (entry if higher else chosen)  # a tie keeps the search's choice
+    assert "chosen, amended: `env.task.time_feature=True`" in format_study(amended, "tune")
+    # again: the finished run is read back, not trained a second time
+    stamp = (run / "result.json").stat().st_mtime_ns
+    assert amend(cfg, tmp_path, report, {"env.task.time_feature": True}) == amended
+    assert (run / "result.json").stat().st_mtime_ns == stamp
+    with pytest.raises(ValueError, match="at least one KEY=VALUE"):
+        amend(cfg, tmp_path, report, {})

@@ -45,7 +45,7 @@ from peg_in_hole.agents.checkpoints import (
     save_policy,
 )
 from peg_in_hole.agents.curves import write_curves
-from peg_in_hole.agents.environments import make_env
+from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, flatten, override, upgrade_keys
 from peg_in_hole.control.tickloop import available, requested_loop
@@ -106,6 +106,10 @@ class TrainConfig:
     """With ``init_from``: the copied policy's log standard deviation restarts at this value on
     every action axis (PPO; fine-tuning a narrow skill with less exploration noise than the
     source ended with); None keeps the source's."""
+    time_limit: str = "bootstrap"
+    """What the learner makes of the env's step limit: ``bootstrap`` (SB3's handling of a
+    truncation: the value target goes on past it) or ``terminal`` (the limit ends the task, so
+    targets stop there; :class:`~peg_in_hole.agents.environments.StepLimitEnds`)."""
     torch_threads: int = 0
     """Threads of torch in the learner; 0 keeps torch's default (the shipped policy's setting).
     One is faster for the off-policy agents' many small updates beside env subprocesses."""
@@ -124,6 +128,8 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.time_limit not in TIME_LIMITS:
+            raise ValueError(f"time_limit must be one of {TIME_LIMITS}, got {self.time_limit!r}")
         if not isinstance(self.torch_threads, int) or self.torch_threads < 0:
             raise ValueError(f"torch_threads must be an integer >= 0, got {self.torch_threads!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
@@ -137,18 +143,19 @@ class TrainConfig:
                 )
 
 
-def _make_env(cfg: Any) -> Any:
+def _make_env(cfg: Any, time_limit: str) -> Any:
     task_of(cfg)  # refuse a config of no task here, not in a subprocess
 
     def build() -> Any:
-        return make_env(cfg)
+        env = make_env(cfg)
+        return StepLimitEnds(env) if time_limit == "terminal" else env
 
     return build
 
 
 def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     """The training environments: subprocesses, episode monitor, normalization."""
-    fns = [_make_env(cfg.env) for _ in range(cfg.n_envs)]
+    fns = [_make_env(cfg.env, cfg.time_limit) for _ in range(cfg.n_envs)]
     venv: Any = (
         SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
     )

@@ -263,6 +263,7 @@ def save_best(report: Mapping[str, Any], path: str | Path, command: str) -> Path
                         "library_defaults",
                     )
                 }
+                | ({"amended": t["amended"]} if t.get("amended") else {})
                 for t in report["all"]
             ],
             "command": command,
@@ -291,11 +292,14 @@ def format_study(report: Mapping[str, Any], command: str) -> str:
             lines.append(f"| {t['number']} | {t['state'].lower()} | – | – | – | – | – |")
             continue
         kind = "standard" if t["library_defaults"] else "sampled"
+        if t.get("amended"):
+            kind = "chosen, amended: " + ", ".join(f"`{k}={v}`" for k, v in t["amended"].items())
         changes = ", ".join(
             f"`{k.split('.')[-1]}={f'{v:.3g}' if isinstance(v, float) else v}`"
             for k, v in (t["changes"] or {}).items()
         )
-        mark = " **(chosen)**" if best and t["number"] == best["number"] else ""
+        chosen = best and t["number"] == best["number"] and t.get("amended") == best.get("amended")
+        mark = " **(chosen)**" if chosen else ""
         lines.append(
             f"| {t['number']}{mark} | {kind} | {100 * t['success']:.1f}% "
             f"| {100 * (t['final_success'] or 0):.1f}% | {100 * (t['training_peak'] or 0):.0f}% "
@@ -315,7 +319,7 @@ def _sampler(cfg: TuneConfig, existing: int) -> optuna.samplers.TPESampler:
         )
 
 
-def _rank(trial: Mapping[str, Any]) -> tuple[float, float, float, int]:
+def rank(trial: Mapping[str, Any]) -> tuple[float, float, float, int]:
     final = trial.get("final_success")
     return (
         float(trial["success"]),
@@ -346,7 +350,7 @@ def _report(cfg: TuneConfig, study: optuna.Study, out: Path) -> dict[str, Any]:
     done = [t for t in trials if t["state"] == "COMPLETE" and t["success"] is not None]
     # equal scores: the configuration that kept more of it at its last evaluation, then the
     # one whose training episodes came nearer to the task, then the earlier trial
-    best = max(done, key=_rank) if done else None
+    best = max(done, key=rank) if done else None
     return {
         "task": cfg.task,
         "algo": cfg.algo,
@@ -372,6 +376,7 @@ __all__ = [
     "TUNING_SEED_BASE",
     "TuneConfig",
     "format_study",
+    "rank",
     "run_scores",
     "save_best",
     "training_peak",

@@ -124,6 +124,13 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     tune.add_argument("--out", help="study folder (default runs/tune/TASK_ALGO); resumes there")
     tune.add_argument(
+        "--amend",
+        action="append",
+        metavar="KEY=VALUE",
+        help="after the study, train its chosen trial again with KEY=VALUE added (same seed and "
+        "budget); it becomes the chosen one only if it scores higher",
+    )
+    tune.add_argument(
         "--save-best",
         metavar="FILE",
         help="also write the best configuration, its scores and this command to FILE "

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from peg_in_hole.agents.amend import amend
 from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.agents.training import load_train_config, train
@@ -180,6 +181,11 @@ def tune_command(args: argparse.Namespace) -> int:
         if path:
             check_writable(Path(path).parent)
     report = tune(cfg, out, progress=True)
+    amendments = parse_assignments(args.amend or [])
+    if amendments:
+        report = amend(cfg, out, report, amendments, progress=True)
+        kept = "kept" if report["amendment"]["kept"] else "not kept (it did not score higher)"
+        print(f"amended trial {report['amendment']['of_trial']} with {amendments}: {kept}")
     best = report["best"]
     print(
         f"{args.algo} on {args.task}: {len(report['all'])} trials of {cfg.timesteps} steps, "
@@ -193,6 +199,7 @@ def tune_command(args: argparse.Namespace) -> int:
     command = (
         f"peg-in-hole tune {cfg.task} --algo {cfg.algo} --trials {cfg.trials} "
         f"--timesteps {cfg.timesteps} --seed {cfg.seed}{sets} --out {out}"
+        + "".join(f" --amend {a}" for a in args.amend or [])
     )
     if args.save_best:
         print(f"best configuration in {save_best(report, args.save_best, command)}")
