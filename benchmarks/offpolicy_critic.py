@@ -34,7 +34,8 @@ def load(algo: str, folder: str) -> tuple[Any, Any]:
 
 def normalized(vn: Any, obs: np.ndarray) -> np.ndarray:
     z = (obs - vn.obs_rms.mean) / np.sqrt(vn.obs_rms.var + vn.epsilon)
-    return np.clip(z, -vn.clip_obs, vn.clip_obs).astype(np.float32)
+    clipped: np.ndarray = np.clip(z, -vn.clip_obs, vn.clip_obs).astype(np.float32)
+    return clipped
 
 
 def q_value(model: Any, vn: Any, obs: np.ndarray, action: np.ndarray) -> float:
