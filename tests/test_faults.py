@@ -23,7 +23,7 @@ from peg_in_hole.cli import main
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs import InsertionEnv, SearchEnv
 from peg_in_hole.envs.registry import task
-from peg_in_hole.experiments.bundling import _check_not_worse, _keep_previous
+from peg_in_hole.experiments.bundling import _check_not_worse, _keep_previous, bundle_run
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.runner import (
     NO_RECORD,
@@ -270,6 +270,16 @@ def test_bundle_refuses_a_worse_model_unless_forced_and_keeps_the_one_it_replace
     _check_not_worse(dest, old, force=False)  # as good: fine
     _keep_previous(dest)
     assert (dest / "previous" / "model.zip").read_bytes() == (shipped / "model.zip").read_bytes()
+
+
+def test_bundle_refuses_a_run_of_the_time_feature_before_evaluating_it(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    config = as_dict(override(TrainConfig(), {"env.task.time_feature": True}))
+    (run / "config.json").write_text(json.dumps({"task": "insertion", "config": config}))
+    with pytest.raises(ValueError, match=r"task\.time_feature=true: only policies of the 12-entry"):
+        bundle_run(run, seed=0, command="test", dest=tmp_path / "ship")
+    assert not (tmp_path / "ship").exists()
 
 
 def test_a_cell_without_its_training_record_says_so_instead_of_never(tmp_path: Path) -> None:

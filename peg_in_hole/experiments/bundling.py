@@ -44,6 +44,11 @@ def bundle_run(
     name = json.loads(config_file.read_text()).get("task", "insertion")
     trained = load_train_config(config_file, {}, task_name=task(name).name).env
     spec = task_of(trained)
+    if getattr(getattr(trained, "task", None), "time_feature", False):
+        raise ValueError(
+            f"{run} trained with task.time_feature=true: only policies of the 12-entry "
+            "observation (Eq. 25) are shipped, which the bundled envs and the decision process build"
+        )
     if shipped_as is not None and shipped_as not in spec.shipped:
         raise ValueError(
             f"--as must be one of the {spec.name} task's named policies {tuple(spec.shipped)}, "
