@@ -11,6 +11,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import optuna
+
+from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
@@ -46,13 +49,25 @@ def tuned(task_name: str, algo: str) -> dict[str, Any]:
     return keys
 
 
+def standard(algo: str) -> dict[str, Any]:
+    """The dotted ``TrainConfig`` keys of ``algo``'s standard configuration
+    (:data:`~peg_in_hole.agents.spaces.LIBRARY_DEFAULTS`), as its tuning study trained it."""
+    changes = SPACES[algo](optuna.trial.FixedTrial(LIBRARY_DEFAULTS[algo]))
+    return {"n_envs": 1, "torch_threads": 1, **changes}
+
+
 def _trained(
-    label: str, algo: str, seed: int, quick: bool, changes: dict[str, Any] | None = None
+    label: str,
+    algo: str,
+    seed: int,
+    quick: bool,
+    changes: dict[str, Any] | None = None,
+    keys: dict[str, Any] | None = None,
 ) -> Cell:
     cfg = override(
         TrainConfig(),
         {
-            **tuned("insertion", algo),
+            **(tuned("insertion", algo) if keys is None else keys),
             "algo": algo,
             "seed": seed,
             "timesteps": TIMESTEPS,
@@ -71,10 +86,22 @@ def _trained(
 
 def table4(quick: bool = False) -> Spec:
     """Paper Table 4: insertion success of PPO, DDPG, SAC and TD3, each tuned on the same
-    budget, five seeds each, and adaptive impedance control, 5×50 each."""
+    budget, five seeds each, and adaptive impedance control, 5×50 each.
+
+    Not in the paper: DDPG's standard configuration too, five seeds. Its tuning study chose a
+    configuration on one seed's two evaluations; the standard one learned the task in training
+    (97% success) between them and lost it again, which the table's model selection every 1,000
+    steps can catch (docs/baselines.md)."""
     cells = [
         _trained(label, algo, seed, quick)
-        for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"), ("SAC", "sac"), ("TD3", "td3"))
+        for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"))
+        for seed in SEEDS
+    ]
+    ddpg = standard("ddpg")
+    cells += [_trained("DDPG, standard configuration", "ddpg", s, quick, keys=ddpg) for s in SEEDS]
+    cells += [
+        _trained(label, algo, seed, quick)
+        for label, algo in (("SAC", "sac"), ("TD3", "td3"))
         for seed in SEEDS
     ]
     cells.append(
