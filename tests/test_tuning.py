@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
+import optuna
 import pytest
 
 from peg_in_hole.agents.amend import amend
@@ -22,6 +24,7 @@ from peg_in_hole.agents.tuning import (
     trial_config,
     tune,
 )
+from peg_in_hole.experiments.specs import SEEDS, TIMESTEPS, table4
 
 TINY = {"n_envs": 1, "torch_threads": 1, "ppo.n_steps": 64, "ppo.batch_size": 32}
 
@@ -207,3 +210,16 @@ def test_an_amended_chosen_trial_trains_on_its_seed_and_replaces_it_only_if_it_r
     assert (run / "result.json").stat().st_mtime_ns == stamp
     with pytest.raises(ValueError, match="at least one KEY=VALUE"):
         amend(cfg, tmp_path, report, {})
+
+
+def test_table4_s_standard_ddpg_row_trains_what_its_study_s_standard_trial_trained() -> None:
+    cells = [c for c in table4().cells if c.label == "DDPG, standard configuration"]
+    assert [c.train.seed for c in cells] == list(SEEDS)
+    base = {"n_envs": 1, "torch_threads": 1}
+    changes = SPACES["ddpg"](optuna.trial.FixedTrial(LIBRARY_DEFAULTS["ddpg"]))
+    study = trial_config(TuneConfig(algo="ddpg", base=base), 10, changes)
+    for cell in cells:
+        # the table's budget and a buffer of its size; every other setting the study's
+        assert cell.train.off_policy == replace(study.off_policy, buffer_size=TIMESTEPS)
+        assert cell.train.normalize_reward is study.normalize_reward is False
+        assert cell.train.env == study.env and cell.train.n_envs == 1
