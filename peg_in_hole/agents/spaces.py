@@ -12,10 +12,10 @@ from typing import Any
 
 import optuna
 
-Space = Callable[[optuna.Trial], dict[str, Any]]
+Space = Callable[[optuna.trial.BaseTrial], dict[str, Any]]
 
 
-def _ppo_space(trial: optuna.Trial) -> dict[str, Any]:
+def _ppo_space(trial: optuna.trial.BaseTrial) -> dict[str, Any]:
     return {
         "ppo.learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
         "ppo.n_steps": trial.suggest_categorical("n_steps", [256, 512, 1024, 2048]),
@@ -30,7 +30,7 @@ def _ppo_space(trial: optuna.Trial) -> dict[str, Any]:
 
 
 def _off_policy_space(noise: bool) -> Space:
-    def space(trial: optuna.Trial) -> dict[str, Any]:
+    def space(trial: optuna.trial.BaseTrial) -> dict[str, Any]:
         out = {
             "off_policy.learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
             "off_policy.batch_size": trial.suggest_categorical("batch_size", [64, 128, 256]),
@@ -50,7 +50,7 @@ def _off_policy_space(noise: bool) -> Space:
     return space
 
 
-def _arch(trial: optuna.Trial) -> tuple[int, ...]:
+def _arch(trial: optuna.trial.BaseTrial) -> tuple[int, ...]:
     name = trial.suggest_categorical("net_arch", ["64x64", "256x256"])
     return tuple(int(n) for n in str(name).split("x"))
 
