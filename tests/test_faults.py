@@ -17,8 +17,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from peg_in_hole.agents.environments import make_env
 from peg_in_hole.agents.policies import ModelPolicy, make_policy
-from peg_in_hole.agents.training import TrainConfig, load_train_config, train
+from peg_in_hole.agents.training import TrainConfig, default_train_config, load_train_config, train
 from peg_in_hole.cli import main
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs import InsertionEnv, SearchEnv
@@ -280,6 +281,14 @@ def test_bundle_refuses_a_run_of_the_time_feature_before_evaluating_it(tmp_path:
     with pytest.raises(ValueError, match=r"task\.time_feature=true: only policies of the 12-entry"):
         bundle_run(run, seed=0, command="test", dest=tmp_path / "ship")
     assert not (tmp_path / "ship").exists()
+
+
+def test_the_time_feature_outside_the_insertion_task_is_refused_in_one_line() -> None:
+    cfg = override(
+        default_train_config("assembly-insertion"), {"env.insertion.task.time_feature": True}
+    )
+    with pytest.raises(ValueError, match=r"insertion\.task\.time_feature: the assembly-insertion"):
+        make_env(cfg.env)
 
 
 def test_a_cell_without_its_training_record_says_so_instead_of_never(tmp_path: Path) -> None:

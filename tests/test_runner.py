@@ -300,12 +300,16 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["init_log_std"]
     del data["train"]["env"]["randomize"]
     del data["train"]["env"]["task"]["touch_off"]
+    del data["train"]["env"]["task"]["time_feature"]
+    del data["train"]["time_limit"]
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
     assert changed.key != old
     tilted = Cell("PPO", override(TrainConfig(), {"env.randomize.hole_tilt_deg": "[0, 5]"}))
     assert tilted.key != old
+    timed = Cell("PPO", override(TrainConfig(), {"env.task.time_feature": True}))
+    assert timed.key != old
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"

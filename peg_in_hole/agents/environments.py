@@ -22,6 +22,14 @@ from peg_in_hole.envs.registry import task, task_of
 def make_env(config: Any, render_mode: str | None = None) -> Any:
     """The env of the task ``config`` belongs to (see :func:`~peg_in_hole.envs.registry.task_of`)."""
     spec = task_of(config)
+    inner = getattr(
+        getattr(getattr(config, "insertion", None), "task", None), "time_feature", False
+    )
+    if inner:
+        raise ValueError(
+            f"insertion.task.time_feature: the {spec.name} task keeps the 12-entry observation; "
+            "the time feature is for the insertion task alone (task.time_feature)"
+        )
     if spec.env_class is InsertionEnv and config.task.time_feature:
         return TimeFeature(InsertionEnv(config, render_mode=render_mode), config.task.max_steps)
     if spec.env_class is not HandoffInsertionEnv:

@@ -107,6 +107,7 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.init_log_std": None,
     "train.time_limit": "bootstrap",
     "train.env.task.time_feature": False,
+    "train.env.insertion.task.time_feature": False,
 }
 """Config options (dotted, from the cell) added after cells were cached, with the value that
 reproduces what those cells ran; at that value they are left out of the cell's key."""
