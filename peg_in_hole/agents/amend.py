@@ -10,7 +10,6 @@ amendment can never cost an algorithm its score, and a tie keeps what the search
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -37,7 +36,6 @@ def amend(
         raise ValueError("amend needs at least one KEY=VALUE change")
     run = Path(out) / f"trial_{best['number']:03d}_amended"
     merged = {**(best["changes"] or {}), **changes}
-    start = time.perf_counter()
     if not (run / "result.json").is_file():
         train(
             trial_config(cfg, best["number"], merged),
@@ -46,9 +44,7 @@ def amend(
             progress=progress,
             command=f"tune {cfg.algo} trial {best['number']} amended",
         )
-    wall = read_json(run / "result.json", "amended run").get(
-        "wall_time_s", time.perf_counter() - start
-    )
+    wall = float(read_json(run / "result.json", "amended run")["wall_time_s"])
     scores = run_scores(run)
     entry = {
         **best,
@@ -56,7 +52,7 @@ def amend(
         "success": scores["success"],
         "selected_at": scores["selected_at"],
         "final_success": scores["final_success"],
-        "wall_s": float(wall),
+        "wall_s": wall,
         "library_defaults": False,
         "training_peak": training_peak(run),
         "amended": dict(changes),
@@ -67,7 +63,7 @@ def amend(
         **report,
         "best": chosen,
         "all": all_trials,
-        "wall_s": float(report["wall_s"]) + float(wall),
+        "wall_s": float(report["wall_s"]) + wall,
         "amendment": {
             "changes": dict(changes),
             "of_trial": best["number"],
