@@ -11,6 +11,7 @@ from peg_in_hole.agents.algorithms import ALGORITHMS
 from peg_in_hole.cli import commands, deploy, tools
 from peg_in_hole.cli.flags import TASK_FLAGS, TRAIN_FLAGS, add_randomize_flags, dest
 from peg_in_hole.envs.registry import TASKS
+from peg_in_hole.experiments.archive import ARCHIVE
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.locks import LockBusyError
 from peg_in_hole.rewards import T_NORMS, TABLE_1_DY_WIDTH_MM
@@ -160,6 +161,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "--address",
         help="with --backend ray: a running Ray cluster (ray start --head prints it; auto: the "
         "local one); default: start a local one on 127.0.0.1",
+    )
+    rep.add_argument(
+        "--archive",
+        default=str(ARCHIVE),
+        help=f"folder of the committed record of finished cells, restored from before training and "
+        f"added to after (default {ARCHIVE}; none: neither; a --quick run never adds)",
     )
     rep.set_defaults(func=commands.reproduce_command)
 

@@ -221,8 +221,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
             "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
         )
     cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
+    # A quick run's cells are not results: they are cached, never archived.
+    archive = None if args.quick or args.archive == "none" else Path(args.archive)
     check_writable(out)
     check_writable(cells)
+    check_writable(archive)
     reproduce(
         spec,
         out,
@@ -230,9 +233,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
         cells_root=cells,
         backend=args.backend,
         address=args.address,
+        archive=archive,
     )
     print((out / f"{spec.name}.md").read_text())
-    print(f"table and JSON in {out}/ (cells cached under {cells}/cells/)")
+    kept = "" if archive is None else f"; finished cells recorded in {archive}/"
+    print(f"table and JSON in {out}/ (cells cached under {cells}/cells/{kept})")
     return 0
 
 

@@ -14,6 +14,7 @@ from typing import Any
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, flatten, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
+from peg_in_hole.experiments.archive import restored
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
@@ -192,7 +193,11 @@ def resolve(policy: str, root: Path) -> str:
         if part.startswith(CELL_REF):
             path = root / "cells" / part[len(CELL_REF) :] / "train" / "best" / "model.zip"
             if not path.is_file():
-                raise ValueError(f"{part} is not trained yet ({path} is missing): run it first")
+                why = "run it first"
+                if restored(path.parents[2]):
+                    why = f"restored from the archive without its model; remove {path.parents[2]}"
+                    why += " to train it"
+                raise ValueError(f"{part} is not trained yet ({path} is missing): {why}")
             part = str(path)
         parts.append(part)
     return "+".join(parts)

@@ -17,7 +17,7 @@ process, the others pass over it and come back for its result when they have not
 
 from __future__ import annotations
 
-import json
+import contextlib
 import shutil
 import time
 from collections.abc import Callable
@@ -31,6 +31,7 @@ from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
+from peg_in_hole.experiments.archive import MARK, restore, store
 from peg_in_hole.experiments.backends import check_backend, compute_on_ray
 from peg_in_hole.experiments.cells import (
     Cell,
@@ -72,28 +73,35 @@ def _lock(folder: Path) -> Path:
     return lock
 
 
-def run_cell(cell: Cell, root: Path, progress: bool = True) -> dict[str, Any]:
+def run_cell(
+    cell: Cell, root: Path, progress: bool = True, archive: Path | None = None
+) -> dict[str, Any]:
     """The cell's evaluation summary, computed once and cached under ``root/cells/<key>``.
 
-    Raises CellBusyError when another live process is computing the same cell.
+    With ``archive`` (:mod:`peg_in_hole.experiments.archive`), a cell the cache lacks is first
+    restored from there, and a finished cell is stored there. Raises CellBusyError when
+    another live process is computing the same cell.
     """
     folder = root / "cells" / cell.key
     done = folder / "result.json"
-    if done.is_file():
-        cached: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
-        return cached
-    lock = _lock(folder)
-    try:
-        if done.is_file():  # finished by another process between the check and the lock
-            again: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
-            return again
-        return _compute(cell, folder, progress)
-    finally:
-        lock.unlink(missing_ok=True)
+    if not done.is_file():
+        lock = _lock(folder)
+        try:
+            if archive is not None:
+                restore(cell.key, archive, root / "cells")
+            if not done.is_file():  # not finished by another process between check and lock
+                _compute(cell, folder, progress)
+        finally:
+            lock.unlink(missing_ok=True)
+    if archive is not None:
+        store(folder, archive)
+    cached: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
+    return cached
 
 
-def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
+def _compute(cell: Cell, folder: Path, progress: bool) -> None:
     done = folder / "result.json"
+    (folder / MARK).unlink(missing_ok=True)  # an interrupted restore: trained here after all
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
     spec = task(cell.task_name)
     algo, env = "ppo", None
@@ -131,8 +139,6 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> dict[str, Any]:
         progress=progress,
     )
     write_json(done, {"label": cell.label, "key": cell.key, "summary": summary})
-    result: dict[str, Any] = json.loads(done.read_text())  # the same form a cached read gives
-    return result
 
 
 def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -280,6 +286,7 @@ def reproduce(
     max_wait_s: float = 6 * 3600.0,
     backend: str = "local",
     address: str | None = None,
+    archive: Path | None = None,
 ) -> dict[str, Any]:
     """Run every cell of ``spec`` (cached), write ``<name>.md``, ``<name>.json`` and figures.
 
@@ -290,9 +297,17 @@ def reproduce(
     ``backend`` ``ray`` computes the uncached cells first as Ray tasks
     (:mod:`peg_in_hole.experiments.backends`; ``address``: a running cluster, None: a local
     one), into the same cache; the table is then made from the cache as with ``local``.
+
+    ``archive``: the committed record of finished cells (:mod:`~peg_in_hole.experiments.archive`)
+    that cells are restored from before any is computed, and stored to once finished.
     """
     check_backend(backend, address)
     root = out if cells_root is None else cells_root
+    if archive is not None and backend == "ray":  # the Ray tasks see only the cache
+        for cell in spec.cells:
+            if (archive / cell.key / "result.json").is_file():
+                with contextlib.suppress(CellBusyError):  # the holder finishes it
+                    run_cell(cell, root, progress=False, archive=archive)
     if backend == "ray":
         compute_on_ray(spec.cells, root, run_cell, address=address)
     results: dict[int, dict[str, Any]] = {}
@@ -311,7 +326,7 @@ def reproduce(
                 trained = cell.train is not None
                 monitor = root / "cells" / cell.key / "train" / "monitor"
                 results[k] = {
-                    **run_cell(cell, root, progress=progress),
+                    **run_cell(cell, root, progress=progress, archive=archive),
                     "label": cell.label,
                     "task": cell.task_name,
                     "trained": trained,
