@@ -18,6 +18,11 @@ the redesign of issue 12, with the pinned versions of ``constraints.txt``):
     python benchmarks/equivalence.py --cells          # and the tables' untrained cells
     python benchmarks/equivalence.py --capture FILE   # write a new reference
 
+Same-seed rollouts are bit-identical only on one class of processor (architecture, vendor,
+widest vector extension: ``peg_in_hole.provenance.machine``): a class with its own reference,
+``benchmarks/reference/equivalence-<class>.json``, is checked against that one, captured from a
+later tree on such a machine, and every other class against the pre-redesign reference.
+
 Exit status 1 when anything differs.
 """
 
@@ -41,6 +46,7 @@ import mujoco
 import numpy as np
 
 import peg_in_hole
+from peg_in_hole import provenance
 from peg_in_hole.config import override
 from peg_in_hole.experiments.runner import _rows, run_cell
 from peg_in_hole.experiments.specs import SPECS
@@ -48,6 +54,19 @@ from peg_in_hole.sim import SceneConfig, build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT / "benchmarks" / "reference" / "equivalence.json"
+"""The reference captured from the tree before the redesign of issue 12 (on the machine class
+CI ran on then; the file records none)."""
+
+
+def machine_reference(machine: str | None = None) -> Path:
+    """The reference for this machine class (:func:`peg_in_hole.provenance.machine`):
+    ``equivalence-<class>.json`` beside :data:`REFERENCE` where one was captured, else
+    :data:`REFERENCE`. Same-seed rollouts are bit-identical only within a class: on an AVX2
+    machine MuJoCo's results differ in their last bits from an AVX-512 machine's
+    (google-deepmind/mujoco#2659)."""
+    own = REFERENCE.with_name(f"equivalence-{machine or provenance.machine()}.json")
+    return own if own.is_file() else REFERENCE
+
 
 SCENES: dict[str, dict[str, Any]] = {
     "default": {},
@@ -241,6 +260,7 @@ def measure(evaluations: bool, reference: dict[str, Any] | None) -> dict[str, An
         "numpy": np.__version__,
         "peg_in_hole": peg_in_hole.__version__,
     }
+    result["machine"] = provenance.machine()
     return result
 
 
@@ -321,7 +341,8 @@ def main() -> int:
     )
     parser.add_argument("--capture", help="write the measurement here as a new reference")
     args = parser.parse_args()
-    reference = None if args.capture else json.loads(REFERENCE.read_text())
+    path = machine_reference()
+    reference = None if args.capture else json.loads(path.read_text())
     now = measure(args.evaluations, reference)
     if args.capture:
         Path(args.capture).parent.mkdir(parents=True, exist_ok=True)
@@ -329,7 +350,10 @@ def main() -> int:
         print(f"reference written to {args.capture}")
         return 0
     assert reference is not None
-    print(f"versions now {now['versions']}, reference {reference['versions']}")
+    print(
+        f"reference {path.name}: versions {reference['versions']}, machine "
+        f"{reference.get('machine', 'not recorded')}; now {now['versions']}, {now['machine']}"
+    )
     diffs = compare(now, reference)
     if args.cells:
         diffs += untrained_cells()

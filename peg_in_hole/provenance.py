@@ -1,4 +1,5 @@
-"""What a results file records about where it came from: git revision, package versions."""
+"""What a results file records about where it came from: git revision, package versions, and
+the class of processor (same-seed results differ in their last bits between classes)."""
 
 from __future__ import annotations
 
@@ -41,6 +42,31 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+VECTOR_EXTENSIONS = ("avx512f", "avx2", "avx", "sse4_2")
+"""x86 vector extensions, widest first, that :func:`machine` names the widest of."""
+
+
+def machine() -> str:
+    """The class of processor a result's last bits depend on: architecture, vendor and widest
+    vector extension, e.g. ``x86_64-GenuineIntel-avx512f``. MuJoCo and PyTorch take AVX-512
+    code paths where the processor has them, and same-seed results then differ from an AVX2
+    machine's in the last bits (google-deepmind/mujoco#2659), which a contact-rich episode can
+    grow into another outcome. Off Linux, the architecture and ``platform.processor()``."""
+    arch = platform.machine() or "unknown"
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return "-".join(p for p in (arch, platform.processor().replace(" ", "_")) if p)
+    fields: dict[str, str] = {}
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    flags = set(fields.get("flags", fields.get("Features", "")).split())
+    vendor = fields.get("vendor_id", fields.get("CPU implementer", "")).replace(" ", "_")
+    widest = next((f for f in VECTOR_EXTENSIONS if f in flags), "")
+    return "-".join(p for p in (arch, vendor, widest) if p)
+
+
 def provenance() -> dict[str, object]:
-    """The ``git`` and ``versions`` entries of a results file."""
-    return {"git": git_revision(), "versions": package_versions()}
+    """The ``git``, ``versions`` and ``machine`` entries of a results file."""
+    return {"git": git_revision(), "versions": package_versions(), "machine": machine()}

@@ -28,7 +28,7 @@ def _load() -> ModuleType:
 
 
 EQ = _load()
-REFERENCE: dict[str, Any] = json.loads(EQ.REFERENCE.read_text())
+REFERENCE: dict[str, Any] = json.loads(EQ.machine_reference().read_text())
 PINNED = mujoco.__version__ == REFERENCE["versions"]["mujoco"]
 pytestmark = pytest.mark.skipif(
     not PINNED, reason=f"the reference was made with mujoco {REFERENCE['versions']['mujoco']}"
