@@ -1,7 +1,10 @@
 """Same behaviour as before the redesign of issue 12: the compiled models field by field and
 same-seed rollouts of both envs in both tick loops equal the reference captured from the tree
 before it (``benchmarks/equivalence.py``; its ``--evaluations`` adds the shipped policies'
-5×50 runs, about two minutes)."""
+5×50 runs, about two minutes). A processor class with a reference of its own
+(``benchmarks/reference/equivalence-<class>.json``, captured from a later tree on such a
+machine) is checked against that one: same-seed rollouts are bit-identical only within a
+class."""
 
 from __future__ import annotations
 
