@@ -53,6 +53,8 @@ def test_a_grid_is_remade_from_the_archive_alone_on_a_machine_that_never_ran_it(
     monkeypatch.setattr(runner, "evaluate", never)
     again = reproduce(spec, tmp_path / "two", progress=False, archive=archive)
     assert again["rows"] == first["rows"]  # success, steps, forces, steps to 90% alike
+    assert [c["restored"] for c in first["cells"]] == [False, False]
+    assert [c["restored"] for c in again["cells"]] == [True, True]  # the table says so
     figures = sorted(p.name for p in (tmp_path / "two").glob("*.png"))
     assert figures == sorted(p.name for p in (tmp_path / "one").glob("*.png"))
     assert (tmp_path / "two" / "cells" / spec.cells[0].key / MARK).is_file()

@@ -226,7 +226,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
     check_writable(out)
     check_writable(cells)
     check_writable(archive)
-    reproduce(
+    report = reproduce(
         spec,
         out,
         quick=args.quick,
@@ -238,6 +238,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
     print((out / f"{spec.name}.md").read_text())
     kept = "" if archive is None else f"; finished cells recorded in {archive}/"
     print(f"table and JSON in {out}/ (cells cached under {cells}/cells/{kept})")
+    if again := sum(c["restored"] for c in report["cells"]):
+        print(
+            f"{again} of {len(report['cells'])} cells were read from the record in {archive}/, "
+            "not computed here: --archive none computes every cell"
+        )
     return 0
 
 

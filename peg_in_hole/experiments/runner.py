@@ -31,7 +31,7 @@ from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
-from peg_in_hole.experiments.archive import MARK, restore, store
+from peg_in_hole.experiments.archive import MARK, restore, restored, store
 from peg_in_hole.experiments.backends import check_backend, compute_on_ray
 from peg_in_hole.experiments.cells import (
     Cell,
@@ -389,7 +389,10 @@ def reproduce(
         "rows": rows,
         "intervals": intervals,
         "settings": row_settings(spec),
-        "cells": [{"label": c.label, "key": c.key} for c in spec.cells],
+        "cells": [
+            {"label": c.label, "key": c.key, "restored": restored(root / "cells" / c.key)}
+            for c in spec.cells
+        ],
         **provenance(),
     }
     write_json(out / f"{spec.name}.json", report)
