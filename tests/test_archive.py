@@ -96,3 +96,21 @@ def test_thinned_trials_keep_every_outcome_and_each_trials_last_tick(tmp_path: P
         np.testing.assert_allclose(b.position_mm[-1], a.position_mm[-1], rtol=1e-6)
         np.testing.assert_allclose(b.position_mm[1], a.position_mm[TICK_STRIDE], rtol=1e-6)
     assert (tmp_path / "thin.npz").stat().st_size < (tmp_path / "full.npz").stat().st_size / 5
+
+
+def test_the_ray_backend_gets_only_the_cells_the_record_lacks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec, archive = two_rows(), tmp_path / "archive"
+    run_cell(spec.cells[1], tmp_path / "one", progress=False, archive=archive)  # B is recorded
+    seen: list[list[bool]] = []
+
+    def fake_ray(cells: tuple[Cell, ...], root: Path, run: object, address: str | None) -> None:
+        # what the Ray tasks would skip: every cell already finished in the cache
+        seen.append([(root / "cells" / c.key / "result.json").is_file() for c in cells])
+        for cell in cells:
+            run_cell(cell, root, progress=False)
+
+    monkeypatch.setattr(runner, "compute_on_ray", fake_ray)
+    reproduce(spec, tmp_path / "two", progress=False, backend="ray", archive=archive)
+    assert seen == [[False, True]]  # A is computed, B was restored before the tasks were made
