@@ -240,8 +240,8 @@ def reproduce_command(args: argparse.Namespace) -> int:
     print(f"table and JSON in {out}/ (cells cached under {cells}/cells/{kept})")
     if again := sum(c["restored"] for c in report["cells"]):
         print(
-            f"{again} of {len(report['cells'])} cells were read from the record in {archive}/, "
-            "not computed here: --archive none computes every cell"
+            f"{again} of {len(report['cells'])} cells were read from the record of finished "
+            "cells, not computed here: --archive none with a fresh --cells folder computes them"
         )
     return 0
 
