@@ -328,7 +328,9 @@ def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
         pytest.skip(f"no committed {name} table yet")
     if name in RESPECIFIED:
         pytest.skip(f"{name}'s spec changed on purpose; its committed table is not remade yet")
-    committed = json.loads(path.read_text())["cells"]
+    committed = [
+        {"label": c["label"], "key": c["key"]} for c in json.loads(path.read_text())["cells"]
+    ]
     now = [{"label": c.label, "key": c.key} for c in SPECS[name](False).cells]
     assert now[: len(committed)] == committed  # rows added later come after the committed ones
 
