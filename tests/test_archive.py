@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_runner import TINY  # the tiny training budget the runner's tests use
 
 import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
@@ -16,16 +17,6 @@ from peg_in_hole.experiments.cells import resolve
 from peg_in_hole.experiments.protocol import EvalConfig, run_trials
 from peg_in_hole.experiments.runner import Cell, Spec, reproduce, run_cell
 from peg_in_hole.experiments.trials import load_trials, save_trials
-
-TINY = {
-    "n_envs": 1,
-    "timesteps": 256,
-    "ppo.n_steps": 128,
-    "ppo.n_epochs": 1,
-    "eval_every": 128,
-    "eval_episodes": 2,
-    "checkpoint_every": 128,
-}
 
 
 def two_rows() -> Spec:
