@@ -136,10 +136,10 @@ def normalized_curves(spec: Spec, root: Path, out: Path) -> Path:
 
 def steps_and_peaks(rows: dict[str, list[Trial]], path: Path) -> Path:
     """Fig. 13 by row: box plots of steps to success (successful trials), peak force, peak torque."""
-    fig = new_figure(11.0, 3.6)
-    axes = fig.subplots(1, 3)
     names = list(rows)
-    short = [textwrap.fill(n, 11) for n in names]
+    fig = new_figure(max(11.0, 1.9 * len(names)), 3.6)  # room for each row's label
+    axes = fig.subplots(1, 3)
+    short = [textwrap.fill(n, 11, break_long_words=False) for n in names]
     steps = [[float(t.steps) for t in rows[n] if t.success] or [np.nan] for n in names]
     force = [[t.max_force_n for t in rows[n]] for n in names]
     torque = [[t.max_torque_nm for t in rows[n]] for n in names]
