@@ -50,7 +50,7 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
         "phased: insertion skill": (15_000, 3_000),
         "unphased learning (assembly)": (25_000, 5_000),
     }
-    default = (100_000, 6_000) if name == "table11" else (30_000, 12_000)
+    default = (20_000, 6_000) if name == "table11" else (30_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
     # Tables 6, 8, 9, 10 and the grid run the shipped policies
     assert bool(trained) == (name not in ("table6", "table8", "table9", "table10", "grid"))

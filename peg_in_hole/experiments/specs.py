@@ -25,7 +25,7 @@ SEEDS = (1, 2, 3, 4, 5)
 """Training seeds of every learned row of Tables 4 and 5 and Fig. 15."""
 TIMESTEPS = 30_000
 """Environment steps of every learned cell of Tables 4 and 5 and Fig. 15: the paper's training
-budget (1,000 episodes of at most 30 steps, §5.1), the same for every algorithm."""
+budget (u_max = 1,000 episodes of at most 30 steps, §4.3), the same for every algorithm."""
 EVAL_EVERY = 1_000
 """Model selection's interval in those cells: the off-policy agents can learn the task and lose
 it again between two evaluations 10,000 steps apart (TD3's standard configuration, in its tuning
@@ -171,8 +171,11 @@ def fig15(quick: bool = False) -> Spec:
     )
 
 
-SEARCH_TIMESTEPS = 100_000
-"""Environment steps of every search cell (search episodes are a few steps long)."""
+SEARCH_TIMESTEPS = 20_000
+"""Environment steps of every search cell of Table 11's top rows: the paper's training budget
+of u_max = 1,000 episodes (§4.3 gives it with the insertion's 30-step limit; the search's own
+budget is not stated) at the search's limit of 20 steps an episode, the same for every
+observation mode. The first protocol's cells had 100,000."""
 
 
 def table11(quick: bool = False) -> Spec:
@@ -194,6 +197,8 @@ def table11(quick: bool = False) -> Spec:
             changes = {
                 "seed": seed,
                 "timesteps": SEARCH_TIMESTEPS,
+                "eval_every": EVAL_EVERY,
+                "n_envs": 1,  # one core a cell, as every cell of Tables 4 and 5
                 "torch_threads": 1,
                 "env.task.observation": mode,
                 **(budget if quick else {}),
