@@ -130,6 +130,9 @@ def test_a_killed_run_resumes_without_redoing_finished_cells(
     assert [r["label"] for r in report["rows"]] == ["A", "B"]
     table = (tmp_path / "demo.md").read_text()
     assert "| A | 1 |" in table and "50.0%" in table
+    # the table names the command that made it, the checkout and the machine class
+    made = f"Made by `peg-in-hole reproduce demo --out {tmp_path}` at {report['git']} on "
+    assert made + f"{report['machine']}." in table
 
 
 def test_a_cell_locked_by_a_live_process_is_left_to_it_and_a_dead_ones_lock_is_taken_over(

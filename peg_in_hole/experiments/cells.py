@@ -179,6 +179,13 @@ def format_settings(spec: Spec) -> str:
     return "\n".join(lines) + "\n"
 
 
+def format_made_by(name: str, quick: bool, out: Path, made: dict[str, Any]) -> str:
+    """Markdown: the command that made a table, and the checkout and machine class it ran on
+    (``made``: :func:`peg_in_hole.provenance.provenance`)."""
+    command = f"peg-in-hole reproduce {name}{' --quick' if quick else ''} --out {out}"
+    return f"\nMade by `{command}` at {made['git']} on {made['machine']}.\n"
+
+
 CELL_REF = "cell:"
 """A policy string ``cell:KEY`` names the selected model of another cell of the same cells folder
 (phased learning's insertion skill trains on the hand-offs of its own search skill); a cell's

@@ -17,7 +17,6 @@ process, the others pass over it and come back for its result when they have not
 
 from __future__ import annotations
 
-import contextlib
 import shutil
 import time
 from collections.abc import Callable
@@ -31,11 +30,12 @@ from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
-from peg_in_hole.experiments.archive import MARK, restore, restored, store
+from peg_in_hole.experiments.archive import MARK, restore, restore_recorded, restored, store
 from peg_in_hole.experiments.backends import check_backend, compute_on_ray
 from peg_in_hole.experiments.cells import (
     Cell,
     Spec,
+    format_made_by,
     format_settings,
     resolve,
     resolve_train,
@@ -302,12 +302,10 @@ def reproduce(
     that cells are restored from before any is computed, and stored to once finished.
     """
     check_backend(backend, address)
+    made = provenance()  # the checkout as the run began, before it writes into results/
     root = out if cells_root is None else cells_root
     if archive is not None and backend == "ray":  # the Ray tasks see only the cache
-        for cell in spec.cells:
-            if (archive / cell.key / "result.json").is_file():
-                with contextlib.suppress(CellBusyError):  # the holder finishes it
-                    run_cell(cell, root, progress=False, archive=archive)
+        restore_recorded(spec.cells, root, archive, run_cell)
     if backend == "ray":
         compute_on_ray(spec.cells, root, run_cell, address=address)
     results: dict[int, dict[str, Any]] = {}
@@ -382,7 +380,7 @@ def reproduce(
     curves = tuple(dict.fromkeys(c.label for c in spec.cells if c.train is not None))
     for figure in write_comparison(spec, root, out, curves):
         table += f"\n![{figure.stem}]({figure.name})\n"
-    write_text(out / f"{spec.name}.md", table)
+    write_text(out / f"{spec.name}.md", table + format_made_by(spec.name, quick, out, made))
     report = {
         "spec": spec.name,
         "quick": quick,
@@ -393,7 +391,7 @@ def reproduce(
             {"label": c.label, "key": c.key, "restored": restored(root / "cells" / c.key)}
             for c in spec.cells
         ],
-        **provenance(),
+        **made,
     }
     write_json(out / f"{spec.name}.json", report)
     return report
