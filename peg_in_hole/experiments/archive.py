@@ -17,21 +17,14 @@ names it (``cell:KEY``) cannot start from it, and :func:`restored` says so.
 
 from __future__ import annotations
 
-import contextlib
 import itertools
 import shutil
 import tempfile
-from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from peg_in_hole.io import atomic_path
-from peg_in_hole.locks import LockBusyError
-
-if TYPE_CHECKING:  # the cells module reads MARK from here
-    from peg_in_hole.experiments.cells import Cell
 
 ARCHIVE = Path("results") / "cells"
 """Where ``peg-in-hole reproduce`` keeps its finished cells (a full run's; never a quick one's)."""
@@ -118,16 +111,3 @@ def restore(key: str, archive: Path, cells: Path) -> bool:
 def restored(folder: Path) -> bool:
     """Whether the cell in ``folder`` came from the archive (and so holds no model)."""
     return (folder / MARK).exists()
-
-
-def restore_recorded(
-    cells: Sequence[Cell], root: Path, archive: Path, run: Callable[..., Any]
-) -> None:
-    """Bring every cell of ``cells`` that the record holds into ``root/cells`` through ``run``
-    (the runner's ``run_cell``, which restores under the cell's lock), so that a backend that
-    sees only the cache (Ray's tasks) computes just the cells the record lacks. A cell another
-    process holds is left to it."""
-    for cell in cells:
-        if (archive / cell.key / "result.json").is_file():
-            with contextlib.suppress(LockBusyError):  # the holder finishes it
-                run(cell, root, progress=False, archive=archive)

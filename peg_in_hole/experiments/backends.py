@@ -11,6 +11,7 @@ folder at the same absolute path (a shared file system); ``docs/results.md`` say
 
 from __future__ import annotations
 
+import contextlib
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -60,6 +61,17 @@ def _remote_cell(run: RunCell, cell: Cell, root: str) -> str:
     except LockBusyError:
         return "busy"
     return "done"
+
+
+def restore_recorded(cells: Sequence[Cell], root: Path, archive: Path, run: RunCell) -> None:
+    """Bring every cell of ``cells`` that the record ``archive``
+    (:mod:`~peg_in_hole.experiments.archive`) holds into ``root/cells`` through ``run``, which
+    restores under the cell's lock: Ray's tasks see only the cache, so they then get just the
+    cells the record lacks. A cell another process holds is left to it."""
+    for cell in cells:
+        if (archive / cell.key / "result.json").is_file():
+            with contextlib.suppress(LockBusyError):  # the holder finishes it
+                run(cell, root, progress=False, archive=archive)
 
 
 def compute_on_ray(
@@ -145,4 +157,4 @@ def compute_on_ray(
     return busy
 
 
-__all__ = ["BACKENDS", "check_backend", "compute_on_ray", "dependencies"]
+__all__ = ["BACKENDS", "check_backend", "compute_on_ray", "dependencies", "restore_recorded"]

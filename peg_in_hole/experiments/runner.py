@@ -30,8 +30,8 @@ from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs.registry import default_rewards, task
-from peg_in_hole.experiments.archive import MARK, restore, restore_recorded, restored, store
-from peg_in_hole.experiments.backends import check_backend, compute_on_ray
+from peg_in_hole.experiments.archive import MARK, restore, restored, store
+from peg_in_hole.experiments.backends import check_backend, compute_on_ray, restore_recorded
 from peg_in_hole.experiments.cells import (
     Cell,
     Spec,
