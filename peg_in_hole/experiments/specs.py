@@ -151,7 +151,11 @@ def table5(quick: bool = False) -> Spec:
         }
         cells += [_trained(label, "ppo", seed, quick, changes) for seed in SEEDS]
     return Spec(
-        "table5", "Paper Table 5: traditional reward, weight sensitivity", tuple(cells), paper
+        "table5",
+        "Paper Table 5: traditional reward, weight sensitivity",
+        tuple(cells),
+        paper,
+        reference="w1=0.3, w2=0.7",  # the weighting the paper chose (its best, 99.0%)
     )
 
 
