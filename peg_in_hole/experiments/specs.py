@@ -172,6 +172,7 @@ def fig15(quick: bool = False) -> Spec:
         "Paper Fig. 15 / Table 11: fuzzy vs traditional reward (PPO)",
         tuple(cells),
         {"fuzzy reward": 0.938, "traditional reward": 0.86},
+        reference="fuzzy reward",
     )
 
 
