@@ -316,7 +316,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
-RESPECIFIED = {"table11"}
+RESPECIFIED: set[str] = set()
 """Specs changed on purpose since their committed tables were made (tuned algorithms, five
 seeds a row, the paper's 30,000-step budget: issue 16): their committed cells are not today's
 until the tables are made again, and then they leave this set."""
