@@ -19,7 +19,7 @@ from peg_in_hole.config import override
 from peg_in_hole.deploy.clock import TickClock
 from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
 from peg_in_hole.deploy.decision import DecisionConfig, ObservationBuilder, decision_main, serve
-from peg_in_hole.deploy.link import Link, LinkConfig
+from peg_in_hole.deploy.link import LEGS, Link, LinkConfig, trip_legs
 from peg_in_hole.deploy.messages import (
     HEADER,
     MAGIC,
@@ -289,6 +289,7 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
     thread.start()
     assert control.receive(timeout_s=5.0).kind == "hello"
     control.send("welcome", {"tick_s": 0.005, "ticks_per_step": 25, "features": builder.as_dict()})
+    before = time.perf_counter()
     control.send(
         "observation",
         {
@@ -302,7 +303,11 @@ def test_the_real_decision_loop_answers_with_the_tick_it_was_given(onnx_dir: Pat
         },
     )
     action = control.receive(timeout_s=5.0)
+    after = time.perf_counter()
     assert action["apply_tick"] == 41 and action["obs_seq"] == 1 and len(action["action"]) == 6
+    # the answer's stamps are on the clock this process reads, in the order they were taken
+    assert before < action["t_received"] <= action["t_replied"] < after
+    assert action["t_replied"] - action["t_received"] >= action["decide_s"]
     control.send("bye", {"reason": "done"})
     thread.join(timeout=5)
     assert done["answered"] == 1
@@ -379,3 +384,12 @@ def test_a_hello_with_the_wrong_token_is_refused_and_counted() -> None:
     thread.join()
     assert results == ["bye", "welcome"] and link.counts.bad_tokens == 1
     link.close()
+
+
+def test_a_round_trip_splits_into_its_legs_from_the_answers_stamps() -> None:
+    stamps = {"t_received": 10.25, "decide_s": 0.5, "t_replied": 11.0, "t_arrived": 11.5}
+    legs = trip_legs(stamps, sent=10.0, usable=12.0)
+    assert legs == {"to_decision": 0.25, "decide": 0.5, "to_control": 0.5, "held": 0.5}
+    assert tuple(legs) == LEGS
+    assert sum(legs.values()) <= 12.0 - 10.0  # what is left is the decision's own bookkeeping
+    assert trip_legs({"decide_s": 0.5, "t_arrived": 11.5}, sent=10.0, usable=12.0) == {}

@@ -305,6 +305,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["env"]["task"]["touch_off"]
     del data["train"]["env"]["task"]["time_feature"]
     del data["train"]["time_limit"]
+    del data["train"]["extractor"]
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))

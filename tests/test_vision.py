@@ -186,3 +186,20 @@ def test_extractor_output_shape_at_two_resolutions(size: int) -> None:
     obs, _ = env.reset(seed=0)
     batch = {k: torch.as_tensor(np.stack([v, v])).float() for k, v in obs.items()}
     assert extractor(batch).shape == (2, 64)
+
+
+def test_the_extractor_sizes_reach_the_model_and_bad_sizes_name_the_field() -> None:
+    from peg_in_hole.agents.algorithms import OffPolicyConfig, PPOConfig, make_model
+    from peg_in_hole.agents.extractors import ExtractorConfig
+
+    env = SearchEnv()
+    sizes = ExtractorConfig(channels=4, hidden=32, features_dim=16)
+    model = make_model("ppo", env, PPOConfig(), OffPolicyConfig(), seed=0, extractor=sizes)
+    extractor = model.policy.features_extractor
+    assert extractor.conv[0].out_channels == 4
+    assert extractor.fc[1].out_features == 32 and extractor.features_dim == 16
+    default = make_model("ppo", env, PPOConfig(), OffPolicyConfig(), seed=0)
+    assert default.policy.features_extractor.conv[0].out_channels == 16
+    with pytest.raises(ValueError, match=r"extractor\.hidden must be an integer >= 1"):
+        ExtractorConfig(hidden=0).validate()
+    env.close()

@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3 import DDPG, PPO, SAC, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 
-from peg_in_hole.agents.extractors import policy_for
+from peg_in_hole.agents.extractors import ExtractorConfig, policy_for
 
 ALGORITHMS = ("ppo", "sac", "td3", "ddpg")
 """Valid values of ``TrainConfig.algo``."""
@@ -76,8 +76,10 @@ def make_model(
     off_policy: OffPolicyConfig,
     seed: int,
     tensorboard_log: str | None = None,
+    extractor: ExtractorConfig | None = None,
 ) -> Any:
-    """A fresh SB3 model of ``algo`` on the vectorized ``env``."""
+    """A fresh SB3 model of ``algo`` on the vectorized ``env`` (``extractor``: the search
+    extractor's sizes; default the shipped ones)."""
     if algo not in ALGORITHMS:
         raise ValueError(f"algo must be one of {ALGORITHMS}, got {algo!r}")
     common: dict[str, Any] = {
@@ -86,7 +88,7 @@ def make_model(
         "device": "cpu",
         "verbose": 0,
     }
-    policy, extra = policy_for(env.observation_space)
+    policy, extra = policy_for(env.observation_space, extractor)
     if algo == "ppo":
         return PPO(
             policy,

@@ -9,6 +9,7 @@ the convolution sees where each object is, not an arbitrary class number.
 
 from __future__ import annotations
 
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import torch
@@ -18,6 +19,27 @@ from torch import nn
 
 FEATURE_ROWS = 12
 """Rows the 12 features are encoded into (one per feature in the paper's figure)."""
+
+
+@dataclass(frozen=True)
+class ExtractorConfig:
+    """Sizes of the search policy's features extractor (:class:`SearchExtractor`); the defaults
+    are the shipped search policy's. The insertion's flat observation has no extractor to size."""
+
+    channels: int = 16
+    """Output channels of the convolution."""
+    hidden: int = 256
+    """Units of the first fully connected layer, which reads every convolution output: at the
+    defaults 2.1 M of the extractor's 2.1 M weights, and what a decision step spends its time on
+    (``benchmarks/search_net_size.py``)."""
+    features_dim: int = 128
+    """Units of the second fully connected layer: the features the actor and critic read."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name, value in asdict(self).items():
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"extractor.{name} must be an integer >= 1, got {value!r}")
 
 
 class SearchExtractor(BaseFeaturesExtractor):
@@ -57,8 +79,15 @@ class SearchExtractor(BaseFeaturesExtractor):
         return out
 
 
-def policy_for(observation_space: Any) -> tuple[str, dict[str, Any]]:
-    """The SB3 policy name and extra policy kwargs for an observation space."""
+def policy_for(
+    observation_space: Any, extractor: ExtractorConfig | None = None
+) -> tuple[str, dict[str, Any]]:
+    """The SB3 policy name and extra policy kwargs for an observation space (``extractor``:
+    the search extractor's sizes, default :class:`ExtractorConfig`)."""
     if isinstance(observation_space, spaces.Dict):
-        return "MultiInputPolicy", {"features_extractor_class": SearchExtractor}
+        sizes = asdict(ExtractorConfig() if extractor is None else extractor)
+        return "MultiInputPolicy", {
+            "features_extractor_class": SearchExtractor,
+            "features_extractor_kwargs": sizes,
+        }
     return "MlpPolicy", {}

@@ -46,6 +46,7 @@ from peg_in_hole.agents.checkpoints import (
 )
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
+from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, flatten, override, upgrade_keys
 from peg_in_hole.control.tickloop import available, requested_loop
@@ -86,6 +87,8 @@ class TrainConfig:
     """PPO hyperparameters."""
     off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
     """DDPG, SAC and TD3 hyperparameters."""
+    extractor: ExtractorConfig = field(default_factory=ExtractorConfig)
+    """Sizes of the search policy's features extractor (the search task only)."""
     normalize_obs: bool = True
     """Running observation normalization (VecNormalize), saved beside every checkpoint."""
     normalize_reward: bool = True
@@ -128,6 +131,7 @@ class TrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        self.extractor.validate()
         if self.time_limit not in TIME_LIMITS:
             raise ValueError(f"time_limit must be one of {TIME_LIMITS}, got {self.time_limit!r}")
         if not isinstance(self.torch_threads, int) or self.torch_threads < 0:
@@ -275,7 +279,9 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
         )
         load_replay(model, last, json.loads((last / "state.json").read_text()))
     else:
-        model = make_model(cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"))
+        model = make_model(
+            cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"), cfg.extractor
+        )
         if cfg.init_from:
             source = init_source(cfg.init_from, task_of(cfg.env).name)
             initialize_from(model, venv, source, log_std=cfg.init_log_std)

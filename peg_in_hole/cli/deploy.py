@@ -105,6 +105,12 @@ def format_report(report: dict[str, Any]) -> str:
                 f"{trip['p99']:.2f} ms; its decision p50 {decide['p50']:.3f} ms, p99 "
                 f"{decide['p99']:.3f} ms"
             )
+        legs = {k: v for k, v in (report.get(f"{stage}_legs_ms") or {}).items() if v}
+        if legs:
+            lines.append(
+                "  its legs, p50 / p99 ms: "
+                + ", ".join(f"{k} {v['p50']:.3f} / {v['p99']:.3f}" for k, v in legs.items())
+            )
     if report.get("aborted"):
         lines.append(f"stopped: {report['aborted']}")
     return "\n".join(lines)

@@ -10,6 +10,7 @@ callback sees every tick (the control process checks the decision link there).
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -169,4 +170,25 @@ class PacedArm:
         return self.inner.unstable()
 
 
-__all__ = ["HISTOGRAM_MS", "PacedArm", "TickClock", "lateness_report"]
+def realtime_priority(priority: int = 10) -> bool:
+    """Put this process under SCHED_FIFO at ``priority``; False where the OS refuses."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError):  # not Linux, or not permitted
+        return False
+    return True
+
+
+def stats(values: list[float]) -> dict[str, float]:
+    """p50, p99 and max of ``values`` (empty: an empty dict)."""
+    if not values:
+        return {}
+    v = np.asarray(values)
+    return {
+        "p50": float(np.percentile(v, 50)),
+        "p99": float(np.percentile(v, 99)),
+        "max": float(v.max()),
+    }
+
+
+__all__ = ["HISTOGRAM_MS", "PacedArm", "TickClock", "lateness_report", "realtime_priority", "stats"]

@@ -21,7 +21,6 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,8 +29,8 @@ import numpy as np
 
 from peg_in_hole.control import ComplianceController
 from peg_in_hole.deploy.cameras import Cameras, ModelCameras
-from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report
-from peg_in_hole.deploy.link import Link, LinkConfig
+from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report, realtime_priority, stats
+from peg_in_hole.deploy.link import LEGS, Link, LinkConfig, trip_legs
 from peg_in_hole.deploy.messages import ConnectionClosedError
 from peg_in_hole.envs.features import maps_to_dict
 
@@ -129,6 +128,9 @@ class ControlLoop:
         """Each answer's observation → usable action time, s (sent to received, after any
         injected delay)."""
         self.decide_s: list[float] = []
+        self.legs_s: list[dict[str, float]] = []
+        """Each round trip in its legs (:data:`LEGS`), s; empty for a decision process that
+        does not stamp its answers."""
         self.stages: list[str] = []
         """The stage of each answer."""
         self.records: list[dict[str, Any]] = []
@@ -217,7 +219,9 @@ class ControlLoop:
                     f"action for observation {seq} names tick {message['apply_tick']}, not {tick}"
                 )
                 continue
-            self.round_trip_s.append(time.perf_counter() - sent)  # out and back, as usable
+            now = time.perf_counter()
+            self.round_trip_s.append(now - sent)  # out and back, as usable
+            self.legs_s.append(trip_legs(message.fields, sent, now))
             while clock.tick < tick:  # early: it applies from the tick it names
                 self.controller().hold()
             late = clock.tick - tick
@@ -347,14 +351,27 @@ class ControlLoop:
             "connections": counts.connections,
             "bad_tokens": counts.bad_tokens,
             "tick_lateness": lateness_report(self.clock.lateness_s, self.tick_s),
-            "round_trip_ms": _stats(ms),
-            "decide_ms": _stats([1e3 * v for v in self.decide_s]),
+            "round_trip_ms": stats(ms),
+            "decide_ms": stats([1e3 * v for v in self.decide_s]),
             **{
-                f"{stage}_{name}_ms": _stats(
+                f"{stage}_{name}_ms": stats(
                     [1e3 * v for v, s in zip(values, self.stages, strict=True) if s == stage]
                 )
                 for stage in ("search", "insertion")
                 for name, values in (("round_trip", self.round_trip_s), ("decide", self.decide_s))
+            },
+            **{
+                f"{stage}_legs_ms": {
+                    leg: stats(
+                        [
+                            1e3 * t[leg]
+                            for t, s in zip(self.legs_s, self.stages, strict=True)
+                            if s == stage and leg in t
+                        ]
+                    )
+                    for leg in LEGS
+                }
+                for stage in ("search", "insertion")
             },
             "tick_s": self.tick_s,
             "spin_ms": 1e3 * self.clock.spin_s,
@@ -366,24 +383,4 @@ class ControlLoop:
         }
 
 
-def realtime_priority(priority: int = 10) -> bool:
-    """Put this process under SCHED_FIFO at ``priority``; False where the OS refuses."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (AttributeError, OSError):  # not Linux, or not permitted
-        return False
-    return True
-
-
-def _stats(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {}
-    v = np.asarray(values)
-    return {
-        "p50": float(np.percentile(v, 50)),
-        "p99": float(np.percentile(v, 99)),
-        "max": float(v.max()),
-    }
-
-
-__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError", "realtime_priority"]
+__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError"]

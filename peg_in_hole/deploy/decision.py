@@ -125,11 +125,12 @@ def serve(
     answered, decide = 0, []
     while True:
         message = channel.receive(timeout_s=None)
+        received = time.perf_counter()
         if message.kind == "bye":
             break
         if message.kind != "observation":
             raise ProtocolError(f"expected an observation, got {message.kind}")
-        start = time.perf_counter()
+        start = received
         if message["reset"]:
             policy.reset()
         frames, masks = message.array("frames"), message.array("masks")
@@ -150,6 +151,9 @@ def serve(
                 "apply_tick": message["apply_tick"],
                 "action": [float(v) for v in action],
                 "decide_s": spent,
+                # the host's monotonic clock, which both processes read: the legs of the trip
+                "t_received": received,
+                "t_replied": time.perf_counter(),
             },
         )
         answered += 1

@@ -206,6 +206,7 @@ class Link:
             if message.kind != "action":
                 self.drop_connection(f"expected an action, got {message.kind}")
                 return None
+            message.fields["t_arrived"] = time.perf_counter()  # read whole, before any delay
             self._inject(message)
 
     def _inject(self, message: Message) -> None:
@@ -230,4 +231,24 @@ class Link:
         self.server.close()
 
 
-__all__ = ["LOCAL_HOSTS", "Link", "LinkConfig", "LinkCounts"]
+LEGS = ("to_decision", "decide", "to_control", "held")
+"""The legs of a round trip: the observation from its send until the decision process has it
+whole; the decision; the answer from the decision process's send until this process has read
+it whole; from then until it is usable (the injected delay, and a hold tick that was running
+when it came)."""
+
+
+def trip_legs(fields: dict[str, Any], sent: float, usable: float) -> dict[str, float]:
+    """One round trip's legs from the answer's stamps (none where the answer has none)."""
+    if not all(k in fields for k in ("t_received", "t_replied", "t_arrived")):
+        return {}
+    received, replied, arrived = fields["t_received"], fields["t_replied"], fields["t_arrived"]
+    return {
+        "to_decision": received - sent,
+        "decide": float(fields["decide_s"]),
+        "to_control": arrived - replied,
+        "held": usable - arrived,
+    }
+
+
+__all__ = ["LEGS", "LOCAL_HOSTS", "Link", "LinkConfig", "LinkCounts", "trip_legs"]

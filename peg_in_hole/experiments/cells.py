@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, flatten, legacy_layout
 from peg_in_hole.envs.registry import TASKS, task, task_of
@@ -105,6 +106,7 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.camera_registration": False,
     "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
+    "train.extractor": as_dict(ExtractorConfig()),
     "train.init_log_std": None,
     "train.time_limit": "bootstrap",
     "train.env.task.time_feature": False,
