@@ -8,7 +8,7 @@
 - ``--trials N`` whole assemblies through the two processes on the ``sim`` backend, nominal and
   with 20 ms ± 10 ms of injected action latency (``--latency``), as ``peg-in-hole run`` does.
 
-    python benchmarks/deploy.py [--trials 100] [--ticks 4000] [--out runs/deploy/bench]
+    python benchmarks/deploy.py [--trials 100] [--ticks 4000] [--out runs/deploy/bench] [--onnx DIR]
 """
 
 from __future__ import annotations
@@ -131,10 +131,17 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=100, help="assemblies per run (0: none)")
     parser.add_argument("--ticks", type=int, default=4000, help="ticks per lateness run")
     parser.add_argument("--out", default="runs/deploy/bench", help="reports go here")
+    parser.add_argument(
+        "--onnx",
+        default="runs/deploy/onnx",
+        help="exported policies' folder (default: the shipped ones; `peg-in-hole export onnx "
+        "--search M --out DIR` makes another)",
+    )
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    folder = ensure_onnx("runs/deploy/onnx")
+    folder = ensure_onnx(args.onnx)
+    print(f"policies: {folder}")
     print("## ONNX Runtime decision steps (one thread)")
     for name, times in decision_steps(folder).items():
         print(f"- {name}: {_percentiles(times)}")
@@ -155,7 +162,9 @@ def main() -> None:
         print(f"## {args.trials} whole assemblies through the two processes (sim backend)")
         for name, latency, jitter in (("nominal", 0.0, 0.0), ("20 ms ± 10 ms", 20.0, 10.0)):
             link = LinkConfig(port=0, latency_ms=latency, jitter_ms=jitter, seed=11)
-            config = RunConfig(control=ControlProcessConfig(link=link, trials=args.trials))
+            config = RunConfig(
+                control=ControlProcessConfig(link=link, trials=args.trials), onnx=str(folder)
+            )
             start = time.perf_counter()
             report = run(config, out / f"run_{int(latency)}ms.json")
             late, trip = report["tick_lateness"], report["round_trip_ms"]
@@ -170,6 +179,11 @@ def main() -> None:
                 f"{report['search_round_trip_ms']['p99']:.2f} ms, insertion p99 "
                 f"{report['insertion_round_trip_ms']['p99']:.2f} ms); wall "
                 f"{time.perf_counter() - start:.0f} s"
+            )
+            legs = report["insertion_legs_ms"]
+            print(
+                "  insertion legs, p50 / p99 ms: "
+                + ", ".join(f"{k} {v['p50']:.3f} / {v['p99']:.3f}" for k, v in legs.items() if v)
             )
     (out / "done.json").write_text(json.dumps({"finished": time.time()}))
 

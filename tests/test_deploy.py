@@ -3,7 +3,9 @@ control loop against decision processes that behave, crash, reconnect or send ba
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
+import shutil
 import socket
 import threading
 import time
@@ -36,7 +38,7 @@ from peg_in_hole.deploy.onnxpolicy import (
     export_assembly,
     load_assembly,
 )
-from peg_in_hole.deploy.run import sim_env
+from peg_in_hole.deploy.run import ensure_onnx, sim_env
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.registry import task
 from peg_in_hole.vision.unet import Segmenter
@@ -393,3 +395,17 @@ def test_a_round_trip_splits_into_its_legs_from_the_answers_stamps() -> None:
     assert tuple(legs) == LEGS
     assert sum(legs.values()) <= 12.0 - 10.0  # what is left is the decision's own bookkeeping
     assert trip_legs({"decide_s": 0.5, "t_arrived": 11.5}, sent=10.0, usable=12.0) == {}
+
+
+def test_a_folder_exported_from_other_model_files_keeps_them(tmp_path: Path) -> None:
+    shipped = task("search").bundled_model
+    mine = tmp_path / "mine"
+    shutil.copytree(shipped.parent, mine)  # the model and its normalizer, elsewhere
+    out = tmp_path / "onnx"
+    export_assembly(out, {"search": str(mine / shipped.name)})
+    graph = out / "search.onnx"
+    written = graph.stat().st_mtime_ns
+    assert ensure_onnx(out) == out
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stages"]["search"]["source"] == str(mine / shipped.name)
+    assert graph.stat().st_mtime_ns == written  # not exported again from the shipped model

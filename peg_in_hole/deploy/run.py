@@ -32,7 +32,6 @@ from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, deployed_config, export_a
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.features import maps_to_dict
-from peg_in_hole.envs.registry import task
 from peg_in_hole.io import write_json
 from peg_in_hole.provenance import provenance
 from peg_in_hole.sim import names
@@ -150,28 +149,42 @@ def control_main(config: RunConfig, out: Any) -> None:
 
 
 def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -> Path:
-    """``folder`` with both stages' ONNX graphs of the shipped models and the feature maps of
-    the deployed env with ``changes`` (exported again if missing, made from other model files
-    or with other maps)."""
+    """``folder`` with both stages' ONNX graphs and the feature maps of the deployed env with
+    ``changes``. A folder exported from other model files (``export onnx --search M``) keeps
+    them; it is exported again, from the same files (the shipped ones where it names none),
+    when a graph is missing, a source file has changed since, or the maps differ."""
     folder = Path(folder)
     config = deployed_config(changes)
     maps = maps_to_dict(config.feature_maps())
     manifest = folder / "manifest.json"
+    sources: dict[str, str] = {}
     if manifest.is_file():
         written = json.loads(manifest.read_text())
         stages = written.get("stages", {})
+        sources = {
+            stage: str(info["source"])
+            for stage, info in stages.items()
+            if stage in STAGE_TASKS and Path(str(info.get("source", ""))).is_file()
+        }
         unet = written.get("segmenter", {})
         current = (folder / "unet.onnx").is_file() and unet.get("source_sha256") == _sha(SHIPPED)
         current = current and all(
-            stage in stages
-            and (folder / f"{stage}.onnx").is_file()
-            and stages[stage]["source_sha256"] == _sha(task(name).bundled_model)
-            for stage, name in STAGE_TASKS.items()
+            stage in stages and _stage_current(folder / f"{stage}.onnx", stages[stage])
+            for stage in STAGE_TASKS
         )
         if current and written.get("features") == maps:
             return folder
-    export_assembly(folder, config=config)
+    export_assembly(folder, sources, config=config)
     return folder
+
+
+def _stage_current(graph: Path, info: dict[str, Any]) -> bool:
+    """Whether a stage's exported ``graph`` still stands for its manifest entry ``info``: its
+    source file unchanged, or gone (the graph is then all there is of it)."""
+    source = Path(str(info.get("source", "")))
+    if not graph.is_file() or not info.get("source"):
+        return False
+    return not source.is_file() or info.get("source_sha256") == _sha(source)
 
 
 def _sha(path: Path) -> str:
