@@ -409,3 +409,21 @@ def test_a_folder_exported_from_other_model_files_keeps_them(tmp_path: Path) -> 
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["stages"]["search"]["source"] == str(mine / shipped.name)
     assert graph.stat().st_mtime_ns == written  # not exported again from the shipped model
+
+
+def test_the_decision_side_spins_only_in_its_window_and_returns_on_data() -> None:
+    from peg_in_hole.deploy.decision import _await
+
+    a, b = socket.socketpair()
+    now = time.perf_counter()
+    _await(a, now - 1.0, now - 0.5)  # a window in the past: back at once
+    assert time.perf_counter() - now < 0.01
+    start = time.perf_counter()
+    _await(a, start + 0.01, start + 0.03)  # nothing comes: back at the window's end
+    assert 0.03 <= time.perf_counter() - start < 0.1
+    threading.Timer(0.02, lambda: b.sendall(b"x")).start()
+    start = time.perf_counter()
+    _await(a, start + 0.005, start + 1.0)  # data in the window: back when it is readable
+    assert 0.015 <= time.perf_counter() - start < 0.5 and a.recv(1) == b"x"
+    a.close()
+    b.close()

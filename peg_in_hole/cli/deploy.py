@@ -39,6 +39,13 @@ def add_parsers(sub: Any) -> None:
     r.add_argument(
         "--spin-ms", type=float, help="busy-wait this long before each tick (default: always)"
     )
+    r.add_argument(
+        "--decision-spin-ms",
+        type=float,
+        default=0.0,
+        help="the decision process polls without sleeping from this long before each "
+        "observation is due (default 0: it sleeps until the observation comes)",
+    )
     r.add_argument("--json", help="write the report (success, misses, lateness) here")
     r.set_defaults(func=run_command)
 
@@ -70,6 +77,7 @@ def run_command(args: argparse.Namespace) -> int:
         onnx=args.onnx,
         ur=URConfig(robot_ip=args.robot_ip),
         dry_run=args.dry_run,
+        decision_spin_ms=args.decision_spin_ms,
     )
     try:
         report = run(config, args.json)

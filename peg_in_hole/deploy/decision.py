@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import gc
 import json
+import select
 import socket
 import sys
 import time
@@ -46,6 +47,10 @@ class DecisionConfig:
     """Folder of the exported policies (``peg-in-hole export onnx``)."""
     connect_s: float = 30.0
     """How long to keep trying to connect."""
+    spin_ms: float = 0.0
+    """Poll the socket without sleeping from this long before the next observation is due
+    until as long after it (0: block in the kernel until it comes). The next one is due a step
+    after the tick the last action applied from; a process woken from sleep starts later."""
 
 
 class ObservationBuilder:
@@ -107,6 +112,7 @@ def serve(
     builder: ObservationBuilder,
     segmenter: Any = None,
     token: str = "",
+    spin_s: float = 0.0,
 ) -> dict[str, Any]:
     """Say hello and answer observations until bye; returns what it did. Each observation's
     features are built by ``builder``; its camera frames are segmented into the search
@@ -122,8 +128,12 @@ def serve(
             "the control process's observation bounds (its feature maps) differ from the "
             "exported policies' manifest: export again with the same env settings"
         )
-    answered, decide = 0, []
+    tick_s = float(welcome.fields["tick_s"])
+    step_ticks = int(welcome.fields["ticks_per_step"])
+    answered, decide, due = 0, [], 0.0
     while True:
+        if spin_s > 0:
+            _await(channel.sock, due - spin_s, due + spin_s)
         message = channel.receive(timeout_s=None)
         received = time.perf_counter()
         if message.kind == "bye":
@@ -158,7 +168,24 @@ def serve(
         )
         answered += 1
         decide.append(spent)
+        due = received + (message["apply_tick"] - message["tick"] + step_ticks) * tick_s
     return {"answered": answered, "decide_s": decide}
+
+
+def _await(sock: socket.socket, spin_from: float, spin_until: float) -> None:
+    """Sleep in the kernel until ``spin_from`` (``perf_counter`` time), then poll without
+    sleeping until ``spin_until``; back as soon as ``sock`` is readable."""
+    now = time.perf_counter()
+    if now >= spin_until:
+        return
+    if spin_from > now:
+        ready, _, _ = select.select([sock], [], [], spin_from - now)
+        if ready:
+            return
+    while time.perf_counter() < spin_until:
+        ready, _, _ = select.select([sock], [], [], 0.0)
+        if ready:
+            return
 
 
 def warm_up(policy: BasePolicy, segmenter: Any) -> None:
@@ -195,7 +222,7 @@ def decision_main(config: DecisionConfig) -> int:
         print(f"decision: {err}", flush=True)
         return 1
     try:
-        serve(channel, policy, builder, segmenter, config.token)
+        serve(channel, policy, builder, segmenter, config.token, config.spin_ms * 1e-3)
     except (ConnectionClosedError, ProtocolError) as err:
         print(f"decision: {err}", flush=True)
         return 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import multiprocessing as mp
 import queue
 import traceback
@@ -59,12 +60,18 @@ class RunConfig:
     """``ur`` backend: log the command stream to ``dry_run_log`` instead of a robot."""
     dry_run_log: str = "runs/deploy/dry_run.jsonl"
     """Where the dry run writes the commands it would send."""
+    decision_spin_ms: float = 0.0
+    """The decision process's :attr:`~peg_in_hole.deploy.decision.DecisionConfig.spin_ms`."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         self.control.validate()
+        if not (math.isfinite(self.decision_spin_ms) and 0 <= self.decision_spin_ms <= 50):
+            raise ValueError(
+                f"decision_spin_ms must be in [0, 50] ms, got {self.decision_spin_ms!r}"
+            )
 
 
 def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
@@ -211,6 +218,7 @@ def run(config: RunConfig, json_path: str | Path | None = None) -> dict[str, Any
         port=int(value),
         token=link.token,
         onnx=str(folder),
+        spin_ms=config.decision_spin_ms,
     )
     decision = ctx.Process(target=decision_process, args=(decision_cfg,), name="decision")
     decision.start()
