@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import replace
 from typing import Any
@@ -28,8 +29,9 @@ from peg_in_hole.envs.search_config import (
 )
 from peg_in_hole.rewards import SearchReward
 from peg_in_hole.vision.realism import REALISTIC, CameraRealism
+from peg_in_hole.vision.rectify import BACKGROUND, plane_maps, rectify
 from peg_in_hole.vision.registration import peg_shift, shift_masks
-from peg_in_hole.vision.render import SegmentedCameras
+from peg_in_hole.vision.render import PEG, SegmentedCameras
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -118,6 +120,7 @@ class SearchEnv(MujocoTaskEnv):
         self._segmenter: Any = None
         self._realism: CameraRealism | None = None
         self._image_shift: np.ndarray | None = None
+        self._level_maps: np.ndarray | None = None  # task.view_rectification's, per episode
         if task.observation == "tri-modal":
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
@@ -193,8 +196,35 @@ class SearchEnv(MujocoTaskEnv):
         """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
         seen = self._seen_masks()
         if self._image_shift is not None:
-            return shift_masks(seen, self._image_shift)
+            seen = shift_masks(seen, self._image_shift)
+        if self._level_maps is not None:
+            seen = rectify(seen, self._level_maps)
+            # the peg stands off the face: where it is comes from its known pose, the model's
+            # peg seen by the turned cameras, not from the face's homography
+            seen[seen == PEG] = BACKGROUND
+            seen[self._turned_labels() == PEG] = PEG
         return seen
+
+    def _turned_labels(self) -> np.ndarray:
+        """The model's classes as the calibrated cameras turned with the measured tilt about
+        the mouth see them (the scene as a level hole would show it)."""
+        model, data = self.model, self.data
+        ids = [model.camera(c).id for c in self._cameras.cameras]
+        with self._realism.calibrated(data) if self._realism else contextlib.nullcontext():
+            pos, quat = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
+            turn = self.hole_rot @ self.nominal_rot.T
+            q = np.zeros(4)
+            mujoco.mju_mat2Quat(q, turn.flatten())
+            for k, i in enumerate(ids):
+                model.cam_pos[i] = self.mouth + turn @ (pos[k] - self.mouth)
+                mujoco.mju_mulQuat(model.cam_quat[i], q, quat[k])
+            mujoco.mj_camlight(model, data)
+            try:
+                labels: np.ndarray = self._cameras.labels(data)
+            finally:
+                model.cam_pos[ids], model.cam_quat[ids] = pos, quat
+                mujoco.mj_camlight(model, data)
+        return labels
 
     def _seen_masks(self) -> np.ndarray:
         """The masks as the cameras give them (before any registration)."""
@@ -217,6 +247,18 @@ class SearchEnv(MujocoTaskEnv):
             with self._realism.calibrated(self.data):
                 expected = self._cameras.labels(self.data)
         return peg_shift(seen, expected)
+
+    def _level_view_maps(self) -> np.ndarray:
+        """:func:`~peg_in_hole.vision.rectify.plane_maps` of the calibrated cameras onto the
+        measured face (the turn from the believed level frame to the measured one)."""
+        ids = [self.model.camera(c).id for c in self._cameras.cameras]
+        with self._realism.calibrated(self.data) if self._realism else contextlib.nullcontext():
+            cams = [
+                (self.data.cam_xpos[i].copy(), self.data.cam_xmat[i].reshape(3, 3).copy(), fovy)
+                for i, fovy in zip(ids, self.model.cam_fovy[ids], strict=True)
+            ]
+        turn = self.hole_rot @ self.nominal_rot.T
+        return plane_maps(cams, self._cameras.shape, self.mouth, turn)
 
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
@@ -258,6 +300,9 @@ class SearchEnv(MujocoTaskEnv):
         self._image_shift = None
         if t.camera_registration and self._cameras is not None:
             self._image_shift = self._register_cameras()
+        self._level_maps = None
+        if t.view_rectification and self._cameras is not None and touch is not None:
+            self._level_maps = self._level_view_maps()
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured

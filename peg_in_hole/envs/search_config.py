@@ -75,6 +75,11 @@ class SearchTaskConfig:
     registration`): where a calibrated camera would show the peg at its known pose against
     where the camera shows it gives the view's offset, and the episode's masks are moved back
     by it (a camera mounted off its calibration, ``camera_realism``)."""
+    view_rectification: bool = False
+    """With ``touch_off``: show the policy each camera's view as it would be of the hole turned
+    level (:mod:`peg_in_hole.vision.rectify`): the masks are mapped through the homography of
+    the measured face plane between the camera and the camera turned with the measured tilt,
+    so the mouth appears where the policy learned to look for it."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
@@ -125,6 +130,10 @@ class SearchTaskConfig:
             raise ValueError(f"task.masks must be one of {MASK_SOURCES}, got {self.masks!r}")
         if self.touch_off_from_truth and not self.touch_off:
             raise ValueError("task.touch_off_from_truth needs task.touch_off=true")
+        if self.view_rectification and not self.touch_off:
+            raise ValueError(
+                "task.view_rectification needs task.touch_off=true (the measured face)"
+            )
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
         if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):

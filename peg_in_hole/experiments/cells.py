@@ -104,6 +104,8 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.task.touch_off_from_truth": False,
     "train.env.search.task.touch_off_from_truth": False,
     "train.env.search.task.camera_registration": False,
+    "train.env.task.view_rectification": False,
+    "train.env.search.task.view_rectification": False,
     "train.env.insertion.task.touch_off": False,
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
