@@ -96,14 +96,21 @@ TILT_DEG = 10.0
 def table9(quick: bool = False) -> Spec:
     """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
     both horizontal axes, unknown to the robot: the shipped policies after a touch-off (the
-    hole's axis measured on its face), the same without it, and the classical pipeline (spiral
-    search, 200 steps, then adaptive impedance) after the same touch-off."""
+    hole's axis measured on its face), the same with the search's views rectified onto the
+    measured face (``search.task.view_rectification``), the same without a touch-off, and the
+    classical pipeline (spiral search, 200 steps, then adaptive impedance) after the same
+    touch-off."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
     unet = {"search.task.masks": "unet"}
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
+        (
+            "PPO (shipped), touch-off, views rectified",
+            "bundled",
+            {**unet, **tilt, **touch, "search.task.view_rectification": True},
+        ),
         ("PPO (shipped), no touch-off", "bundled", {**unet, **tilt}),
         (
             "Spiral search + adaptive impedance, touch-off",
