@@ -36,6 +36,7 @@ from peg_in_hole.deploy.onnxpolicy import (
     OnnxPolicy,
     OnnxSegmenter,
     export_assembly,
+    export_policy,
     load_assembly,
 )
 from peg_in_hole.deploy.run import ensure_onnx, sim_env
@@ -427,3 +428,18 @@ def test_the_decision_side_spins_only_in_its_window_and_returns_on_data() -> Non
     assert 0.015 <= time.perf_counter() - start < 0.5 and a.recv(1) == b"x"
     a.close()
     b.close()
+
+
+def test_the_small_search_policy_exports_with_equal_actions(tmp_path: Path) -> None:
+    spec = task("search")
+    source = spec.shipped_model("small")
+    reference = ModelPolicy.load(source)
+    assert reference.model.policy.features_extractor.conv[0].out_channels == 4
+    exported = OnnxPolicy(export_policy(reference, tmp_path / "search_small.onnx"))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        obs = {
+            "masks": rng.integers(0, 3, (2, 64, 64)).astype(np.uint8),
+            "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32),
+        }
+        np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)

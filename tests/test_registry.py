@@ -96,7 +96,13 @@ def test_a_longer_limit_than_the_default_is_not_cut_at_the_default() -> None:
 
 @pytest.mark.parametrize(
     ("name", "policy"),
-    [(n, p) for n in sorted(TASKS) for p in task(n).policies if p != "bundled"],
+    # the model files (bundled, the named shipped ones) are the tasks' own tests' business
+    [
+        (n, p)
+        for n in sorted(TASKS)
+        for p in task(n).policies
+        if p != "bundled" and p not in task(n).shipped
+    ],
 )
 def test_every_built_in_policy_has_the_one_interface(name: str, policy: str) -> None:
     spec = task(name)
@@ -113,7 +119,9 @@ def test_every_built_in_policy_has_the_one_interface(name: str, policy: str) -> 
 def test_a_policy_the_task_does_not_offer_is_refused_with_its_valid_ones() -> None:
     spec = task("search")
     env = spec.env_class(**SMALL["search"])
-    with pytest.raises(ValueError, match=r"policy must be one of \('bundled', 'spiral', 'zero'\)"):
+    with pytest.raises(
+        ValueError, match=r"policy must be one of \('bundled', 'small', 'spiral', 'zero'\)"
+    ):
         make_policy(spec, "impedance", env)
     env.close()
 

@@ -35,8 +35,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
     spec = task(args.task)
     changes = {**env_changes(spec, args, TASK_FLAGS[spec.name]), **randomize_changes(args)}
     sets = parse_assignments(args.set or [])
-    if args.policy == "bundled" or args.policy.startswith("bundled+"):
-        # what the shipped (search) policy runs with, unless the user says
+    if args.policy in ("bundled", *spec.shipped) or args.policy.startswith("bundled+"):
+        # what the shipped (search) policies run with, unless the user says
         changes = {**{k: v for k, v in spec.bundled_env.items() if k not in sets}, **changes}
     changes.update(sets)
     cfg = EvalConfig(

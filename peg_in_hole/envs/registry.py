@@ -72,7 +72,7 @@ class TaskSpec:
     """Folder of the shipped policy under :data:`POLICY_DIR`."""
     shipped: Mapping[str, str] = field(default_factory=dict)
     """Further shipped policies by name (``--policy NAME``): name → folder under
-    :data:`POLICY_DIR` (the insertion's ``robust`` specialist)."""
+    :data:`POLICY_DIR` (the insertion's ``robust`` specialist, the search's ``small``)."""
     bundled_env: Mapping[str, Any] = field(default_factory=dict)
     """Env config keys the shipped policy runs with unless the user sets them (the search's
     shipped policy sees the U-Net's masks)."""
@@ -143,8 +143,10 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-Search-v0",
         env_class=SearchEnv,
         config_class=SearchEnvConfig,
-        policies=("bundled", "spiral", "zero"),
+        policies=("bundled", "small", "spiral", "zero"),
         bundled="search_ppo",
+        # the same task with a smaller extractor: the decision step within 0.1 ms (deploy.md)
+        shipped={"small": "search_small_ppo"},
         bundled_env={"task.masks": "unet"},
         # Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in; search
         # episodes last a few steps (SHORT_EPISODES).
