@@ -91,21 +91,44 @@ def _export(
 
 
 class OnnxPolicy(BasePolicy):
-    """One exported stage policy on ONNX Runtime (one thread): raw observation → action."""
+    """One exported stage policy on ONNX Runtime (one thread): raw observation → action.
+
+    Each call writes the observation into input buffers bound to the session once, and the
+    session writes the action into a bound output buffer (ONNX Runtime's I/O binding): no
+    arrays are made per call but the returned copy (the small search graph's call: 0.094 →
+    0.089 ms, docs/deploy.md)."""
 
     def __init__(self, path: str | Path) -> None:
         self.session = _session(path)
         self.inputs = [i.name for i in self.session.get_inputs()]
+        self._buffers = {
+            i.name: np.zeros(_fixed(i.shape), np.float32) for i in self.session.get_inputs()
+        }
+        output = self.session.get_outputs()[0]
+        self._action = np.zeros(_fixed(output.shape), np.float32)
+        self._binding = self.session.io_binding()
+        for name, buffer in self._buffers.items():
+            self._binding.bind_cpu_input(name, buffer)
+        self._binding.bind_output(
+            output.name, "cpu", 0, np.float32, self._action.shape, self._action.ctypes.data
+        )
 
     def act(self, obs: Any) -> NDArray[np.float32]:
-        if isinstance(obs, dict):
-            feed = {"features": np.asarray(obs["features"], np.float32)[None]}
-            if "masks" in self.inputs:
-                feed["masks"] = np.asarray(obs["masks"], np.float32)[None]
-        else:
-            feed = {"features": np.asarray(obs, np.float32)[None]}
-        out: NDArray[np.float32] = self.session.run(None, feed)[0][0]
-        return out
+        dict_obs = isinstance(obs, dict)
+        self._buffers["features"][0] = obs["features"] if dict_obs else obs
+        if "masks" in self._buffers:
+            masks = obs["masks"] if dict_obs else None
+            if masks is None:
+                raise ValueError("this policy's observation needs masks")
+            np.copyto(self._buffers["masks"][0], masks, casting="unsafe")
+        self.session.run_with_iobinding(self._binding)
+        action: NDArray[np.float32] = self._action[0].copy()
+        return action
+
+
+def _fixed(shape: list[Any]) -> list[int]:
+    """A graph input's shape with any named (dynamic) axis as 1: one observation a call."""
+    return [d if isinstance(d, int) else 1 for d in shape]
 
 
 class _Segment(nn.Module):
