@@ -1,0 +1,74 @@
+"""The deployment path's pieces that need no control loop: the round trip's legs, the decision
+process's spin, and exported folders (the shipped models, other model files, the small search)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.deploy.decision import _await
+from peg_in_hole.deploy.link import LEGS, trip_legs
+from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, export_assembly, export_policy
+from peg_in_hole.deploy.run import ensure_onnx
+from peg_in_hole.envs.registry import task
+
+
+def test_a_round_trip_splits_into_its_legs_from_the_answers_stamps() -> None:
+    stamps = {"t_received": 10.25, "decide_s": 0.5, "t_replied": 11.0, "t_arrived": 11.5}
+    legs = trip_legs(stamps, sent=10.0, usable=12.0)
+    assert legs == {"to_decision": 0.25, "decide": 0.5, "to_control": 0.5, "held": 0.5}
+    assert tuple(legs) == LEGS
+    assert sum(legs.values()) <= 12.0 - 10.0  # what is left is the decision's own bookkeeping
+    assert trip_legs({"decide_s": 0.5, "t_arrived": 11.5}, sent=10.0, usable=12.0) == {}
+
+
+def test_a_folder_exported_from_other_model_files_keeps_them(tmp_path: Path) -> None:
+    shipped = task("search").bundled_model
+    mine = tmp_path / "mine"
+    shutil.copytree(shipped.parent, mine)  # the model and its normalizer, elsewhere
+    out = tmp_path / "onnx"
+    export_assembly(out, {"search": str(mine / shipped.name)})
+    graph = out / "search.onnx"
+    written = graph.stat().st_mtime_ns
+    assert ensure_onnx(out) == out
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stages"]["search"]["source"] == str(mine / shipped.name)
+    assert graph.stat().st_mtime_ns == written  # not exported again from the shipped model
+
+
+def test_the_decision_side_spins_only_in_its_window_and_returns_on_data() -> None:
+    a, b = socket.socketpair()
+    now = time.perf_counter()
+    _await(a, now - 1.0, now - 0.5)  # a window in the past: back at once
+    assert time.perf_counter() - now < 0.01
+    start = time.perf_counter()
+    _await(a, start + 0.01, start + 0.03)  # nothing comes: back at the window's end
+    assert 0.03 <= time.perf_counter() - start < 0.1
+    threading.Timer(0.02, lambda: b.sendall(b"x")).start()
+    start = time.perf_counter()
+    _await(a, start + 0.005, start + 1.0)  # data in the window: back when it is readable
+    assert 0.015 <= time.perf_counter() - start < 0.5 and a.recv(1) == b"x"
+    a.close()
+    b.close()
+
+
+def test_the_small_search_policy_exports_with_equal_actions(tmp_path: Path) -> None:
+    spec = task("search")
+    source = spec.shipped_model("small")
+    reference = ModelPolicy.load(source)
+    assert reference.model.policy.features_extractor.conv[0].out_channels == 4
+    exported = OnnxPolicy(export_policy(reference, tmp_path / "search_small.onnx"))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        obs = {
+            "masks": rng.integers(0, 3, (2, 64, 64)).astype(np.uint8),
+            "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32),
+        }
+        np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)
