@@ -140,7 +140,6 @@ def serve(
             break
         if message.kind != "observation":
             raise ProtocolError(f"expected an observation, got {message.kind}")
-        start = received
         if message["reset"]:
             policy.reset()
         frames, masks = message.array("frames"), message.array("masks")
@@ -153,7 +152,7 @@ def serve(
             "features": builder(message["stage"], message["raw"]),
         }
         action = policy.act(obs)
-        spent = time.perf_counter() - start
+        spent = time.perf_counter() - received
         channel.send(
             "action",
             {

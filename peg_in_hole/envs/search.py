@@ -120,7 +120,10 @@ class SearchEnv(MujocoTaskEnv):
         self._segmenter: Any = None
         self._realism: CameraRealism | None = None
         self._image_shift: np.ndarray | None = None
-        self._level_maps: np.ndarray | None = None  # task.view_rectification's, per episode
+        # task.view_rectification's, per episode: the level views' maps, and the poses of the
+        # cameras turned with the measured tilt
+        self._level_maps: np.ndarray | None = None
+        self._turned_poses: tuple[np.ndarray, np.ndarray] | None = None
         if task.observation == "tri-modal":
             self._cameras = SegmentedCameras(self.model)
             h, w = self._cameras.shape
@@ -208,22 +211,17 @@ class SearchEnv(MujocoTaskEnv):
     def _turned_labels(self) -> np.ndarray:
         """The model's classes as the calibrated cameras turned with the measured tilt about
         the mouth see them (the scene as a level hole would show it)."""
+        assert self._turned_poses is not None
         model, data = self.model, self.data
-        ids = [model.camera(c).id for c in self._cameras.cameras]
-        with self._realism.calibrated(data) if self._realism else contextlib.nullcontext():
-            pos, quat = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
-            turn = self.hole_rot @ self.nominal_rot.T
-            q = np.zeros(4)
-            mujoco.mju_mat2Quat(q, turn.flatten())
-            for k, i in enumerate(ids):
-                model.cam_pos[i] = self.mouth + turn @ (pos[k] - self.mouth)
-                mujoco.mju_mulQuat(model.cam_quat[i], q, quat[k])
+        ids = self._cameras.camera_ids
+        drawn = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
+        model.cam_pos[ids], model.cam_quat[ids] = self._turned_poses
+        mujoco.mj_camlight(model, data)
+        try:
+            labels: np.ndarray = self._cameras.labels(data)
+        finally:
+            model.cam_pos[ids], model.cam_quat[ids] = drawn
             mujoco.mj_camlight(model, data)
-            try:
-                labels: np.ndarray = self._cameras.labels(data)
-            finally:
-                model.cam_pos[ids], model.cam_quat[ids] = pos, quat
-                mujoco.mj_camlight(model, data)
         return labels
 
     def _seen_masks(self) -> np.ndarray:
@@ -248,17 +246,26 @@ class SearchEnv(MujocoTaskEnv):
                 expected = self._cameras.labels(self.data)
         return peg_shift(seen, expected)
 
-    def _level_view_maps(self) -> np.ndarray:
-        """:func:`~peg_in_hole.vision.rectify.plane_maps` of the calibrated cameras onto the
-        measured face (the turn from the believed level frame to the measured one)."""
-        ids = [self.model.camera(c).id for c in self._cameras.cameras]
-        with self._realism.calibrated(self.data) if self._realism else contextlib.nullcontext():
-            cams = [
-                (self.data.cam_xpos[i].copy(), self.data.cam_xmat[i].reshape(3, 3).copy(), fovy)
-                for i, fovy in zip(ids, self.model.cam_fovy[ids], strict=True)
-            ]
+    def _level_view(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """For the calibrated cameras and the turn from the believed level frame to the
+        measured one: :func:`~peg_in_hole.vision.rectify.plane_maps` onto the measured face,
+        and the cameras' model poses (positions, quaternions) turned with it about the mouth."""
+        model, data, ids = self.model, self.data, self._cameras.camera_ids
         turn = self.hole_rot @ self.nominal_rot.T
-        return plane_maps(cams, self._cameras.shape, self.mouth, turn)
+        with self._realism.calibrated(data) if self._realism else contextlib.nullcontext():
+            cams = [
+                (data.cam_xpos[i].copy(), data.cam_xmat[i].reshape(3, 3).copy(), fovy)
+                for i, fovy in zip(ids, model.cam_fovy[ids], strict=True)
+            ]
+            pos, quat = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, turn.flatten())
+        turned_quat = np.empty_like(quat)
+        for k in range(len(ids)):
+            mujoco.mju_mulQuat(turned_quat[k], q, quat[k])
+        turned_pos = self.mouth + (pos - self.mouth) @ turn.T
+        maps = plane_maps(cams, self._cameras.shape, self.mouth, turn)
+        return maps, (turned_pos, turned_quat)
 
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
@@ -300,9 +307,9 @@ class SearchEnv(MujocoTaskEnv):
         self._image_shift = None
         if t.camera_registration and self._cameras is not None:
             self._image_shift = self._register_cameras()
-        self._level_maps = None
+        self._level_maps = self._turned_poses = None
         if t.view_rectification and self._cameras is not None and touch is not None:
-            self._level_maps = self._level_view_maps()
+            self._level_maps, self._turned_poses = self._level_view()
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured

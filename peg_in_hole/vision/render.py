@@ -64,6 +64,11 @@ class SegmentedCameras:
         return state
 
     @property
+    def camera_ids(self) -> list[int]:
+        """The model's ids of the cameras, in order."""
+        return list(self._camera_ids)
+
+    @property
     def shape(self) -> tuple[int, int]:
         """(height, width) of every frame."""
         return self.height, self.width
