@@ -2,6 +2,7 @@
 
     python benchmarks/train_robust.py [--out runs/robust/bench] [--fresh]
     python benchmarks/train_robust.py --policy bundled      # another policy on the same cases
+    python benchmarks/train_robust.py --policy zero --feel-search   # the cases felt for first
 
 Trains the spec ``peg_in_hole.experiments.robustness.ROBUST_TRAINING`` (from the shipped
 nominal policy, domain randomization on, a clearance drawn in 0.1-1.0 mm per episode) into
@@ -10,7 +11,8 @@ nominal policy, domain randomization on, a clearance drawn in 0.1-1.0 mm per epi
 with nothing randomized, and the cylinder at 1.0, 0.5, 0.3 and 0.1 mm with randomization on.
 Prints the training's wall time (all its segments, from the run's own clock), its environment
 steps and each evaluation. Target (issue 15): <= 60 minutes of wall time on this 2-core machine,
-the transfer from the nominal policy counted.
+the transfer from the nominal policy counted. ``--feel-search`` runs every evaluation with the
+search by feel before the first step (``task.feel_search``, peg_in_hole/control/feel.py).
 """
 
 from __future__ import annotations
@@ -38,11 +40,12 @@ CASES: dict[str, dict[str, Any]] = {
 """The evaluations of the trained policy."""
 
 
-def evaluate_cases(policy: str) -> list[tuple[str, dict[str, Any]]]:
-    """The insertion ``policy`` on every case, 5x50 of seed 2024."""
+def evaluate_cases(policy: str, feel_search: bool = False) -> list[tuple[str, dict[str, Any]]]:
+    """The insertion ``policy`` on every case, 5x50 of seed 2024; with ``feel_search``, each
+    episode feels for the mouth first (``task.feel_search``)."""
     rows = []
     for label, keys in CASES.items():
-        env = override(InsertionEnvConfig(), keys)
+        env = override(InsertionEnvConfig(), {**keys, "task.feel_search": feel_search})
         rows.append(
             (label, evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False))
         )
@@ -56,9 +59,14 @@ def main() -> None:
     parser.add_argument(
         "--policy", help="evaluate this policy (a name or a model .zip) instead; no training"
     )
+    parser.add_argument(
+        "--feel-search",
+        action="store_true",
+        help="feel for the mouth before each episode (task.feel_search) in the evaluations",
+    )
     args = parser.parse_args()
     if args.policy:
-        print(format_table(evaluate_cases(args.policy)))
+        print(format_table(evaluate_cases(args.policy, args.feel_search)))
         return
     out = Path(args.out)
     if args.fresh and out.exists():
@@ -71,7 +79,7 @@ def main() -> None:
     ):
         train(cfg, out, resume=resume, command="benchmarks/train_robust.py")
     result = read_json(out / "result.json")
-    print(format_table(evaluate_cases(str(out / "best" / "model.zip"))))
+    print(format_table(evaluate_cases(str(out / "best" / "model.zip"), args.feel_search)))
     wall = float(result["wall_time_s"])
     best = result["best_selection"]
     print(

@@ -303,6 +303,8 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["init_log_std"]
     del data["train"]["env"]["randomize"]
     del data["train"]["env"]["task"]["touch_off"]
+    del data["train"]["env"]["task"]["feel_search"]
+    del data["train"]["env"]["task"]["feel"]
     del data["train"]["env"]["task"]["time_feature"]
     del data["train"]["time_limit"]
     del data["train"]["extractor"]
@@ -314,6 +316,8 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     assert tilted.key != old
     timed = Cell("PPO", override(TrainConfig(), {"env.task.time_feature": True}))
     assert timed.key != old
+    felt = Cell("PPO", override(TrainConfig(), {"env.task.feel_search": True}))
+    assert felt.key != old
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"

@@ -57,6 +57,11 @@ def trial_seeds(seed: int, count: int) -> list[int]:
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(count)]
 
 
+SETUP_RECORDS = ("touch_off", "feel_search")
+"""Reset info entries of the moves before an episode's first step (a touch-off, a search by
+feel) that a trial keeps as its own fields."""
+
+
 def run_episode(
     env: Any,
     policy: Any,
@@ -81,7 +86,7 @@ def run_episode(
         recorder.start(f"trial {group + 1}.{index + 1}")
     offset = info["start_offset_mm"]
     setup_force, setup_torque = info.get("setup_peak", (0.0, 0.0))  # moves before step one
-    touch_off = info.get("touch_off")
+    setup = {k: info[k] for k in SETUP_RECORDS if k in info}
     times, positions, wrenches = [], [], []
     infos: list[dict[str, Any]] = []
     total, step_peak = 0.0, 0.0
@@ -128,7 +133,7 @@ def run_episode(
         wrench=wrench,
         episode_return=total,
         step_peak_force_n=step_peak,
-        fields=_fields(env, infos, trial_fields, touch_off),
+        fields=_fields(env, infos, trial_fields, setup),
         tick_loop=_loop_used(before, env.controller.loop_steps),
     )
 
@@ -156,13 +161,12 @@ def _fields(
     env: Any,
     infos: list[dict[str, Any]],
     trial_fields: TrialFields | None,
-    touch_off: dict[str, Any] | None,
+    setup: dict[str, Any],
 ) -> dict[str, Any]:
-    """The task's own fields of a trial, the episode's randomized values when drawn and its
-    touch-off's outcome when one ran."""
+    """The task's own fields of a trial, the episode's randomized values when drawn and the
+    outcomes of the moves before its first step (:data:`SETUP_RECORDS`) when they ran."""
     out = {} if trial_fields is None else trial_fields(infos)
-    if touch_off is not None:
-        out["touch_off"] = touch_off
+    out.update(setup)
     drawn = getattr(env, "drawn", None)
     if drawn:
         out["randomization"] = dict(drawn)

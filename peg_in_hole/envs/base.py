@@ -120,6 +120,11 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             self.probe.config,
         )
 
+    def sensor_lever_m(self) -> float:
+        """The distance from the F/T sensor's origin to the peg's tip, m (the model's)."""
+        sensor, tip = self.model.site(names.FT_SITE).id, self.model.site(names.PEG_TIP_SITE).id
+        return float(np.linalg.norm(self.data.site_xpos[sensor] - self.data.site_xpos[tip]))
+
     def measure_axis(self, end: np.ndarray) -> TouchOff | None:
         """With a probe: touch off, make the measured axis this episode's frame (observation,
         actions, start) and finish at ``end`` (hole frame, m) along it, tool turned onto it.

@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, StepLog
+from peg_in_hole.control.feel import FeelConfig, FeelSearch
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.envs.features import FeatureMap
@@ -67,6 +68,15 @@ class InsertionTaskConfig:
     three guarded touches of the top face around the mouth) and insert along it: the
     observation, the actions and the start pose then count in the measured frame. For a hole
     whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
+    feel_search: bool = False
+    """Feel for the mouth before the first step (:mod:`peg_in_hole.control.feel`): lower the
+    peg onto the believed axis and step it towards the hole along the moments it reads until
+    it drops in; the episode then starts there, its lateral position counted from where the
+    peg entered. For a hole that is not quite where the robot believes it
+    (``randomize.hole_shift_mm``) and a fit tighter than that error; its time and its peaks
+    count in the episode's."""
+    feel: FeelConfig = field(default_factory=FeelConfig)
+    """How the mouth is felt for (with ``feel_search``)."""
 
     def feature_map(self) -> FeatureMap:
         """Eq. 25 on the raw observation (all 12 entries)."""
@@ -82,6 +92,7 @@ class InsertionTaskConfig:
             raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
+        self.feel.validate()
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
         if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
@@ -188,6 +199,9 @@ class InsertionEnv(MujocoTaskEnv):
         self.last_log: StepLog | None = None
         if task.touch_off:
             self.make_probe(config.scene.hole.clearance_mm)
+        self.feeler: FeelSearch | None = None
+        if task.feel_search:
+            self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
 
     # ------------------------------------------------------------------ helpers
     def normalize(self, raw: np.ndarray) -> np.ndarray:
@@ -226,9 +240,15 @@ class InsertionEnv(MujocoTaskEnv):
         if touch is not None:
             start = self.controller.tcp_pose()[0]
         self._origin_mm = np.zeros(3)
+        feel = None if self.feeler is None else self.feeler.run(self.mouth, self.hole_rot)
+        if feel is not None:
+            start = self.controller.tcp_pose()[0]
+            if feel.found:  # where the peg entered is the best estimate of the hole's axis
+                self._origin_mm = np.array([*(self.to_hole(start)[:2] * 1e3), 0.0])
         self._step = 0
         self.last_log = None
-        rotvec = np.zeros(3) if touch is None else self.controller.tcp_pose()[1]
+        turned = touch is not None or feel is not None
+        rotvec = self.controller.tcp_pose()[1] if turned else np.zeros(3)
         raw = self._raw_obs(start, rotvec, self.controller.wrench)
         # the first step's progress counts from the start height (in the real hole's frame)
         self._depth_mm = self._true_depth_mm(start)
@@ -237,6 +257,21 @@ class InsertionEnv(MujocoTaskEnv):
             info["randomization"] = drawn
         if touch is not None:
             info.update(self.touch_off_info(touch))
+        if feel is not None:
+            self.setup_s += feel.time_s
+            before = info.get("setup_peak", (0.0, 0.0))
+            info["setup_peak"] = (
+                max(before[0], feel.max_force_n),
+                max(before[1], feel.max_torque_nm),
+            )
+            info["feel_search"] = {
+                "found": feel.found,
+                "steps": feel.steps,
+                "readings": feel.readings,
+                "time_s": feel.time_s,
+                "max_force_n": feel.max_force_n,
+                "max_torque_nm": feel.max_torque_nm,
+            }
         return self.normalize(raw), info
 
     def _true_depth_mm(self, tip_world: np.ndarray) -> float:

@@ -14,6 +14,7 @@ from typing import Any
 from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, flatten, legacy_layout
+from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.envs.registry import TASKS, task, task_of
 from peg_in_hole.experiments.archive import restored
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
@@ -107,6 +108,10 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.task.view_rectification": False,
     "train.env.search.task.view_rectification": False,
     "train.env.insertion.task.touch_off": False,
+    "train.env.task.feel_search": False,
+    "train.env.task.feel": as_dict(FeelConfig()),
+    "train.env.insertion.task.feel_search": False,
+    "train.env.insertion.task.feel": as_dict(FeelConfig()),
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
     "train.init_log_std": None,

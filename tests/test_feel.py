@@ -1,0 +1,77 @@
+"""The search by feel for a hole that is not where the robot believes it (control/feel.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from peg_in_hole.control.feel import FeelConfig, centre_of_pressure
+from peg_in_hole.envs.insertion import InsertionEnv
+
+
+def test_the_centre_of_pressure_comes_back_from_the_wrench_about_the_sensor() -> None:
+    lever = 0.05
+    for point, force in (
+        ((3e-3, -2e-3), (1.0, -0.5, 10.0)),
+        ((-8e-3, 0.0), (-3.2, 0.1, 8.0)),
+        ((0.0, 9.5e-3), (0.0, 0.0, 5.0)),
+    ):
+        r = np.array([point[0], point[1], -lever])  # from the sensor to the contact
+        f = np.array(force)
+        wrench = np.concatenate([f, np.cross(r, f)])
+        assert np.allclose(centre_of_pressure(wrench, lever), point, atol=1e-12)
+    assert np.array_equal(centre_of_pressure(np.zeros(6), lever), np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("press_n", 0.0), ("step_mm", float("nan")), ("unload", 1.0), ("max_steps", 0)],
+)
+def test_a_bad_setting_names_its_field(field: str, value: float) -> None:
+    with pytest.raises(ValueError, match=f"feel.{field}"):
+        FeelConfig(**{field: value}).validate()
+    with pytest.raises(ValueError, match=f"feel.{field}"):
+        InsertionEnv(**{"task.feel_search": True, f"task.feel.{field}": value})
+
+
+def test_off_by_default_the_episode_starts_as_before() -> None:
+    plain, explicit = InsertionEnv(), InsertionEnv(**{"task.feel_search": False})
+    a, info_a = plain.reset(seed=5)
+    b, info_b = explicit.reset(seed=5)
+    assert np.array_equal(a, b)
+    assert "feel_search" not in info_a and "feel_search" not in info_b
+    assert plain.setup_s == 0.0
+
+
+@pytest.mark.parametrize("shift", [(0.25, 0.25), (-0.3, -0.2)])
+def test_a_peg_on_the_rim_is_felt_into_the_mouth(shift: tuple[float, float]) -> None:
+    # 0.3 mm of diametral clearance: 0.15 mm of radial play against 0.28-0.35 mm of error
+    env = InsertionEnv(
+        **{
+            "scene.hole.clearance_mm": 0.3,
+            "task.feel_search": True,
+            "randomize.hole_shift_mm": shift,  # x and y each drawn in this range
+        }
+    )
+    _, info = env.reset(seed=1)
+    error = (env.true_mouth - env.mouth) @ env.hole_rot * 1e3
+    assert np.hypot(error[0], error[1]) > 0.2  # the believed axis lands the peg on the rim
+    feel = info["feel_search"]
+    assert feel["found"] and feel["readings"] >= 1
+    tip = env.to_true_hole(env.controller.tcp_pose()[0]) * 1e3
+    assert tip[2] < -0.1  # below the real mouth: in the hole
+    assert np.hypot(tip[0], tip[1]) < 0.15 + 0.05  # within the radial play (and the tilt)
+    assert info["depth_mm"] == pytest.approx(-tip[2])
+    # the observation counts the lateral position from where the peg entered
+    assert np.allclose(env.last_raw[:2], 0.0, atol=1e-6)
+    assert env.setup_s == pytest.approx(feel["time_s"]) and feel["time_s"] > 0
+    assert info["setup_peak"][0] == feel["max_force_n"]
+    _, _, _, _, step = env.step(np.zeros(6))
+    assert step["time_s"] == pytest.approx(feel["time_s"] + 0.125)
+
+
+def test_with_no_error_the_peg_drops_in_without_reading() -> None:
+    env = InsertionEnv(**{"scene.hole.clearance_mm": 0.3, "task.feel_search": True})
+    _, info = env.reset(seed=3)
+    assert info["feel_search"]["found"] and info["feel_search"]["readings"] == 0
+    assert info["feel_search"]["max_force_n"] < 1.0  # it never touched the face
