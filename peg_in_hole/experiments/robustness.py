@@ -31,6 +31,13 @@ POLICIES = (
 )
 """The rows of every case: the shipped nominal insertion policy, the robust one (trained with
 randomization, ``ROBUST_TRAINING``) and the classical baseline."""
+FELT_POLICIES = (
+    ("PPO robust (shipped), felt for", "robust"),
+    ("PI force law alone, felt for", "zero"),
+)
+"""The rows added where the hole is not where the robot believes it (randomized): the episode
+feels for the mouth first (``task.feel_search``, :mod:`peg_in_hole.control.feel`), then the
+robust policy inserts, or the PI force law alone with no policy motion."""
 
 
 def _case_cells(
@@ -38,6 +45,11 @@ def _case_cells(
 ) -> tuple[Cell, ...]:
     groups, trials = (2, 10) if quick else (5, 50)
     extra = randomize_keys() if randomized else {}
+    rows: list[tuple[str, str, dict[str, Any]]] = [
+        (label, policy, {}) for label, policy in POLICIES
+    ]
+    if randomized:
+        rows += [(label, policy, {"task.feel_search": True}) for label, policy in FELT_POLICIES]
     return tuple(
         Cell(
             f"{case}: {label}",
@@ -46,10 +58,10 @@ def _case_cells(
             groups,
             trials,
             task="insertion",
-            env=tuple(sorted({**keys, **extra}.items())),
+            env=tuple(sorted({**keys, **extra, **felt}.items())),
         )
         for case, keys in cases.items()
-        for label, policy in POLICIES
+        for label, policy, felt in rows
     )
 
 
@@ -79,7 +91,8 @@ the simulation's nominal 1 mm, §4.2)."""
 
 def table8(quick: bool = False) -> Spec:
     """Paper Table 8: triangle and square pegs at 0.5 mm in aluminium and 0.3 mm in nylon,
-    with domain randomization on (the paper ran it on a real robot)."""
+    with domain randomization on (the paper ran it on a real robot); each case also felt for
+    first (:data:`FELT_POLICIES`)."""
     return Spec(
         "table8",
         "Paper Table 8 (a real-robot table in the paper; here in simulation with domain "
@@ -143,6 +156,7 @@ def table10(quick: bool = False) -> Spec:
 
 
 __all__ = [
+    "FELT_POLICIES",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
     "TABLE_10_CASES",
