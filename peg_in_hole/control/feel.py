@@ -171,8 +171,10 @@ class FeelSearch:
                     continue
                 touched = height  # resting on the face: read where, at once
             elif height < touched - cfg.drop_mm * 1e-3:
-                found = True
-                break
+                if float(wrench[:3] @ axis) < 0.5 * cfg.press_n:
+                    found = True  # fallen, and nothing holds it up: in the mouth
+                    break
+                touched = height  # fallen, but resting again: an edge of the rim
             cop = centre_of_pressure(wrench, self.lever_m)
             away = hole_rot.T @ np.array([cop[0], cop[1], 0.0])
             norm = float(np.hypot(away[0], away[1]))
