@@ -57,7 +57,7 @@ def test_a_peg_on_the_rim_is_felt_into_the_mouth(shift: tuple[float, float]) -> 
     error = (env.true_mouth - env.mouth) @ env.hole_rot * 1e3
     assert np.hypot(error[0], error[1]) > 0.2  # the believed axis lands the peg on the rim
     feel = info["feel_search"]
-    assert feel["found"] and feel["readings"] >= 1
+    assert feel["found"] and feel["readings"] >= 1 and not feel["tripped"]
     tip = env.to_true_hole(env.controller.tcp_pose()[0]) * 1e3
     assert tip[2] < -0.1  # below the real mouth: in the hole
     assert np.hypot(tip[0], tip[1]) < 0.15 + 0.05  # within the radial play (and the tilt)

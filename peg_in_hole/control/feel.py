@@ -88,6 +88,9 @@ class Feel:
     """Largest |F| read during the moves, N."""
     max_torque_nm: float
     """Largest |M| read during the moves, N·m."""
+    tripped: bool
+    """The control layer's safety limits tripped (or the simulation diverged) during the
+    moves, which then stopped where they were."""
 
 
 def centre_of_pressure(wrench: Array, lever_m: float) -> Array:
@@ -183,7 +186,8 @@ class FeelSearch:
             move(-away[:2] / norm * cfg.step_mm * 1e-3, guarded=True)
             readings += 1
         self.task_controller.take_over(probe)
-        return Feel(found and not any(tripped), steps, readings, time_s, force, torque)
+        halted = any(tripped)
+        return Feel(found and not halted, steps, readings, time_s, force, torque, halted)
 
 
 __all__ = ["Feel", "FeelConfig", "FeelSearch", "centre_of_pressure"]

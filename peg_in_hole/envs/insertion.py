@@ -271,6 +271,7 @@ class InsertionEnv(MujocoTaskEnv):
                 "time_s": feel.time_s,
                 "max_force_n": feel.max_force_n,
                 "max_torque_nm": feel.max_torque_nm,
+                "tripped": feel.tripped,
             }
         return self.normalize(raw), info
 
