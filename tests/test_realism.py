@@ -98,9 +98,9 @@ def test_registration_takes_back_the_cameras_mounting_error() -> None:
     for seed in range(4):
         _, info = env.reset(seed=seed)
         assert np.abs(info["image_shift_px"]).sum() > 0  # a 0.5° error is pixels in these views
-        with env._realism.calibrated(env.data):  # what a calibrated camera shows
-            truth = env._cameras.labels(env.data)
-        raw, registered = env._seen_masks(), env.masks()
+        with env.views.realism.calibrated(env.data):  # what a calibrated camera shows
+            truth = env.cameras.labels(env.data)
+        raw, registered = env.views.seen(env.data), env.masks()
         before = np.linalg.norm(peg_at(raw) - peg_at(truth), axis=1)
         after = np.linalg.norm(peg_at(registered) - peg_at(truth), axis=1)
         assert (after < 0.75).all() and after.sum() < before.sum()  # to within the rounding

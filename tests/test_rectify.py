@@ -81,13 +81,15 @@ def test_a_rectified_search_shows_its_peg_where_the_turned_cameras_see_it() -> N
     }
     env = SearchEnv(override(SearchEnvConfig(), keys))
     obs, _ = env.reset(seed=3)
-    seen, shown = env._seen_masks(), obs["masks"]
-    turned = env._turned_labels()
+    seen, shown = env.views.seen(env.data), obs["masks"]
+    turned = env.views._turned_labels(env.data)
     assert ((shown == PEG) == (turned == PEG)).all()
     assert (shown != seen).mean() > 0.01  # the tilt moved the views
     flat = override(SearchEnvConfig(), {**keys, "randomize.hole_tilt_deg": [0.0, 0.0]})
     level = SearchEnv(flat)
     obs, _ = level.reset(seed=3)
-    assert (obs["masks"] == level._seen_masks()).mean() > 0.99  # a level hole: nothing to turn
+    assert (
+        obs["masks"] == level.views.seen(level.data)
+    ).mean() > 0.99  # a level hole: nothing to turn
     env.close()
     level.close()

@@ -55,7 +55,7 @@ def test_frames_and_labels_equal_mujoco_renderers() -> None:
     from peg_in_hole.vision.render import geom_classes
 
     env = SearchEnv()
-    cams = env._cameras
+    cams = env.cameras
     renderer = mujoco.Renderer(env.model, *cams.shape)
     classes = np.append(geom_classes(env.model), BACKGROUND)  # id -1: background
     for seed in range(3):

@@ -17,6 +17,15 @@ the tip falls below the height it touched at. Each step stops within a tick of t
 losing its support (the axial force falling away), so the peg is not dragged over the mouth
 into the far wall.
 
+The same reading finds the hole from farther away. A peg that stands a few millimetres off a
+mouth its own size hangs mostly over it and rests on a crescent of the face, so the centre of
+pressure points straight away from the hole. Started with ``first_step_mm`` (the search
+stage's finish, :attr:`~peg_in_hole.envs.search_config.SearchTaskConfig.feel_after`), the
+step halves each time the direction read turns back on the last one, down to ``step_mm``: a
+walk that closes in on the mouth like a bisection. The wrench is read in the hole's frame (the
+measured one after a touch-off), so a tilted face does not shift the centre of pressure by
+the lever times the tilt's sine.
+
 The moves run on their own controller on the arm the task's controller drives, as the
 touch-off's do (:mod:`peg_in_hole.control.touchoff`): a force law along the axis only (it
 lowers the peg at the approach speed until it rests with ``press_n``), position control
@@ -27,7 +36,8 @@ arm back and forth, with no reset.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,7 +58,11 @@ class FeelConfig:
     """Speed the force law lowers the peg at until it rests on the face, mm/s (a rigid tool
     meets the face with about 20 N at 1 mm/s and 30 N at 2 mm/s)."""
     step_mm: float = 0.1
-    """Lateral step towards the hole after each reading, mm."""
+    """Lateral step towards the hole after each reading, mm (the smallest, with
+    ``first_step_mm``)."""
+    first_step_mm: float = 0.0
+    """The first lateral step, mm, halved at each reversal of the direction read down to
+    ``step_mm``; 0: ``step_mm`` throughout."""
     drop_mm: float = 0.15
     """How far the tip must fall below the height it touched the face at to count as in the
     mouth, mm (a fall of that much with no support is not a tilt of the peg on the rim)."""
@@ -65,6 +79,10 @@ class FeelConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"feel.{name} must be a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.first_step_mm) and self.first_step_mm >= 0):
+            raise ValueError(
+                f"feel.first_step_mm must be a finite number >= 0, got {self.first_step_mm!r}"
+            )
         if not (math.isfinite(self.unload) and 0 <= self.unload < 1):
             raise ValueError(f"feel.unload must be in [0, 1), got {self.unload!r}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
@@ -92,12 +110,19 @@ class Feel:
     """The control layer's safety limits tripped (or the simulation diverged) during the
     moves, which then stopped where they were."""
 
+    def record(self) -> dict[str, Any]:
+        """The outcome as an episode's info and a trial's record hold it."""
+        return asdict(self)
 
-def centre_of_pressure(wrench: Array, lever_m: float) -> Array:
-    """Where on the peg's end a contact wrench (F, M about the sensor, world axes; the peg
-    tool-down, its end ``lever_m`` below the sensor) acts, relative to the peg's axis: (x, y),
-    world, m. Zero when nothing pushes along the axis."""
+
+def centre_of_pressure(wrench: Array, lever_m: float, frame: Array | None = None) -> Array:
+    """Where on the peg's end a contact wrench (F, M about the sensor, world axes; the peg's
+    end ``lever_m`` below the sensor along ``frame``'s z, the columns of a rotation; None:
+    world, the peg tool-down) acts, relative to the peg's axis: (x, y) along ``frame``'s x and
+    y, m. Zero when nothing pushes along the axis."""
     f, m = wrench[:3], wrench[3:]
+    if frame is not None:
+        f, m = frame.T @ f, frame.T @ m
     if f[2] <= 1e-6:
         return np.zeros(2)
     return np.array([-(m[1] + lever_m * f[0]) / f[2], (m[0] - lever_m * f[1]) / f[2]])
@@ -128,11 +153,12 @@ class FeelSearch:
         )
         self.probe.loop_steps = controller.loop_steps
 
-    def run(self, mouth: Array, hole_rot: Array) -> Feel:
-        """Put the peg over the believed axis (``hole_rot``'s z through ``mouth``), lower it
-        onto whatever is there and feel towards the mouth until it drops in; then hand the arm
-        back to the task's controller. The press is along world z (a hole tilted by a few
-        degrees at most, as a touched-off one is once measured)."""
+    def run(self, mouth: Array, hole_rot: Array, recentre: bool = True) -> Feel:
+        """Put the peg over the believed axis (``hole_rot``'s z through ``mouth``; with
+        ``recentre`` False: where it is), lower it onto whatever is there and feel towards the
+        mouth until it drops in; then hand the arm back to the task's controller. The press is
+        along world z (a hole tilted by a few degrees at most, as a touched-off one is once
+        measured)."""
         cfg, probe = self.config, self.probe
         probe.take_over(self.task_controller)
         axis = hole_rot[:, 2]
@@ -158,10 +184,13 @@ class FeelSearch:
             return np.asarray(log.wrench[-5:].mean(axis=0), dtype=np.float64)
 
         tripped: list[bool] = []
-        tip = (probe.tcp_pose()[0] - mouth) @ hole_rot
-        move(-tip[:2], guarded=False)  # over the believed axis, already on the way down
+        if recentre:
+            tip = (probe.tcp_pose()[0] - mouth) @ hole_rot
+            move(-tip[:2], guarded=False)  # over the believed axis, already on the way down
         touched: float | None = None
         found = False
+        step_mm = cfg.first_step_mm or cfg.step_mm
+        last = np.zeros(2)
         while steps < cfg.max_steps and not any(tripped):
             wrench = move(np.zeros(2), guarded=False)
             height = float((probe.tcp_pose()[0] - mouth) @ axis)
@@ -178,12 +207,15 @@ class FeelSearch:
                     found = True  # fallen, and nothing holds it up: in the mouth
                     break
                 touched = height  # fallen, but resting again: an edge of the rim
-            cop = centre_of_pressure(wrench, self.lever_m)
-            away = hole_rot.T @ np.array([cop[0], cop[1], 0.0])
+            away = centre_of_pressure(wrench, self.lever_m, hole_rot)
             norm = float(np.hypot(away[0], away[1]))
             if norm < 1e-6 or steps >= cfg.max_steps:
                 continue  # nothing to read (or no step left): read again, or end
-            move(-away[:2] / norm * cfg.step_mm * 1e-3, guarded=True)
+            towards = -away / norm
+            if float(towards @ last) < 0:  # turned back: the mouth lies between
+                step_mm = max(cfg.step_mm, step_mm / 2)
+            last = towards
+            move(towards * step_mm * 1e-3, guarded=True)
             readings += 1
         self.task_controller.take_over(probe)
         halted = any(tripped)

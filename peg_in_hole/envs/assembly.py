@@ -263,6 +263,8 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         log = stage_env.last_log
         self.last_log = log
         ticks = 0 if log is None else log.ticks
+        if "feel_search" in info:  # the search went on by feel after the policy's move
+            ticks += round(info["feel_search"]["time_s"] / stage_env.controller.config.tick_s)
         self._ticks += ticks
         self._time_s += ticks * stage_env.controller.config.tick_s
         out: dict[str, Any] = {

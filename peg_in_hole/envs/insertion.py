@@ -264,15 +264,7 @@ class InsertionEnv(MujocoTaskEnv):
                 max(before[0], feel.max_force_n),
                 max(before[1], feel.max_torque_nm),
             )
-            info["feel_search"] = {
-                "found": feel.found,
-                "steps": feel.steps,
-                "readings": feel.readings,
-                "time_s": feel.time_s,
-                "max_force_n": feel.max_force_n,
-                "max_torque_nm": feel.max_torque_nm,
-                "tripped": feel.tripped,
-            }
+            info["feel_search"] = feel.record()
         return self.normalize(raw), info
 
     def _true_depth_mm(self, tip_world: np.ndarray) -> float:

@@ -15,13 +15,29 @@ import numpy as np
 from peg_in_hole.envs.search import SearchEnvConfig
 
 
+def _felt(infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The search by feel's outcome (``task.feel_after``) when it ran, as ``feel_search``."""
+    felt = [i["feel_search"] for i in infos if "feel_search" in i]
+    return {"feel_search": dict(felt[-1])} if felt else {}
+
+
+def _felt_summary(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """How often the search went on by feel, and how often that found the mouth."""
+    felt = [r["feel_search"] for r in records if "feel_search" in r]
+    if not felt:
+        return {}
+    return {"feel_search": {"episodes": len(felt), "found": sum(bool(f["found"]) for f in felt)}}
+
+
 def search_trial_fields(infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """A search trial's own fields, from its step infos: whether it ended out of range, whether
-    the detector fired with the peg in the mouth (ground truth), whether the peg was ever in."""
+    the detector fired with the peg in the mouth (ground truth), whether the peg was ever in,
+    and the search by feel's outcome when it ran."""
     return {
         "out_of_range": bool(infos[-1]["out_of_range"]),
         "fired_in_mouth": any(bool(i["is_success"] and i["in_mouth"]) for i in infos),
         "ever_in_mouth": any(bool(i["in_mouth"]) for i in infos),
+        **_felt(infos),
     }
 
 
@@ -48,6 +64,7 @@ def search_summary_fields(
             "precision": true_pos / len(fired) if fired else None,
             "recall": caught / len(in_mouth) if in_mouth else None,
         },
+        **_felt_summary(records),
     }
 
 
@@ -95,6 +112,7 @@ def assembly_trial_fields(infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "search_peak_torque_nm": search_m,
         "insertion_peak_force_n": insert_f,
         "insertion_peak_torque_nm": insert_m,
+        **_felt(search),
     }
 
 
@@ -176,4 +194,5 @@ def assembly_summary_fields(records: Sequence[Mapping[str, Any]], env: Any) -> d
             },
         },
         "range_violations": sum(bool(r["out_of_range"]) for r in records),
+        **_felt_summary(records),
     }

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import replace
 from typing import Any
@@ -14,6 +13,7 @@ from gymnasium import spaces
 from peg_in_hole.config import override
 from peg_in_hole.control import StepLog
 from peg_in_hole.control.contact_state import DropDetector
+from peg_in_hole.control.feel import FeelSearch
 from peg_in_hole.control.safety import SafetyMonitor
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
@@ -27,11 +27,8 @@ from peg_in_hole.envs.search_config import (
     search_control,
     search_scene,
 )
+from peg_in_hole.envs.search_views import SearchViews
 from peg_in_hole.rewards import SearchReward
-from peg_in_hole.vision.realism import REALISTIC, CameraRealism
-from peg_in_hole.vision.rectify import BACKGROUND, plane_maps, rectify
-from peg_in_hole.vision.registration import peg_shift, shift_masks
-from peg_in_hole.vision.render import PEG, SegmentedCameras
 
 
 class SearchEnv(MujocoTaskEnv):
@@ -113,32 +110,17 @@ class SearchEnv(MujocoTaskEnv):
         self._features = _MODE_FEATURES[task.observation]
         n = self._features.stop - self._features.start
         feature_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
-        self._cameras: Any = None
+        self.views: SearchViews | None = None
+        """The cameras and the masks the policy sees (None in the two-modal observations)."""
         self.observe_masks = True
         """Segment the camera frames into the observation's masks (a deployment that runs the
         segmentation in its decision process turns it off: the masks are then zeros)."""
-        self._segmenter: Any = None
-        self._realism: CameraRealism | None = None
-        self._image_shift: np.ndarray | None = None
-        # task.view_rectification's, per episode: the level views' maps, and the poses of the
-        # cameras turned with the measured tilt
-        self._level_maps: np.ndarray | None = None
-        self._turned_poses: tuple[np.ndarray, np.ndarray] | None = None
         if task.observation == "tri-modal":
-            self._cameras = SegmentedCameras(self.model)
-            h, w = self._cameras.shape
-            self._mask_shape = (len(self._cameras.cameras), h, w)
-            masks = spaces.Box(0, 2, self._mask_shape, np.uint8)
+            self.views = SearchViews(self.model, task)
+            masks = spaces.Box(0, 2, self.views.shape, np.uint8)
             self.observation_space: spaces.Space[Any] = spaces.Dict(
                 {"masks": masks, "features": feature_space}
             )
-            if task.camera_realism:
-                self._realism = CameraRealism(self.model, REALISTIC)
-            if task.masks == "unet":
-                from peg_in_hole.vision.unet import SHIPPED_REALISM, Segmenter
-
-                default = SHIPPED_REALISM if task.camera_realism else None
-                self._segmenter = Segmenter.load(task.unet_weights or default)
         else:
             self.observation_space = feature_space
         self.features = task.feature_map()
@@ -164,8 +146,11 @@ class SearchEnv(MujocoTaskEnv):
         randomized range can raise the face under the peg (0 with no tilt range)."""
         if task.touch_off:
             self.make_probe(config.scene.hole.clearance_mm, task.touch_off_from_truth)
+        self.feeler: FeelSearch | None = None
+        if task.feel_after:
+            self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
         self._start = np.zeros(3)  # hole frame, m: where the search began
-        self._step = 0
+        self._step, self._feel_s = 0, 0.0  # policy steps; simulated time felt for, s
         self.last_log: StepLog | None = None
 
     # ------------------------------------------------------------------ helpers
@@ -183,89 +168,22 @@ class SearchEnv(MujocoTaskEnv):
 
     def _observe(self, raw: np.ndarray) -> Any:
         features = self.features(raw)
-        if self._cameras is None:
+        if self.views is None:
             return features
         if not self.observe_masks:
-            return {"masks": np.zeros(self._mask_shape, np.uint8), "features": features}
-        return {"masks": self.masks(), "features": features}
+            return {"masks": np.zeros(self.views.shape, np.uint8), "features": features}
+        return {"masks": self.views.masks(self.data), "features": features}
 
     @property
     def cameras(self) -> Any:
         """The two search cameras (:class:`~peg_in_hole.vision.render.SegmentedCameras`), or
         None in the two-modal observation."""
-        return self._cameras
+        return None if self.views is None else self.views.cameras
 
     def masks(self) -> np.ndarray:
         """The per-pixel classes the policy sees now, (n_cameras, H, W) uint8."""
-        seen = self._seen_masks()
-        if self._image_shift is not None:
-            seen = shift_masks(seen, self._image_shift)
-        if self._level_maps is not None:
-            seen = rectify(seen, self._level_maps)
-            # the peg stands off the face: where it is comes from its known pose, the model's
-            # peg seen by the turned cameras, not from the face's homography
-            seen[seen == PEG] = BACKGROUND
-            seen[self._turned_labels() == PEG] = PEG
-        return seen
-
-    def _turned_labels(self) -> np.ndarray:
-        """The model's classes as the calibrated cameras turned with the measured tilt about
-        the mouth see them (the scene as a level hole would show it)."""
-        assert self._turned_poses is not None
-        model, data = self.model, self.data
-        ids = self._cameras.camera_ids
-        drawn = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
-        model.cam_pos[ids], model.cam_quat[ids] = self._turned_poses
-        mujoco.mj_camlight(model, data)
-        try:
-            labels: np.ndarray = self._cameras.labels(data)
-        finally:
-            model.cam_pos[ids], model.cam_quat[ids] = drawn
-            mujoco.mj_camlight(model, data)
-        return labels
-
-    def _seen_masks(self) -> np.ndarray:
-        """The masks as the cameras give them (before any registration)."""
-        if self._segmenter is not None:
-            rgb = self._cameras.rgb(self.data)
-            if self._realism is not None:
-                rgb = self._realism.apply(rgb)
-            labels: np.ndarray = self._segmenter.predict(rgb)
-            return labels
-        truth: np.ndarray = self._cameras.labels(self.data)
-        return truth
-
-    def _register_cameras(self) -> np.ndarray:
-        """Each camera's view offset, whole pixels (n_cameras, 2): the peg as a calibrated
-        camera would show it at its pose now against the peg as the camera shows it."""
-        seen = self._seen_masks()
-        if self._realism is None:
-            expected = self._cameras.labels(self.data)
-        else:
-            with self._realism.calibrated(self.data):
-                expected = self._cameras.labels(self.data)
-        return peg_shift(seen, expected)
-
-    def _level_view(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        """For the calibrated cameras and the turn from the believed level frame to the
-        measured one: :func:`~peg_in_hole.vision.rectify.plane_maps` onto the measured face,
-        and the cameras' model poses (positions, quaternions) turned with it about the mouth."""
-        model, data, ids = self.model, self.data, self._cameras.camera_ids
-        turn = self.hole_rot @ self.nominal_rot.T
-        with self._realism.calibrated(data) if self._realism else contextlib.nullcontext():
-            cams = [
-                (data.cam_xpos[i].copy(), data.cam_xmat[i].reshape(3, 3).copy(), fovy)
-                for i, fovy in zip(ids, model.cam_fovy[ids], strict=True)
-            ]
-            pos, quat = model.cam_pos[ids].copy(), model.cam_quat[ids].copy()
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, turn.flatten())
-        turned_quat = np.empty_like(quat)
-        for k in range(len(ids)):
-            mujoco.mju_mulQuat(turned_quat[k], q, quat[k])
-        turned_pos = self.mouth + (pos - self.mouth) @ turn.T
-        maps = plane_maps(cams, self._cameras.shape, self.mouth, turn)
-        return maps, (turned_pos, turned_quat)
+        assert self.views is not None, "masks need the tri-modal observation"
+        return self.views.masks(self.data)
 
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
@@ -286,9 +204,9 @@ class SearchEnv(MujocoTaskEnv):
             dx = float(self.np_random.uniform(-t.offset_x_mm, t.offset_x_mm))
             dy = float(self.np_random.uniform(-t.offset_y_mm, t.offset_y_mm))
         drawn = self.randomize_episode()
-        if self._realism is not None:
+        if self.views is not None and self.views.realism is not None:
             seed = int(self.np_random.integers(2**31))
-            camera = self._realism.draw(np.random.default_rng(seed))
+            camera = self.views.realism.draw(np.random.default_rng(seed))
             drawn = {**drawn, **{f"camera_{k}": v for k, v in camera.items()}}
             self.drawn = drawn
         self.adopt_frame(self.nominal_rot, None)
@@ -304,19 +222,19 @@ class SearchEnv(MujocoTaskEnv):
             self._yield_normal = axis if self.config.control.safety.yield_at_halt else None
         for _ in range(t.settle_steps):
             self.controller.step(np.zeros(6))
-        self._image_shift = None
-        if t.camera_registration and self._cameras is not None:
-            self._image_shift = self._register_cameras()
-        self._level_maps = self._turned_poses = None
-        if t.view_rectification and self._cameras is not None and touch is not None:
-            self._level_maps, self._turned_poses = self._level_view()
+        if self.views is not None:
+            level = t.view_rectification and touch is not None
+            turn = self.hole_rot @ self.nominal_rot.T
+            self.views.start(
+                self.data, t.camera_registration, (self.mouth, turn) if level else None
+            )
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos)
         self._start = np.array([tip[0], tip[1], 0.0])  # where the search starts, as measured
         # The fall is measured from the face's plane, which the estimated hole pose gives (the
         # peg may already be over the mouth at the start, with no face to rest on).
         self.detector.reset(0.0)
-        self._step = 0
+        self._step, self._feel_s = 0, 0.0
         self.last_log = None
         raw = self._features_raw(pos, rotvec, self.controller.wrench)
         truth = self.to_true_hole(pos) * 1e3
@@ -326,8 +244,8 @@ class SearchEnv(MujocoTaskEnv):
         }
         if drawn:
             info["randomization"] = drawn
-        if self._image_shift is not None:
-            info["image_shift_px"] = self._image_shift.tolist()
+        if self.views is not None and self.views.image_shift is not None:
+            info["image_shift_px"] = self.views.image_shift.tolist()
         if touch is not None:
             info.update(self.touch_off_info(touch))
         return self._observe(raw), info
@@ -357,6 +275,20 @@ class SearchEnv(MujocoTaskEnv):
         )
         failure = (out_of_range or tripped) and not success
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
+        feel = None
+        ongoing = not (success or failure or unstable)
+        if self.feeler is not None and self._step == self.task.feel_after and ongoing:
+            # the policy has not found it: feel on from where the peg is
+            feel = self.feeler.run(self.mouth, self.hole_rot, recentre=False)
+            self._feel_s = feel.time_s
+            tip_world, rotvec = self.controller.tcp_pose()
+            truth = self.to_true_hole(tip_world) * 1e3
+            raw = self._features_raw(tip_world, rotvec, self.controller.wrench)
+            success, failure, tripped = feel.found, not feel.found, feel.tripped
+            out_of_range = bool(
+                abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
+            )
+            peak = np.maximum(peak, [feel.max_force_n] * 3 + [feel.max_torque_nm] * 3)
         terms = self.reward_fn(
             float(truth[0]), float(truth[1]), self._step, success=success, failure=failure
         )
@@ -374,14 +306,17 @@ class SearchEnv(MujocoTaskEnv):
             "sim_unstable": unstable,
             "steps": self._step,
             "time_s": self.setup_s
+            + self._feel_s
             + self._step * self.controller.config.ticks_per_step * self.controller.config.tick_s,
         }
+        if feel is not None:
+            info["feel_search"] = feel.record()
         reward = float(terms.total) if not unstable else 0.0
         return self._observe(raw), reward, terminated, truncated, info
 
     def close(self) -> None:
-        if self._cameras is not None:
-            self._cameras.close()
+        if self.views is not None:
+            self.views.close()
         super().close()
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
+from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.control.safety import SafetyConfig
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import SearchRewardConfig
@@ -27,6 +28,13 @@ _MODE_FEATURES = {
     "position": slice(0, 6),
     "force": slice(6, 12),
 }
+
+
+def search_feel() -> FeelConfig:
+    """The search by feel of ``task.feel_after``: first steps of 2 mm (a peg that stands
+    millimetres off the mouth), halved at each reversal down to 0.1 mm, 30 steps at most
+    (chosen on seeds 77-79 under a ±10° tilt)."""
+    return FeelConfig(first_step_mm=2.0, max_steps=30)
 
 
 @dataclass(frozen=True)
@@ -80,6 +88,13 @@ class SearchTaskConfig:
     level (:mod:`peg_in_hole.vision.rectify`): the masks are mapped through the homography of
     the measured face plane between the camera and the camera turned with the measured tilt,
     so the mouth appears where the policy learned to look for it."""
+    feel_after: int = 0
+    """After this many steps of the policy without a drop, the search goes on by feel
+    (:class:`~peg_in_hole.control.feel.FeelSearch` from where the peg is, in the episode's
+    hole frame): the centre of pressure of the crescent the peg rests on points away from the
+    mouth. The step ends the episode, a success if the peg dropped in; 0: never."""
+    feel: FeelConfig = field(default_factory=search_feel)
+    """How the search by feel walks (with ``feel_after``)."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
@@ -118,10 +133,11 @@ class SearchTaskConfig:
                 raise ValueError(f"task.{name} must be a finite number > 0, got {value!r}")
         if self.offset_x_mm >= self.range_x_mm or self.offset_y_mm >= self.range_y_mm:
             raise ValueError("task.offset_x_mm and offset_y_mm must be inside the search range")
-        for name in ("max_steps", "settle_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < (1 if name == "max_steps" else 0):
-                raise ValueError(f"task.{name} must be an integer >= 1, got {value!r}")
+        for name in ("max_steps", "settle_steps", "feel_after"):
+            value, least = getattr(self, name), 1 if name == "max_steps" else 0
+            if not isinstance(value, int) or value < least:
+                raise ValueError(f"task.{name} must be an integer >= {least}, got {value!r}")
+        self.feel.validate()
         if self.observation not in OBS_MODES:
             raise ValueError(
                 f"task.observation must be one of {OBS_MODES}, got {self.observation!r}"

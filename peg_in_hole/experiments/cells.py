@@ -16,6 +16,7 @@ from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, flatten, legacy_layout
 from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.envs.registry import TASKS, task, task_of
+from peg_in_hole.envs.search_config import search_feel
 from peg_in_hole.experiments.archive import restored
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
@@ -71,7 +72,10 @@ class Cell:
             node = data
             for part in parents:
                 node = node.get(part, {}) if isinstance(node, dict) else {}
-            if isinstance(node, dict) and leaf in node and _plain(node[leaf]) == _plain(neutral):
+            if not (isinstance(node, dict) and leaf in node):
+                continue
+            neutrals = neutral if isinstance(neutral, AnyOf) else (neutral,)
+            if any(_plain(node[leaf]) == _plain(value) for value in neutrals):
                 del node[leaf]
         named = [
             str(task(self.task_name).shipped_model(part))
@@ -88,6 +92,12 @@ class Cell:
             data["bundled"] = bundled_digest()
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+
+class AnyOf(tuple[Any, ...]):
+    """Neutral values of one option that more than one task's config holds under the same
+    dotted name, each with its own default (``train.env.task.feel``: the insertion's and the
+    search's)."""
 
 
 KEY_ADDED_OPTIONS: dict[str, Any] = {
@@ -109,7 +119,10 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.view_rectification": False,
     "train.env.insertion.task.touch_off": False,
     "train.env.task.feel_search": False,
-    "train.env.task.feel": as_dict(FeelConfig()),
+    "train.env.task.feel": AnyOf((as_dict(FeelConfig()), as_dict(search_feel()))),
+    "train.env.task.feel_after": 0,
+    "train.env.search.task.feel_after": 0,
+    "train.env.search.task.feel": as_dict(search_feel()),
     "train.env.insertion.task.feel_search": False,
     "train.env.insertion.task.feel": as_dict(FeelConfig()),
     "train.init_from": "",

@@ -110,9 +110,10 @@ def table9(quick: bool = False) -> Spec:
     """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
     both horizontal axes, unknown to the robot: the shipped policies after a touch-off (the
     hole's axis measured on its face), the same with the search's views rectified onto the
-    measured face (``search.task.view_rectification``), the same without a touch-off, and the
-    classical pipeline (spiral search, 200 steps, then adaptive impedance) after the same
-    touch-off."""
+    measured face (``search.task.view_rectification``), the same going on by feel after four
+    steps of the policy without a drop (``search.task.feel_after``), the same without a
+    touch-off, and the classical pipeline (spiral search, 200 steps, then adaptive impedance)
+    after the same touch-off."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -123,6 +124,17 @@ def table9(quick: bool = False) -> Spec:
             "PPO (shipped), touch-off, views rectified",
             "bundled",
             {**unet, **tilt, **touch, "search.task.view_rectification": True},
+        ),
+        (
+            "PPO (shipped), touch-off, views rectified, felt for after 4 steps",
+            "bundled",
+            {
+                **unet,
+                **tilt,
+                **touch,
+                "search.task.view_rectification": True,
+                "search.task.feel_after": 4,
+            },
         ),
         ("PPO (shipped), no touch-off", "bundled", {**unet, **tilt}),
         (
