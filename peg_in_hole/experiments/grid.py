@@ -1,7 +1,8 @@
 """Beyond the paper: the insertion's success and peak force against one difficulty at a time.
 
-``peg-in-hole reproduce grid``: for each of three policies (the shipped robust PPO policy,
-trained from ``ROBUST_TRAINING``; the shipped nominal PPO policy; adaptive impedance), 50
+``peg-in-hole reproduce grid``: for each of four policies (the shipped robust PPO policy,
+trained from ``ROBUST_TRAINING``; the shipped nominal PPO policy; adaptive impedance; the PI
+force law alone after a search by feel, ``task.feel_search``), 50
 insertions of the evaluation seed at each value of each axis, everything else nominal:
 
 - the clearance, 1.0 down to 0.05 mm;
@@ -49,12 +50,14 @@ def _label(axis: str, value: float, policy: str) -> str:
     return f"{axis} {value:g}: {policy}"
 
 
-POLICIES = (
-    ("PPO robust (shipped)", "robust"),
-    ("PPO nominal (shipped)", "bundled"),
-    ("adaptive impedance", "impedance"),
+POLICIES: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("PPO robust (shipped)", "robust", {}),
+    ("PPO nominal (shipped)", "bundled", {}),
+    ("adaptive impedance", "impedance", {}),
+    ("PI force law alone, felt for", "zero", {"task.feel_search": True}),
 )
-"""The grid's policies: label, policy name."""
+"""The grid's policies: label, policy name, the env keys the policy runs with (the force law
+alone after a search by feel is the tight fits' specialist, robustness.md)."""
 
 
 def grid(quick: bool = False) -> Spec:
@@ -63,8 +66,8 @@ def grid(quick: bool = False) -> Spec:
     cells = []
     for axis, (_, values, keys) in AXES.items():
         for value in values:
-            for label, policy in POLICIES:
-                env = tuple(sorted(keys(value).items()))
+            for label, policy, own in POLICIES:
+                env = tuple(sorted({**keys(value), **own}.items()))
                 name = _label(axis, value, label)
                 cells.append(Cell(name, None, policy, 1, trials, task="insertion", env=env))
     return Spec(
@@ -81,7 +84,7 @@ def grid_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
     fig = Figure(figsize=(10.5, 5.4), layout="constrained")
     axes = fig.subplots(2, len(AXES), squeeze=False)
     for col, (axis, (title, values, _)) in enumerate(AXES.items()):
-        for label, _policy in POLICIES:
+        for label, _policy, _own in POLICIES:
             found = [(v, by_label.get(_label(axis, v, label))) for v in values]
             points = [(v, r) for v, r in found if r is not None]
             if not points:
