@@ -79,6 +79,10 @@ class SearchEnv(MujocoTaskEnv):
     |d_y| > ``range_y_mm``, a failure); on the force/torque limit (the paper's
     150 N and 3 N·m on the wrench averaged over 15 ms, ``control.safety``, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
+    With ``task.feel_after`` K > 0, step K of a search that has not ended goes on by feel
+    (:class:`~peg_in_hole.control.feel.FeelSearch`, from where the peg is) and ends the episode:
+    a success if the peg dropped in, else a failure; ``info["feel_search"]`` holds its outcome
+    and its time counts in ``time_s``.
 
     **Info.** Every reward term; ``offset_mm`` (true d_x, d_y, d_z of the tip from the mouth:
     ground truth for scoring the detector), ``in_mouth`` (ground truth: tip ``in_mouth_mm``
