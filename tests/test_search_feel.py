@@ -100,3 +100,26 @@ def test_in_the_assembly_the_felt_search_hands_off_and_its_time_counts() -> None
         feel["time_s"] / tick
     )
     env.close()
+
+
+def test_each_trial_records_the_walk_and_the_summary_counts_them(tmp_path) -> None:
+    from peg_in_hole.config import override
+    from peg_in_hole.envs.search import SearchEnvConfig
+    from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+    from peg_in_hole.experiments.trials import load_trials
+
+    keys = {**FAST, "task.feel_after": 1, "task.offset_x_mm": 4.0, "task.offset_y_mm": 2.0}
+    cfg = EvalConfig(
+        task="search",
+        policy="zero",
+        groups=1,
+        trials=3,
+        seed=6,
+        env=override(SearchEnvConfig(), keys),
+    )
+    summary = evaluate(cfg, out=tmp_path, progress=False)
+    records = load_trials(tmp_path / "trials.npz")
+    walks = [r.fields["feel_search"] for r in records if "feel_search" in r.fields]
+    assert walks and all(w["found"] for w in walks)  # a start over the mouth drops at once
+    assert summary["feel_search"] == {"episodes": len(walks), "found": len(walks)}
+    assert summary["success_rate"] == 1.0
