@@ -189,6 +189,10 @@ class SearchEnv(MujocoTaskEnv):
         assert self.views is not None, "masks need the tri-modal observation"
         return self.views.masks(self.data)
 
+    def _out_of_range(self, truth: np.ndarray) -> bool:
+        """The tip (true offset, mm) beyond the search range."""
+        return bool(abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm)
+
     def offset_mm(self) -> np.ndarray:
         """Ground truth: the tip relative to the mouth, hole frame, mm (3,)."""
         pos, _ = self.controller.tcp_pose()
@@ -274,9 +278,7 @@ class SearchEnv(MujocoTaskEnv):
             and not tripped
             and self.detector.update(normal, raw[2])  # encoder height above the face, mm
         )
-        out_of_range = bool(
-            abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
-        )
+        out_of_range = self._out_of_range(truth)
         failure = (out_of_range or tripped) and not success
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
         feel = None
@@ -289,9 +291,7 @@ class SearchEnv(MujocoTaskEnv):
             truth = self.to_true_hole(tip_world) * 1e3
             raw = self._features_raw(tip_world, rotvec, self.controller.wrench)
             success, failure, tripped = feel.found, not feel.found, feel.tripped
-            out_of_range = bool(
-                abs(truth[0]) > self.task.range_x_mm or abs(truth[1]) > self.task.range_y_mm
-            )
+            out_of_range = self._out_of_range(truth)
             peak = np.maximum(peak, [feel.max_force_n] * 3 + [feel.max_torque_nm] * 3)
         terms = self.reward_fn(
             float(truth[0]), float(truth[1]), self._step, success=success, failure=failure
