@@ -1,17 +1,17 @@
 """The shipped search policy on a tilted hole, one search at a time: where it fails, and why.
 
     python benchmarks/search_tilt.py SEED N [--x-range LO HI] [--masks unet|ground-truth]
-        [--set KEY=VALUE ...] [--spikes TRIAL] [--policy bundled|zero]
+        [--set KEY=VALUE ...] [--spikes TRIAL] [--policy bundled|zero] [--top K]
 
 The search stage alone (not the whole assembly) under a hole tilted within ±10° about x and y,
 after a touch-off, with the views rectified onto the measured face (Table 9's search). N
 searches of development seed SEED (never 2024): start offsets drawn uniformly, x within
 ``--x-range`` (the task's ±20 mm by default) and y within ±5 mm. ``--set`` adds env keys
 (``task.feel_after=4`` goes on by feel after four steps). Prints each failed search (start,
-end, path, tilt) and, at the end, the searches found, the force-limit ends and the per-search
+end, path, tilt) and, at the end, the K highest peaks (``--top``), the searches found, the force-limit ends and the per-search
 peak |F| (median, p95, max). ``--policy zero --set
 task.feel_after=1`` searches by feel alone. ``--spikes TRIAL`` instead runs only that trial and logs, at each
-tick whose force across the axis passes 40 N, the contacts at the tick's end (geom pair,
+tick whose |F| passes 40 N, the contacts at the tick's end (geom pair,
 normal, penetration, force). robustness.md ("Going on by feel") quotes both.
 """
 
@@ -77,6 +77,7 @@ def main() -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--spikes", type=int, default=None, metavar="TRIAL")
     p.add_argument("--policy", default="bundled", help="the search policy (zero: feel only)")
+    p.add_argument("--top", type=int, default=0, metavar="K", help="print the K highest peaks")
     args = p.parse_args()
     if args.seed == 2024:
         p.error("seed 2024 is the evaluation seed; choose a development seed")
@@ -100,7 +101,7 @@ def main() -> None:
 
             def spy(w: tuple[float, ...], watch: Any = watch, ticks: list[int] = ticks) -> bool:
                 ticks[0] += 1
-                if np.hypot(w[0], w[1]) > 40.0:
+                if np.linalg.norm(w[:3]) > 40.0:
                     log_contacts(env, ticks[0], w)
                 return bool(watch(w))
 
@@ -129,6 +130,8 @@ def main() -> None:
                 f"walk {step.get('feel_search')}"
             )
     a = np.asarray(peaks)
+    for k in np.argsort(a)[::-1][: args.top]:
+        print(f"peak {a[k]:.1f} N in trial {trials[k]}, start {np.round(chosen[trials[k]][:2], 1)}")
     print(
         f"seed {args.seed}: {found} of {len(peaks)} found, {limits} force-limit ends; peak |F| "
         f"median {np.median(a):.1f}, p95 {np.percentile(a, 95):.1f}, max {a.max():.1f} N "

@@ -125,6 +125,7 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.feel": as_dict(search_feel()),
     "train.env.insertion.task.feel_search": False,
     "train.env.insertion.task.feel": as_dict(FeelConfig()),
+    "train.env.scene.contact.ccd_tolerance": 1e-6,
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
     "train.init_log_std": None,

@@ -106,6 +106,13 @@ TILT_DEG = 10.0
 """Table 9's hole tilt range, degrees (the paper tilts about x only; here about x and y)."""
 
 
+ACCURATE = {"scene.contact.ccd_tolerance": 1e-10, "search.control.safety.yield_at_halt": True}
+"""Table 9's last two rows: the convex collision search run to 1e-10 m (at MuJoCo's 1e-6 it
+can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis), and the
+search's target moved onto the tip when a drop halts the motion (the peg falling in is not
+pushed on into the bore). Chosen on development seeds 80 and 81 (docs/robustness.md)."""
+
+
 def table9(quick: bool = False) -> Spec:
     """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
     both horizontal axes, unknown to the robot: the shipped policies after a touch-off (the
@@ -113,7 +120,8 @@ def table9(quick: bool = False) -> Spec:
     measured face (``search.task.view_rectification``), the same going on by feel after four
     steps of the policy without a drop (``search.task.feel_after``), the same without a
     touch-off, and the classical pipeline (spiral search, 200 steps, then adaptive impedance)
-    after the same touch-off."""
+    after the same touch-off; the last two rows are the felt-for row and the classical one
+    again with :data:`ACCURATE` contacts."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -142,6 +150,24 @@ def table9(quick: bool = False) -> Spec:
             "spiral+impedance",
             {**tilt, **touch, "search.task.max_steps": 200},
         ),
+        (
+            "PPO (shipped), touch-off, views rectified, felt for after 4 steps, "
+            "contacts to 1e-10 m, yield at the halt",
+            "bundled",
+            {
+                **unet,
+                **tilt,
+                **touch,
+                **ACCURATE,
+                "search.task.view_rectification": True,
+                "search.task.feel_after": 4,
+            },
+        ),
+        (
+            "Spiral search + adaptive impedance, touch-off, contacts to 1e-10 m, yield at the halt",
+            "spiral+impedance",
+            {**tilt, **touch, **ACCURATE, "search.task.max_steps": 200},
+        ),
     )
     cells = tuple(
         Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
@@ -168,6 +194,7 @@ def table10(quick: bool = False) -> Spec:
 
 
 __all__ = [
+    "ACCURATE",
     "FELT_POLICIES",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",

@@ -88,6 +88,9 @@ class ContactConfig:
     """Several contacts per convex pair (keeps flat faces from rocking on one point)."""
     iterations: int = 50
     """Constraint solver iterations."""
+    ccd_tolerance: float = 1e-6
+    """Tolerance of the convex collision search (GJK/EPA), m; 1e-6 is MuJoCo's default (and
+    gives contacts from the wrong side: docs/robustness.md, "Contacts from the wrong side")."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +156,7 @@ class SceneConfig:
             ("hole.depth_mm", h.depth_mm),
             ("hole.wall_mm", h.wall_mm),
             ("contact.timestep_s", c.timestep_s),
+            ("contact.ccd_tolerance", c.ccd_tolerance),
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
@@ -311,6 +315,7 @@ def _settings(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
     opt = spec.option
     opt.timestep, opt.integrator = c.timestep_s, mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     opt.cone, opt.iterations, opt.ls_iterations = _CONES[c.cone], c.iterations, 10
+    opt.ccd_tolerance = c.ccd_tolerance
     if not c.multiccd:
         opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
     spec.visual.global_.offwidth, spec.visual.global_.offheight = cam.width, cam.height
