@@ -308,6 +308,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["env"]["task"]["time_feature"]
     del data["train"]["time_limit"]
     del data["train"]["extractor"]
+    del data["train"]["env"]["scene"]["contact"]["ccd_tolerance"]
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
@@ -318,6 +319,8 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     assert timed.key != old
     felt = Cell("PPO", override(TrainConfig(), {"env.task.feel_search": True}))
     assert felt.key != old
+    accurate = Cell("PPO", override(TrainConfig(), {"env.scene.contact.ccd_tolerance": 1e-10}))
+    assert accurate.key != old
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
