@@ -19,7 +19,7 @@ from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
-from peg_in_hole.experiments.robustness import table8, table9, table10
+from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
 
 SEEDS = (1, 2, 3, 4, 5)
 """Training seeds of every learned row of Tables 4 and 5 and Fig. 15."""
@@ -291,9 +291,11 @@ def table6(quick: bool = False) -> Spec:
     """Paper Table 6: the whole assembly, 5x50: the shipped phased policies (the search on the
     U-Net's masks), the search with the insertion policy of the nominal insertion scene (not
     trained on hand-offs), and the classical pipeline (spiral search with the 200 steps it
-    needs, then adaptive impedance)."""
+    needs, then adaptive impedance); the shipped policies and the classical pipeline again with
+    :data:`~peg_in_hole.experiments.robustness.ACCURATE` contacts."""
     groups, trials = (2, 10) if quick else (5, 50)
     unet = (("search.task.masks", "unet"),)
+    accurate = tuple(ACCURATE.items())
     cells = (
         Cell("PPO, phased (shipped)", None, "bundled", groups, trials, task="assembly", env=unet),
         Cell(
@@ -313,6 +315,24 @@ def table6(quick: bool = False) -> Spec:
             trials,
             task="assembly",
             env=(("search.task.max_steps", 200),),
+        ),
+        Cell(
+            "PPO, phased (shipped), contacts to 1e-10 m, yield at the halt",
+            None,
+            "bundled",
+            groups,
+            trials,
+            task="assembly",
+            env=tuple(sorted((*unet, *accurate))),
+        ),
+        Cell(
+            "Spiral search + adaptive impedance, contacts to 1e-10 m, yield at the halt",
+            None,
+            "spiral+impedance",
+            groups,
+            trials,
+            task="assembly",
+            env=tuple(sorted((("search.task.max_steps", 200), *accurate))),
         ),
     )
     return Spec(
