@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from peg_in_hole.agents.policies import make_policy
-from peg_in_hole.config import override
+from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.registry import task
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 
@@ -81,12 +81,10 @@ def main() -> None:
     args = p.parse_args()
     if args.seed == 2024:
         p.error("seed 2024 is the evaluation seed; choose a development seed")
-    extra: dict[str, Any] = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            p.error(f"--set takes KEY=VALUE, got {item!r}")
-        extra[key] = value
+    try:
+        extra: dict[str, Any] = dict(parse_assignments(args.set))
+    except ValueError as err:
+        p.error(str(err))
     env = build(args.masks, extra)
     policy = make_policy(task("search"), args.policy, env)
     chosen = starts(args.seed, args.n, tuple(args.x_range))

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from peg_in_hole.config import override
 from peg_in_hole.control.feel import centre_of_pressure
-from peg_in_hole.envs.search import SearchEnv
+from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.experiments.trials import load_trials
 
 FAST = {"task.observation": "force-position"}  # no cameras: the feel needs none
 
@@ -103,11 +106,6 @@ def test_in_the_assembly_the_felt_search_hands_off_and_its_time_counts() -> None
 
 
 def test_each_trial_records_the_walk_and_the_summary_counts_them(tmp_path) -> None:
-    from peg_in_hole.config import override
-    from peg_in_hole.envs.search import SearchEnvConfig
-    from peg_in_hole.experiments.protocol import EvalConfig, evaluate
-    from peg_in_hole.experiments.trials import load_trials
-
     keys = {**FAST, "task.feel_after": 1, "task.offset_x_mm": 4.0, "task.offset_y_mm": 2.0}
     cfg = EvalConfig(
         task="search",

@@ -126,48 +126,20 @@ def table9(quick: bool = False) -> Spec:
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
     unet = {"search.task.masks": "unet"}
+    rectified = {**unet, **tilt, **touch, "search.task.view_rectification": True}
+    felt = {**rectified, "search.task.feel_after": 4}
+    classical = {**tilt, **touch, "search.task.max_steps": 200}
+    felt_label = "PPO (shipped), touch-off, views rectified, felt for after 4 steps"
+    classical_label = "Spiral search + adaptive impedance, touch-off"
+    accurate = ", contacts to 1e-10 m, yield at the halt"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
-        (
-            "PPO (shipped), touch-off, views rectified",
-            "bundled",
-            {**unet, **tilt, **touch, "search.task.view_rectification": True},
-        ),
-        (
-            "PPO (shipped), touch-off, views rectified, felt for after 4 steps",
-            "bundled",
-            {
-                **unet,
-                **tilt,
-                **touch,
-                "search.task.view_rectification": True,
-                "search.task.feel_after": 4,
-            },
-        ),
+        ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
+        (felt_label, "bundled", felt),
         ("PPO (shipped), no touch-off", "bundled", {**unet, **tilt}),
-        (
-            "Spiral search + adaptive impedance, touch-off",
-            "spiral+impedance",
-            {**tilt, **touch, "search.task.max_steps": 200},
-        ),
-        (
-            "PPO (shipped), touch-off, views rectified, felt for after 4 steps, "
-            "contacts to 1e-10 m, yield at the halt",
-            "bundled",
-            {
-                **unet,
-                **tilt,
-                **touch,
-                **ACCURATE,
-                "search.task.view_rectification": True,
-                "search.task.feel_after": 4,
-            },
-        ),
-        (
-            "Spiral search + adaptive impedance, touch-off, contacts to 1e-10 m, yield at the halt",
-            "spiral+impedance",
-            {**tilt, **touch, **ACCURATE, "search.task.max_steps": 200},
-        ),
+        (classical_label, "spiral+impedance", classical),
+        (felt_label + accurate, "bundled", {**felt, **ACCURATE}),
+        (classical_label + accurate, "spiral+impedance", {**classical, **ACCURATE}),
     )
     cells = tuple(
         Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))

@@ -295,6 +295,7 @@ def table6(quick: bool = False) -> Spec:
     :data:`~peg_in_hole.experiments.robustness.ACCURATE` contacts."""
     groups, trials = (2, 10) if quick else (5, 50)
     unet = (("search.task.masks", "unet"),)
+    spiral = (("search.task.max_steps", 200),)
     accurate = tuple(ACCURATE.items())
     cells = (
         Cell("PPO, phased (shipped)", None, "bundled", groups, trials, task="assembly", env=unet),
@@ -314,7 +315,7 @@ def table6(quick: bool = False) -> Spec:
             groups,
             trials,
             task="assembly",
-            env=(("search.task.max_steps", 200),),
+            env=spiral,
         ),
         Cell(
             "PPO, phased (shipped), contacts to 1e-10 m, yield at the halt",
@@ -332,7 +333,7 @@ def table6(quick: bool = False) -> Spec:
             groups,
             trials,
             task="assembly",
-            env=tuple(sorted((("search.task.max_steps", 200), *accurate))),
+            env=tuple(sorted((*spiral, *accurate))),
         ),
     )
     return Spec(
