@@ -269,8 +269,36 @@ def quick_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("quick")  # shared: Fig. 15's first cell is Table 4's
 
 
+def shrunk(cell: Cell) -> Cell:
+    """``cell`` with its training cut to ``TINY``'s budget and its evaluation to 1×2 trials,
+    every other key (task, observation, algorithm, reward, scene) as the spec has it."""
+    if cell.train is None:
+        return replace(cell, groups=1, trials=2)
+    changes: dict[str, object] = {k: v for k, v in TINY.items() if not k.startswith("ppo.")}
+    if cell.train.algo == "ppo":
+        changes.update({k: v for k, v in TINY.items() if k.startswith("ppo.")})
+    else:
+        changes["off_policy.learning_starts"] = 64
+    return replace(cell, train=override(cell.train, changes), groups=1, trials=2)
+
+
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_the_quick_variant_runs_a_cell_end_to_end(name: str, quick_root: Path) -> None:
+    # the quick variant's first cell on a tiny budget: the spec's configuration runs through
+    # training, selection and the evaluation protocol (the whole quick budget: the slow test)
+    cell = shrunk(SPECS[name](True).cells[0])
+    result = run_cell(cell, quick_root, progress=False)
+    summary = result["summary"]
+    assert summary["n_trials"] == 2 and 0 <= summary["success_rate"] <= 1
+    if cell.train is not None:
+        assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_the_quick_variant_runs_its_first_cell_on_its_whole_budget(
+    name: str, quick_root: Path
+) -> None:
     cell = SPECS[name](True).cells[0]
     result = run_cell(cell, quick_root, progress=False)
     summary = result["summary"]
