@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from peg_in_hole.agents.episodes import trial_seeds
 from peg_in_hole.control.feel import FeelConfig, centre_of_pressure
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.sim.randomize import randomize_keys
 
 
 def test_the_centre_of_pressure_comes_back_from_the_wrench_about_the_sensor() -> None:
@@ -75,3 +77,47 @@ def test_with_no_error_the_peg_drops_in_without_reading() -> None:
     _, info = env.reset(seed=3)
     assert info["feel_search"]["found"] and info["feel_search"]["readings"] == 0
     assert info["feel_search"]["max_force_n"] < 1.0  # it never touched the face
+
+
+@pytest.mark.parametrize("tare", [False, True])
+def test_the_tare_reads_the_sensors_offset_in_free_air(tare: bool) -> None:
+    env = InsertionEnv(
+        **{
+            "scene.hole.clearance_mm": 0.3,
+            "task.feel_search": True,
+            "task.feel.tare": tare,
+            "randomize.hole_shift_mm": (0.25, 0.25),
+            "randomize.ft_force_bias_n": (0.4, 0.4),  # the same 0.4 N on each sensor axis
+        }
+    )
+    _, info = env.reset(seed=1)
+    assert info["feel_search"]["found"]
+    assert env.feeler is not None
+    if not tare:
+        assert env.feeler.offset is None
+        return
+    offset = env.feeler.offset
+    assert offset is not None
+    assert np.linalg.norm(offset[:3]) == pytest.approx(0.4 * np.sqrt(3), abs=0.05)
+    assert np.linalg.norm(offset[3:]) < 0.005  # no torque bias drawn: the moments read zero
+
+
+def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
+    # Trial 2 of development seed 77 (Table 8's triangle in nylon at 0.3 mm, randomized): on a
+    # face tilted by half a degree the peg rests on one vertex, and a 0.4 N offset across the
+    # axis moves the centre of pressure read by millimetres; the walk then wedges the peg
+    # against a wall until the torque limit trips. Aligned on the measured face and tared, the
+    # peg rests along its overhanging edge and the walk finds the mouth.
+    keys = {
+        **randomize_keys(),
+        "scene.hole.clearance_mm": 0.3,
+        "scene.peg.shape": "triangle",
+        "scene.contact.material": "nylon",
+        "task.feel_search": True,
+    }
+    seed = trial_seeds(77, 50)[2]
+    _, plain = InsertionEnv(**keys).reset(seed=seed)
+    assert not plain["feel_search"]["found"] and plain["feel_search"]["tripped"]
+    tared = InsertionEnv(**{**keys, "task.touch_off": True, "task.feel.tare": True})
+    _, info = tared.reset(seed=seed)
+    assert info["feel_search"]["found"] and info["feel_search"]["max_force_n"] < 30.0

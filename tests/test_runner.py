@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import peg_in_hole.experiments.cells as cells
 import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
 from peg_in_hole.agents.training import default_train_config
@@ -349,6 +350,28 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     assert felt.key != old
     accurate = Cell("PPO", override(TrainConfig(), {"env.scene.contact.ccd_tolerance": 1e-10}))
     assert accurate.key != old
+    tared = {"env.task.feel_search": True, "env.task.feel.tare": True}
+    assert Cell("PPO", override(TrainConfig(), tared)).key not in (old, felt.key)
+
+
+def test_a_feel_off_its_defaults_keeps_its_key_once_the_tare_exists(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # the tare came after cells with feel settings of their own: at False it leaves their key
+    cell = Cell("PPO", override(TrainConfig(), {"env.task.feel.first_step_mm": 2.0}))
+    now = cell.key
+    layout = cells.as_dict
+
+    def before_the_tare(obj: object) -> dict[str, object]:
+        data: dict[str, object] = layout(obj)
+        if obj is cell:
+            del data["train"]["env"]["task"]["feel"]["tare"]  # type: ignore[index]
+        return data
+
+    monkeypatch.setattr(cells, "as_dict", before_the_tare)
+    assert cell.key == now
+    tared = replace(cell, train=override(cell.train, {"env.task.feel.tare": True}))
+    assert tared.key != now
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"

@@ -72,6 +72,12 @@ class FeelConfig:
     max_steps: int = 60
     """Policy steps (``ticks_per_step`` control ticks each) the search may take, 7.5 s at
     8 Hz."""
+    tare: bool = False
+    """Zero the sensor in free air on the way down: the first reading with nothing under the
+    peg is taken as the sensor's offset and subtracted from every reading after it (a real
+    cell zeroes its F/T sensor this way before it feels). A force offset ``b`` across the axis
+    shifts the centre of pressure read by ``L·b / press_n``: 5 mm for 0.4 N with a 0.1 m lever,
+    which walks the peg the wrong way. False: the readings as the sensor gives them."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
@@ -152,6 +158,8 @@ class FeelSearch:
             controller.model, controller.arm, replace(controller.config, force=law)
         )
         self.probe.loop_steps = controller.loop_steps
+        self.offset: Array | None = None
+        """The last run's tare (the wrench read in free air, world axes), None without one."""
 
     def run(self, mouth: Array, hole_rot: Array, recentre: bool = True) -> Feel:
         """Put the peg over the believed axis (``hole_rot``'s z through ``mouth``; with
@@ -184,6 +192,8 @@ class FeelSearch:
             return np.asarray(log.wrench[-5:].mean(axis=0), dtype=np.float64)
 
         tripped: list[bool] = []
+        offset: Array | None = None  # the sensor's reading in free air, once taken
+        self.offset = None
         if recentre:
             tip = (probe.tcp_pose()[0] - mouth) @ hole_rot
             move(-tip[:2], guarded=False)  # over the believed axis, already on the way down
@@ -193,9 +203,13 @@ class FeelSearch:
         last = np.zeros(2)
         while steps < cfg.max_steps and not any(tripped):
             wrench = move(np.zeros(2), guarded=False)
+            if offset is not None:
+                wrench = wrench - offset
             height = float((probe.tcp_pose()[0] - mouth) @ axis)
             if touched is None:
                 if float(wrench[:3] @ axis) <= 0.5 * cfg.press_n:
+                    if cfg.tare and offset is None and height > 0:
+                        offset = self.offset = wrench  # above the mouth, nothing under it
                     # no face under the peg well below the mouth's plane: in the mouth already
                     found = height < -2 * cfg.drop_mm * 1e-3
                     if found:

@@ -125,6 +125,10 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.feel": as_dict(search_feel()),
     "train.env.insertion.task.feel_search": False,
     "train.env.insertion.task.feel": as_dict(FeelConfig()),
+    # after the whole subtrees: a feel that differs from both defaults keeps its old key too
+    "train.env.task.feel.tare": False,
+    "train.env.search.task.feel.tare": False,
+    "train.env.insertion.task.feel.tare": False,
     "train.env.scene.contact.ccd_tolerance": 1e-6,
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
