@@ -40,16 +40,34 @@ feels for the mouth first (``task.feel_search``, :mod:`peg_in_hole.control.feel`
 robust policy inserts, or the PI force law alone with no policy motion."""
 
 
+TOUCHED_AND_TARED = {"task.touch_off": True, "task.feel.tare": True}
+"""Table 8's last rows: before the search by feel, the face is touched off (the peg's end then
+lies parallel to it, so a polygon rests along its overhanging edge, not on one vertex) and the
+sensor is zeroed in free air on the way down (``feel.tare``). Chosen on development seeds 77
+and 78 (docs/robustness.md, "A triangle on one vertex")."""
+TOUCHED_CASES = ("triangle, 0.5 mm, aluminium", "triangle, 0.3 mm, nylon")
+"""The cases those rows run: the triangles (a 20 mm square's touch-off does not fit the
+hole's 30 mm wall beside the mouth, and the squares need none: both meet their targets felt
+for as they are)."""
+
+
 def _case_cells(
     cases: dict[str, dict[str, Any]], randomized: bool, quick: bool
 ) -> tuple[Cell, ...]:
     groups, trials = (2, 10) if quick else (5, 50)
     extra = randomize_keys() if randomized else {}
+    felt = {"task.feel_search": True}
     rows: list[tuple[str, str, dict[str, Any]]] = [
         (label, policy, {}) for label, policy in POLICIES
     ]
+    later: list[tuple[str, str, dict[str, Any]]] = []  # rows added after the table was made
     if randomized:
-        rows += [(label, policy, {"task.feel_search": True}) for label, policy in FELT_POLICIES]
+        rows += [(label, policy, felt) for label, policy in FELT_POLICIES]
+        tared = {**felt, **TOUCHED_AND_TARED}
+        later += [
+            (label.replace(", felt for", ", touched off and tared, felt for"), policy, tared)
+            for label, policy in FELT_POLICIES
+        ]
     return tuple(
         Cell(
             f"{case}: {label}",
@@ -58,10 +76,12 @@ def _case_cells(
             groups,
             trials,
             task="insertion",
-            env=tuple(sorted({**keys, **extra, **felt}.items())),
+            env=tuple(sorted({**keys, **extra, **changes}.items())),
         )
+        for block in (rows, later)
         for case, keys in cases.items()
-        for label, policy, felt in rows
+        for label, policy, changes in block
+        if block is rows or case in TOUCHED_CASES
     )
 
 
@@ -92,7 +112,8 @@ the simulation's nominal 1 mm, §4.2)."""
 def table8(quick: bool = False) -> Spec:
     """Paper Table 8: triangle and square pegs at 0.5 mm in aluminium and 0.3 mm in nylon,
     with domain randomization on (the paper ran it on a real robot); each case also felt for
-    first (:data:`FELT_POLICIES`)."""
+    first (:data:`FELT_POLICIES`), and the triangles touched off and tared before that
+    (:data:`TOUCHED_AND_TARED`, :data:`TOUCHED_CASES`)."""
     return Spec(
         "table8",
         "Paper Table 8 (a real-robot table in the paper; here in simulation with domain "
@@ -172,6 +193,8 @@ __all__ = [
     "TABLE_8_CASES",
     "TABLE_10_CASES",
     "TILT_DEG",
+    "TOUCHED_AND_TARED",
+    "TOUCHED_CASES",
     "table8",
     "table9",
     "table10",
