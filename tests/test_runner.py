@@ -283,24 +283,13 @@ def shrunk(cell: Cell) -> Cell:
     return replace(cell, train=override(cell.train, changes), groups=1, trials=2)
 
 
+@pytest.mark.parametrize("whole", [False, pytest.param(True, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", sorted(SPECS))
-def test_the_quick_variant_runs_a_cell_end_to_end(name: str, quick_root: Path) -> None:
-    # the quick variant's first cell on a tiny budget: the spec's configuration runs through
-    # training, selection and the evaluation protocol (the whole quick budget: the slow test)
-    cell = shrunk(SPECS[name](True).cells[0])
-    result = run_cell(cell, quick_root, progress=False)
-    summary = result["summary"]
-    assert summary["n_trials"] == 2 and 0 <= summary["success_rate"] <= 1
-    if cell.train is not None:
-        assert (quick_root / "cells" / cell.key / "train" / "best" / "model.zip").is_file()
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(SPECS))
-def test_the_quick_variant_runs_its_first_cell_on_its_whole_budget(
-    name: str, quick_root: Path
-) -> None:
+def test_the_quick_variant_runs_a_cell_end_to_end(name: str, whole: bool, quick_root: Path) -> None:
+    # the quick variant's first cell on a tiny budget (in CI) or on its whole one (slow): the
+    # spec's configuration runs through training, selection and the evaluation protocol
     cell = SPECS[name](True).cells[0]
+    cell = cell if whole else shrunk(cell)
     result = run_cell(cell, quick_root, progress=False)
     summary = result["summary"]
     assert summary["n_trials"] == cell.groups * cell.trials and 0 <= summary["success_rate"] <= 1
