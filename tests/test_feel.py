@@ -121,3 +121,29 @@ def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
     tared = InsertionEnv(**{**keys, "task.touch_off": True, "task.feel.tare": True})
     _, info = tared.reset(seed=seed)
     assert info["feel_search"]["found"] and info["feel_search"]["max_force_n"] < 30.0
+
+
+def test_a_slow_touch_off_meets_the_face_gently() -> None:
+    # The insertion's tool is rigid: at the default 0.5 mm a step each touch of aluminium
+    # peaks at 20-40 N; at 0.1 mm a step, started 0.5 mm above the face, below 12 N.
+    keys = {
+        **randomize_keys(),
+        "scene.hole.clearance_mm": 0.5,
+        "scene.peg.shape": "triangle",
+        "scene.contact.material": "aluminium_6061",
+        "task.touch_off": True,
+    }
+    gentle = {**keys, "task.touch_off_descent_mm": 0.1, "task.touch_off_lift_mm": 0.5}
+    for seed in trial_seeds(11, 3):
+        fast = InsertionEnv(**keys).reset(seed=seed)[1]["touch_off"]
+        slow = InsertionEnv(**gentle).reset(seed=seed)[1]["touch_off"]
+        assert fast["max_force_n"] > 20.0 and slow["max_force_n"] < 12.0
+        assert slow["axis_error_deg"] < 0.05
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("touch_off_descent_mm", -0.1), ("touch_off_lift_mm", 0.0)]
+)
+def test_a_bad_touch_off_setting_names_its_field(field: str, value: float) -> None:
+    with pytest.raises(ValueError, match=f"task.{field}"):
+        InsertionEnv(**{"task.touch_off": True, f"task.{field}": value})

@@ -321,6 +321,8 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["init_log_std"]
     del data["train"]["env"]["randomize"]
     del data["train"]["env"]["task"]["touch_off"]
+    del data["train"]["env"]["task"]["touch_off_descent_mm"]
+    del data["train"]["env"]["task"]["touch_off_lift_mm"]
     del data["train"]["env"]["task"]["feel_search"]
     del data["train"]["env"]["task"]["feel"]
     del data["train"]["env"]["task"]["time_feature"]
@@ -339,6 +341,8 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     assert felt.key != old
     accurate = Cell("PPO", override(TrainConfig(), {"env.scene.contact.ccd_tolerance": 1e-10}))
     assert accurate.key != old
+    slow = Cell("PPO", override(TrainConfig(), {"env.task.touch_off_descent_mm": 0.1}))
+    assert slow.key != old
     tared = {"env.task.feel_search": True, "env.task.feel.tare": True}
     assert Cell("PPO", override(TrainConfig(), tared)).key not in (old, felt.key)
 

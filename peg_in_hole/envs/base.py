@@ -97,17 +97,25 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self.setup_s = 0.0
         """Simulated time of the moves before the episode's first step (a touch-off), s."""
 
-    def make_probe(self, clearance_mm: float, from_truth: bool = False) -> None:
+    def make_probe(
+        self,
+        clearance_mm: float,
+        from_truth: bool = False,
+        descent_mm: float = 0.0,
+        lift_mm: float = 2.0,
+    ) -> None:
         """Measure the hole's axis at every reset (a touch-off, :mod:`peg_in_hole.control.
         touchoff`) with the tolerances of the randomized ranges; ``clearance_mm``: the
         scene's; ``from_truth``: take the true axis instead of touching (a training
-        shortcut, :meth:`FaceProbe.run`'s ``given_normal``)."""
+        shortcut, :meth:`FaceProbe.run`'s ``given_normal``); ``descent_mm`` and ``lift_mm``:
+        :class:`TouchOffConfig`'s (a descent of 0: the tool's own, below)."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
         # A tool float takes the impact of a guarded move (about 9 N at 2 mm a step, against
         # 70 N for a rigid tool at 1 mm): the floating tool touches off four times as fast.
         floating = self.scene.tool.stiffness_n_per_m > 0
-        self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=2.0 if floating else 0.5))
+        descent = descent_mm or (2.0 if floating else 0.5)
+        self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=descent, lift_mm=lift_mm))
         self.probe_from_truth = from_truth
         r, p = self.randomize_config, self.scene.peg
         self._probe_at = probe_geometry(

@@ -68,6 +68,13 @@ class InsertionTaskConfig:
     three guarded touches of the top face around the mouth) and insert along it: the
     observation, the actions and the start pose then count in the measured frame. For a hole
     whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
+    touch_off_descent_mm: float = 0.0
+    """The touch-off's descent in one policy step, mm (``TouchOffConfig.descent_mm``; 0: the
+    tool's own, 0.5 mm for this task's rigid tool). A rigid tool meets the face harder the faster
+    it comes: 0.5 mm a step gave touches of 41 N p95 on aluminium, 0.1 mm about 10 N."""
+    touch_off_lift_mm: float = 2.0
+    """Height above the highest the face can be at a touch point where each descent starts, mm
+    (``TouchOffConfig.lift_mm``): with a slow descent, a lower start keeps the touch-off short."""
     feel_search: bool = False
     """Feel for the mouth before the first step (:mod:`peg_in_hole.control.feel`): lower the
     peg onto the believed axis and step it towards the hole along the moments it reads until
@@ -92,6 +99,15 @@ class InsertionTaskConfig:
             raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
+        if not (math.isfinite(self.touch_off_descent_mm) and self.touch_off_descent_mm >= 0):
+            raise ValueError(
+                "task.touch_off_descent_mm must be a finite number >= 0 (0: the tool's own), "
+                f"got {self.touch_off_descent_mm!r}"
+            )
+        if not (math.isfinite(self.touch_off_lift_mm) and self.touch_off_lift_mm > 0):
+            raise ValueError(
+                f"task.touch_off_lift_mm must be a finite number > 0, got {self.touch_off_lift_mm!r}"
+            )
         self.feel.validate()
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
@@ -198,7 +214,11 @@ class InsertionEnv(MujocoTaskEnv):
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
         if task.touch_off:
-            self.make_probe(config.scene.hole.clearance_mm)
+            self.make_probe(
+                config.scene.hole.clearance_mm,
+                descent_mm=task.touch_off_descent_mm,
+                lift_mm=task.touch_off_lift_mm,
+            )
         self.feeler: FeelSearch | None = None
         if task.feel_search:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
