@@ -147,3 +147,21 @@ def test_a_slow_touch_off_meets_the_face_gently() -> None:
 def test_a_bad_touch_off_setting_names_its_field(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=f"task.{field}"):
         InsertionEnv(**{"task.touch_off": True, f"task.{field}": value})
+
+
+def test_a_trial_felt_for_reads_the_same_after_another_trial_as_alone() -> None:
+    # The walk's controller shares the arm's sensor; an episode's bias (set by the task's
+    # controller) must reach its compiled loop too, not stay the first episode's.
+    keys = {
+        **randomize_keys(),
+        "scene.hole.clearance_mm": 0.3,
+        "scene.peg.shape": "triangle",
+        "scene.contact.material": "nylon",
+        "task.feel_search": True,
+    }
+    first, second = trial_seeds(77, 3)[2], trial_seeds(77, 3)[0]
+    alone = InsertionEnv(**keys).reset(seed=second)[1]["feel_search"]
+    env = InsertionEnv(**keys)
+    env.reset(seed=first)
+    after = env.reset(seed=second)[1]["feel_search"]
+    assert after == alone

@@ -203,7 +203,11 @@ class CompiledTicks:
     def _refresh_params(self) -> None:
         force, sensor = self._force, self._arm.sensor
         axes = force.axes
-        if axes is self._params_for:
+        # The bias is the sensor's, which every controller on the arm shares (a touch-off's and
+        # a search by feel's too): a new episode's bias (a new list, ``set_errors``) reloads the
+        # parameters of each of them, not only of the controller that set it.
+        held = self._params_for
+        if isinstance(held, tuple) and held[0] is axes and held[1] is sensor.bias:
             return
         desired, kp, ki, offset, step = (list(col) for col in zip(*axes, strict=True))
         p = self._p
@@ -220,7 +224,7 @@ class CompiledTicks:
         values[p["max_force_sq"]] = [self._limits[0]]
         values[p["max_torque_sq"]] = [self._limits[1]]
         self.params[:] = values
-        self._params_for = axes
+        self._params_for = (axes, sensor.bias)  # held, so neither can be freed and its id reused
 
     def run(
         self,
