@@ -45,6 +45,13 @@ TOUCHED_AND_TARED = {"task.touch_off": True, "task.feel.tare": True}
 lies parallel to it, so a polygon rests along its overhanging edge, not on one vertex) and the
 sensor is zeroed in free air on the way down (``feel.tare``). Chosen on development seeds 77
 and 78 (docs/robustness.md, "A triangle on one vertex")."""
+TOUCHED_SLOWLY = {
+    **TOUCHED_AND_TARED,
+    "task.touch_off_descent_mm": 0.1,
+    "task.touch_off_lift_mm": 0.5,
+}
+"""The same with a slow touch-off: 0.1 mm a step from 0.5 mm above the face, so the rigid
+tool's touches of aluminium peak near 10 N instead of 40 N (chosen on development seed 77)."""
 TOUCHED_CASES = ("triangle, 0.5 mm, aluminium", "triangle, 0.3 mm, nylon")
 """The cases those rows run: the triangles (a 20 mm square's touch-off does not fit the
 hole's 30 mm wall beside the mouth, and the squares need none: both meet their targets felt
@@ -60,14 +67,19 @@ def _case_cells(
     rows: list[tuple[str, str, dict[str, Any]]] = [
         (label, policy, {}) for label, policy in POLICIES
     ]
-    later: list[tuple[str, str, dict[str, Any]]] = []  # rows added after the table was made
+    blocks = [rows]  # then the rows added after the table was made, each block in turn
     if randomized:
         rows += [(label, policy, felt) for label, policy in FELT_POLICIES]
-        tared = {**felt, **TOUCHED_AND_TARED}
-        later += [
-            (label.replace(", felt for", ", touched off and tared, felt for"), policy, tared)
-            for label, policy in FELT_POLICIES
-        ]
+        for how, before in (
+            ("touched off and tared", TOUCHED_AND_TARED),
+            ("touched off slowly and tared", TOUCHED_SLOWLY),
+        ):
+            blocks.append(
+                [
+                    (label.replace(", felt for", f", {how}, felt for"), policy, {**felt, **before})
+                    for label, policy in FELT_POLICIES
+                ]
+            )
     return tuple(
         Cell(
             f"{case}: {label}",
@@ -78,7 +90,7 @@ def _case_cells(
             task="insertion",
             env=tuple(sorted({**keys, **extra, **changes}.items())),
         )
-        for block in (rows, later)
+        for block in blocks
         for case, keys in cases.items()
         for label, policy, changes in block
         if block is rows or case in TOUCHED_CASES
@@ -195,6 +207,7 @@ __all__ = [
     "TILT_DEG",
     "TOUCHED_AND_TARED",
     "TOUCHED_CASES",
+    "TOUCHED_SLOWLY",
     "table8",
     "table9",
     "table10",
