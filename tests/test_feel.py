@@ -10,6 +10,15 @@ from peg_in_hole.control.feel import FeelConfig, centre_of_pressure
 from peg_in_hole.envs.insertion import InsertionEnv
 from peg_in_hole.sim.randomize import randomize_keys
 
+TRIANGLE_IN_NYLON = {
+    **randomize_keys(),
+    "scene.hole.clearance_mm": 0.3,
+    "scene.peg.shape": "triangle",
+    "scene.contact.material": "nylon",
+    "task.feel_search": True,
+}
+"""Table 8's triangle in nylon at 0.3 mm, randomized, felt for first."""
+
 
 def test_the_centre_of_pressure_comes_back_from_the_wrench_about_the_sensor() -> None:
     lever = 0.05
@@ -108,13 +117,7 @@ def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
     # axis moves the centre of pressure read by millimetres; the walk then wedges the peg
     # against a wall until the torque limit trips. Aligned on the measured face and tared, the
     # peg rests along its overhanging edge and the walk finds the mouth.
-    keys = {
-        **randomize_keys(),
-        "scene.hole.clearance_mm": 0.3,
-        "scene.peg.shape": "triangle",
-        "scene.contact.material": "nylon",
-        "task.feel_search": True,
-    }
+    keys = TRIANGLE_IN_NYLON
     seed = trial_seeds(77, 50)[2]
     _, plain = InsertionEnv(**keys).reset(seed=seed)
     assert not plain["feel_search"]["found"] and plain["feel_search"]["tripped"]
@@ -152,13 +155,7 @@ def test_a_bad_touch_off_setting_names_its_field(field: str, value: float) -> No
 def test_a_trial_felt_for_reads_the_same_after_another_trial_as_alone() -> None:
     # The walk's controller shares the arm's sensor; an episode's bias (set by the task's
     # controller) must reach its compiled loop too, not stay the first episode's.
-    keys = {
-        **randomize_keys(),
-        "scene.hole.clearance_mm": 0.3,
-        "scene.peg.shape": "triangle",
-        "scene.contact.material": "nylon",
-        "task.feel_search": True,
-    }
+    keys = TRIANGLE_IN_NYLON
     first, second = trial_seeds(77, 3)[2], trial_seeds(77, 3)[0]
     alone = InsertionEnv(**keys).reset(seed=second)[1]["feel_search"]
     env = InsertionEnv(**keys)

@@ -159,9 +159,7 @@ class ComplianceController:
             raise ValueError(
                 f"latency_ticks must be a whole number in [0, {n}), got {latency_ticks!r}"
             )
-        self.sensor.set_errors(bias, noise_std)
-        if self._compiled is not None:
-            self._compiled.invalidate()  # the compiled loop holds the bias among its params
+        self.sensor.set_errors(bias, noise_std)  # a new bias list: every compiled loop reloads
         self.latency_ticks = latency_ticks
         self._pending = np.zeros((latency_ticks, 6))
 

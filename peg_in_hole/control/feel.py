@@ -76,8 +76,8 @@ class FeelConfig:
     """Zero the sensor in free air on the way down: the first reading with nothing under the
     peg is taken as the sensor's offset and subtracted from every reading after it (a real
     cell zeroes its F/T sensor this way before it feels). A force offset ``b`` across the axis
-    shifts the centre of pressure read by ``L·b / press_n``: 5 mm for 0.4 N with a 0.1 m lever,
-    which walks the peg the wrong way. False: the readings as the sensor gives them."""
+    shifts the centre of pressure read by ``L·b / press_n``: 2.5 mm for 0.4 N at a 50 mm lever
+    and the 8 N press, which walks the peg the wrong way. False: the readings as the sensor gives them."""
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
@@ -192,8 +192,7 @@ class FeelSearch:
             return np.asarray(log.wrench[-5:].mean(axis=0), dtype=np.float64)
 
         tripped: list[bool] = []
-        offset: Array | None = None  # the sensor's reading in free air, once taken
-        self.offset = None
+        self.offset = None  # the sensor's reading in free air, once taken
         if recentre:
             tip = (probe.tcp_pose()[0] - mouth) @ hole_rot
             move(-tip[:2], guarded=False)  # over the believed axis, already on the way down
@@ -203,13 +202,13 @@ class FeelSearch:
         last = np.zeros(2)
         while steps < cfg.max_steps and not any(tripped):
             wrench = move(np.zeros(2), guarded=False)
-            if offset is not None:
-                wrench = wrench - offset
+            if self.offset is not None:
+                wrench = wrench - self.offset
             height = float((probe.tcp_pose()[0] - mouth) @ axis)
             if touched is None:
                 if float(wrench[:3] @ axis) <= 0.5 * cfg.press_n:
-                    if cfg.tare and offset is None and height > 0:
-                        offset = self.offset = wrench  # above the mouth, nothing under it
+                    if cfg.tare and self.offset is None and height > 0:
+                        self.offset = wrench  # above the mouth, nothing under it
                     # no face under the peg well below the mouth's plane: in the mouth already
                     found = height < -2 * cfg.drop_mm * 1e-3
                     if found:

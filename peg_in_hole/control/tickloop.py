@@ -196,10 +196,6 @@ class CompiledTicks:
         self.__dict__.update(state)
         self._bind()
 
-    def invalidate(self) -> None:
-        """Reload the parameters (the sensor's bias changed) before the next run."""
-        self._params_for = None
-
     def _refresh_params(self) -> None:
         force, sensor = self._force, self._arm.sensor
         axes = force.axes

@@ -124,8 +124,9 @@ the simulation's nominal 1 mm, §4.2)."""
 def table8(quick: bool = False) -> Spec:
     """Paper Table 8: triangle and square pegs at 0.5 mm in aluminium and 0.3 mm in nylon,
     with domain randomization on (the paper ran it on a real robot); each case also felt for
-    first (:data:`FELT_POLICIES`), and the triangles touched off and tared before that
-    (:data:`TOUCHED_AND_TARED`, :data:`TOUCHED_CASES`)."""
+    first (:data:`FELT_POLICIES`), and the triangles touched off and tared before that, at the
+    default speed and slowly (:data:`TOUCHED_AND_TARED`, :data:`TOUCHED_SLOWLY`,
+    :data:`TOUCHED_CASES`)."""
     return Spec(
         "table8",
         "Paper Table 8 (a real-robot table in the paper; here in simulation with domain "
