@@ -3,6 +3,7 @@
     python benchmarks/train_robust.py [--out runs/robust/bench] [--fresh]
     python benchmarks/train_robust.py --policy bundled      # another policy on the same cases
     python benchmarks/train_robust.py --policy zero --feel-search   # the cases felt for first
+    python benchmarks/train_robust.py --policy zero --feel-search --set scene.contact.ccd_tolerance=1e-10
 
 Trains the spec ``peg_in_hole.experiments.robustness.ROBUST_TRAINING`` (from the shipped
 nominal policy, domain randomization on, a clearance drawn in 0.1-1.0 mm per episode) into
@@ -12,7 +13,8 @@ with nothing randomized, and the cylinder at 1.0, 0.5, 0.3 and 0.1 mm with rando
 Prints the training's wall time (all its segments, from the run's own clock), its environment
 steps and each evaluation. Target (issue 15): <= 60 minutes of wall time on this 2-core machine,
 the transfer from the nominal policy counted. ``--feel-search`` runs every evaluation with the
-search by feel before the first step (``task.feel_search``, peg_in_hole/control/feel.py).
+search by feel before the first step (``task.feel_search``, peg_in_hole/control/feel.py);
+``--set KEY=VALUE`` adds env keys to every evaluation (the contacts solved to 1e-10 m above).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.training import default_train_config, train
-from peg_in_hole.config import override
+from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.insertion import InsertionEnvConfig
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.robustness import ROBUST_TRAINING
@@ -40,12 +42,16 @@ CASES: dict[str, dict[str, Any]] = {
 """The evaluations of the trained policy."""
 
 
-def evaluate_cases(policy: str, feel_search: bool = False) -> list[tuple[str, dict[str, Any]]]:
+def evaluate_cases(
+    policy: str, feel_search: bool = False, extra: dict[str, Any] | None = None
+) -> list[tuple[str, dict[str, Any]]]:
     """The insertion ``policy`` on every case, 5x50 of seed 2024; with ``feel_search``, each
-    episode feels for the mouth first (``task.feel_search``)."""
+    episode feels for the mouth first (``task.feel_search``); ``extra``: env keys for all."""
     rows = []
     for label, keys in CASES.items():
-        env = override(InsertionEnvConfig(), {**keys, "task.feel_search": feel_search})
+        env = override(
+            InsertionEnvConfig(), {**keys, "task.feel_search": feel_search, **(extra or {})}
+        )
         rows.append(
             (label, evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False))
         )
@@ -64,9 +70,19 @@ def main() -> None:
         action="store_true",
         help="feel for the mouth before each episode (task.feel_search) in the evaluations",
     )
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="an env key, every case"
+    )
     args = parser.parse_args()
+    try:
+        extra: dict[str, Any] = dict(parse_assignments(args.set))
+        checked = override(InsertionEnvConfig(), extra)
+        checked.scene.validate()
+        checked.task.validate()
+    except ValueError as err:
+        parser.error(str(err))
     if args.policy:
-        print(format_table(evaluate_cases(args.policy, args.feel_search)))
+        print(format_table(evaluate_cases(args.policy, args.feel_search, extra)))
         return
     out = Path(args.out)
     if args.fresh and out.exists():
@@ -79,7 +95,7 @@ def main() -> None:
     ):
         train(cfg, out, resume=resume, command="benchmarks/train_robust.py")
     result = read_json(out / "result.json")
-    print(format_table(evaluate_cases(str(out / "best" / "model.zip"), args.feel_search)))
+    print(format_table(evaluate_cases(str(out / "best" / "model.zip"), args.feel_search, extra)))
     wall = float(result["wall_time_s"])
     best = result["best_selection"]
     print(
