@@ -11,8 +11,9 @@ searches of development seed SEED (never 2024): start offsets drawn uniformly, x
 end, path, tilt) and, at the end, the K highest peaks (``--top``), the searches found, the force-limit ends and the per-search
 peak |F| (median, p95, max). ``--policy zero --set
 task.feel_after=1`` searches by feel alone. ``--spikes TRIAL`` instead runs only that trial and logs, at each
-tick whose |F| passes 40 N, the contacts at the tick's end (geom pair,
-normal, penetration, force). robustness.md ("Going on by feel") quotes both.
+tick whose |F| passes 40 N, the contacts at the tick's end that carry force (geom pair,
+normal, penetration, force, and the contact's place and normal in the true hole frame).
+robustness.md ("Going on by feel", "Contacts from the wrong side") quotes both.
 """
 
 from __future__ import annotations
@@ -53,18 +54,26 @@ def starts(seed: int, n: int, x_range: tuple[float, float]) -> list[tuple[float,
 
 
 def log_contacts(env: SearchEnv, tick: int, w: tuple[float, ...]) -> None:
-    """The contacts at the end of this tick, with their forces."""
+    """The contacts at the end of this tick that carry force: pair, normal (world), depth,
+    force, and where the contact lies in the true hole frame (x, y, z from the mouth: its
+    radius from the axis, its height over the face) with its normal in that frame."""
     m, d = env.model, env.data
+    rot, mouth = env.true_rot, env.true_mouth
     print(f"tick {tick}: F = ({w[0]:.1f}, {w[1]:.1f}, {w[2]:.1f}) N, {d.ncon} contacts")
     for k in range(d.ncon):
         c = d.contact[k]
         f = np.zeros(6)
         mujoco.mj_contactForce(m, d, k, f)
+        if f[0] < 0.05:
+            continue
         g1 = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, c.geom1)
         g2 = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, c.geom2)
+        at = rot.T @ (c.pos - mouth) * 1e3
         print(
             f"  {g1}-{g2} normal {np.round(c.frame[:3], 3)} depth {-c.dist * 1e3:.3f} mm "
-            f"force normal {f[0]:.1f} N, tangential ({f[1]:.1f}, {f[2]:.1f}) N"
+            f"force normal {f[0]:.1f} N, tangential ({f[1]:.1f}, {f[2]:.1f}) N; hole frame: "
+            f"at r = {np.hypot(at[0], at[1]):.2f} mm, z = {at[2]:+.3f} mm, "
+            f"normal {np.round(rot.T @ c.frame[:3], 3)}"
         )
 
 

@@ -329,6 +329,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["time_limit"]
     del data["train"]["extractor"]
     del data["train"]["env"]["scene"]["contact"]["ccd_tolerance"]
+    del data["train"]["env"]["scene"]["hole"]["edge_radius_mm"]
     old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
     assert cell.key == old
     changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
@@ -341,6 +342,9 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     assert felt.key != old
     accurate = Cell("PPO", override(TrainConfig(), {"env.scene.contact.ccd_tolerance": 1e-10}))
     assert accurate.key != old
+    sharp = {"env.scene.hole.chamfer_mm": 1.0}
+    rounded = Cell("PPO", override(TrainConfig(), {**sharp, "env.scene.hole.edge_radius_mm": 0.8}))
+    assert rounded.key != Cell("PPO", override(TrainConfig(), sharp)).key
     slow = Cell("PPO", override(TrainConfig(), {"env.task.touch_off_descent_mm": 0.1}))
     assert slow.key != old
     tared = {"env.task.feel_search": True, "env.task.feel.tare": True}

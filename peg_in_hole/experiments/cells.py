@@ -134,6 +134,7 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.search.task.feel.tare": False,
     "train.env.insertion.task.feel.tare": False,
     "train.env.scene.contact.ccd_tolerance": 1e-6,
+    "train.env.scene.hole.edge_radius_mm": 0.0,
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
     "train.init_log_std": None,

@@ -146,6 +146,17 @@ can end on the wrong side of the peg's flat end, one tick of 75-180 N across the
 search's target moved onto the tip when a drop halts the motion (the peg falling in is not
 pushed on into the bore). Chosen on development seeds 80 and 81 (docs/robustness.md)."""
 
+GENTLE_PRESS = (0.0, 0.0, 15.0, 0.0, 0.0, 0.0)
+GENTLE = {
+    "scene.hole.edge_radius_mm": 0.8,
+    "search.control.force.desired_wrench": GENTLE_PRESS,
+    "insertion.control.force.desired_wrench": GENTLE_PRESS,
+}
+"""Table 9's gentle rows, on top of :data:`ACCURATE`: the edge between the mouth's chamfer and
+the top face rounded (a sharp edge gives a peg on a thin crescent of the face a contact through
+the chamfer, 45° off the face's normal), and both stages pressing with 15 N instead of the
+paper's 25 N. Chosen on development seeds 80-82 (docs/robustness.md)."""
+
 
 def table9(quick: bool = False) -> Spec:
     """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
@@ -154,8 +165,9 @@ def table9(quick: bool = False) -> Spec:
     measured face (``search.task.view_rectification``), the same going on by feel after four
     steps of the policy without a drop (``search.task.feel_after``), the same without a
     touch-off, and the classical pipeline (spiral search, 200 steps, then adaptive impedance)
-    after the same touch-off; the last two rows are the felt-for row and the classical one
-    again with :data:`ACCURATE` contacts."""
+    after the same touch-off; then the felt-for row and the classical one again with
+    :data:`ACCURATE` contacts, and both once more with the :data:`GENTLE` rim and press (the
+    felt-for one inserting by the PI force law alone)."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -166,6 +178,7 @@ def table9(quick: bool = False) -> Spec:
     felt_label = "PPO (shipped), touch-off, views rectified, felt for after 4 steps"
     classical_label = "Spiral search + adaptive impedance, touch-off"
     accurate = ", contacts to 1e-10 m, yield at the halt"
+    gentle = ", rim edge rounded, pressed at 15 N"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
@@ -174,6 +187,17 @@ def table9(quick: bool = False) -> Spec:
         (classical_label, "spiral+impedance", classical),
         (felt_label + accurate, "bundled", {**felt, **ACCURATE}),
         (classical_label + accurate, "spiral+impedance", {**classical, **ACCURATE}),
+        (
+            "PPO search (shipped) + PI force law alone, touch-off, views rectified, felt for "
+            "after 4 steps" + accurate + gentle,
+            "bundled+zero",
+            {**felt, **ACCURATE, **GENTLE},
+        ),
+        (
+            classical_label + accurate + gentle,
+            "spiral+impedance",
+            {**classical, **ACCURATE, **GENTLE},
+        ),
     )
     cells = tuple(
         Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
@@ -202,6 +226,7 @@ def table10(quick: bool = False) -> Spec:
 __all__ = [
     "ACCURATE",
     "FELT_POLICIES",
+    "GENTLE",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
     "TABLE_10_CASES",

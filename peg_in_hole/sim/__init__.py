@@ -11,7 +11,6 @@ from peg_in_hole.sim.randomize import (
 from peg_in_hole.sim.scene import (
     CameraConfig,
     ContactConfig,
-    HoleConfig,
     PegConfig,
     RobotConfig,
     SceneConfig,
@@ -20,7 +19,7 @@ from peg_in_hole.sim.scene import (
     build_model,
     build_spec,
 )
-from peg_in_hole.sim.shapes import SHAPES, Shape, shape
+from peg_in_hole.sim.shapes import SHAPES, HoleConfig, Shape, shape
 
 __all__ = [
     "MATERIALS",

@@ -22,7 +22,7 @@ import numpy as np
 from peg_in_hole.sim import names, ur5e
 from peg_in_hole.sim.materials import MATERIALS, material
 from peg_in_hole.sim.rounding import written, written_all
-from peg_in_hole.sim.shapes import SHAPES, hole_pieces, shape
+from peg_in_hole.sim.shapes import SHAPES, HoleConfig, hole_pieces, shape
 
 
 @dataclass(frozen=True)
@@ -38,28 +38,6 @@ class PegConfig:
     """Length from the flange face to the tip, mm."""
     mass_kg: float = 0.25
     """Mass of the peg, kg."""
-
-
-@dataclass(frozen=True)
-class HoleConfig:
-    """The hole block fixed on the table."""
-
-    clearance_mm: float = 1.0
-    """Diametral clearance between peg and hole, mm (paper §4.2: 1 mm)."""
-    depth_mm: float = 15.0
-    """Depth from the mouth to the bottom face, mm (at least the success depth)."""
-    chamfer_mm: float = 0.0
-    """45° chamfer at the mouth, mm (0 for a sharp edge)."""
-    wall_mm: float = 30.0
-    """Thickness of the wall pieces around the outline, mm (the top face's width)."""
-    pieces: int = 8
-    """Wall pieces of a cylindrical hole (faces of the polygon around the circle). Every face is
-    clearance/2 from the peg; the corners leave gaps of R(1/cos(π/n) − 1): 0.87 mm for 8 pieces
-    on a 20 mm peg (0.37 mm for 12, which chattered more often on the rim: see the README)."""
-    position: tuple[float, float, float] = (0.45, 0.10, 0.08)
-    """World position of the mouth centre, m."""
-    tilt_deg: tuple[float, float] = (0.0, 0.0)
-    """Tilt of the hole's axis about world x then y, degrees."""
 
 
 @dataclass(frozen=True)
@@ -147,28 +125,18 @@ class SceneConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         p, h, c, t = self.peg, self.hole, self.contact, self.tool
+        h.validate()
         if p.shape not in SHAPES:
             raise ValueError(f"peg.shape must be one of {SHAPES}, got {p.shape!r}")
         for name, value in (
             ("peg.size_mm", p.size_mm),
             ("peg.length_mm", p.length_mm),
             ("peg.mass_kg", p.mass_kg),
-            ("hole.depth_mm", h.depth_mm),
-            ("hole.wall_mm", h.wall_mm),
             ("contact.timestep_s", c.timestep_s),
             ("contact.ccd_tolerance", c.ccd_tolerance),
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(h.clearance_mm) and h.clearance_mm > 0):
-            raise ValueError(f"hole.clearance_mm must be > 0, got {h.clearance_mm!r}")
-        if not (0 <= h.chamfer_mm < min(h.depth_mm, h.wall_mm)):
-            raise ValueError(
-                f"hole.chamfer_mm must be in [0, {min(h.depth_mm, h.wall_mm):g}), "
-                f"got {h.chamfer_mm!r}"
-            )
-        if not isinstance(h.pieces, int) or h.pieces < 4:
-            raise ValueError(f"hole.pieces must be an integer >= 4, got {h.pieces!r}")
         if c.material not in MATERIALS:
             raise ValueError(
                 f"contact.material must be one of {tuple(MATERIALS)}, got {c.material!r}"
@@ -251,7 +219,9 @@ def _hole(spec: mujoco.MjSpec, cfg: SceneConfig) -> list[str]:
     polygon = shape(p.shape).outline(p.size_mm * 1e-3, grow=h.clearance_mm * 0.5e-3, sides=h.pieces)
     # The peg hangs tip-down (its frame is the world's turned about x by π), which mirrors y;
     # the outlines are symmetric about x, so the hole uses the same polygon.
-    pieces = hole_pieces(polygon, h.depth_mm * 1e-3, h.wall_mm * 1e-3, h.chamfer_mm * 1e-3)
+    pieces = hole_pieces(
+        polygon, h.depth_mm * 1e-3, h.wall_mm * 1e-3, h.chamfer_mm * 1e-3, h.edge_radius_mm * 1e-3
+    )
     body = spec.worldbody.add_body(
         name=names.HOLE_BODY, pos=written_all(h.position), quat=written_all(hole_quat(h.tilt_deg))
     )

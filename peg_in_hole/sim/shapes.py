@@ -19,6 +19,12 @@ import mujoco
 
 from peg_in_hole.sim.rounding import written_all
 
+_ROUND_TANGENT = math.tan(math.pi / 8)
+"""A round between the 45° chamfer and the top face meets each of them this many radii from
+the edge."""
+ROUND_FACETS = 6
+"""Flat facets of a rounded edge (7.5° each)."""
+
 PegGeom = Callable[["Shape", mujoco.MjSpec, mujoco.MjsBody, float, float], mujoco.MjsGeom]
 """Adds a shape's peg geom to a body: (shape, spec, body, size, length) → the geom."""
 
@@ -151,6 +157,52 @@ def peg_prism_vertices(
 
 
 @dataclass(frozen=True)
+class HoleConfig:
+    """The hole block fixed on the table."""
+
+    clearance_mm: float = 1.0
+    """Diametral clearance between peg and hole, mm (paper §4.2: 1 mm)."""
+    depth_mm: float = 15.0
+    """Depth from the mouth to the bottom face, mm (at least the success depth)."""
+    chamfer_mm: float = 0.0
+    """45° chamfer at the mouth, mm (0 for a sharp edge)."""
+    edge_radius_mm: float = 0.0
+    """Radius of the round that breaks the edge between the chamfer and the top face, mm (0: a
+    sharp edge; needs a chamfer). A peg resting on a thin crescent of the face at a sharp edge
+    gets its contact through the chamfer, 45° off the face's normal (docs/robustness.md)."""
+    wall_mm: float = 30.0
+    """Thickness of the wall pieces around the outline, mm (the top face's width)."""
+    pieces: int = 8
+    """Wall pieces of a cylindrical hole (faces of the polygon around the circle). Every face is
+    clearance/2 from the peg; the corners leave gaps of R(1/cos(π/n) − 1): 0.87 mm for 8 pieces
+    on a 20 mm peg (0.37 mm for 12, which chattered more often on the rim: see the README)."""
+    position: tuple[float, float, float] = (0.45, 0.10, 0.08)
+    """World position of the mouth centre, m."""
+    tilt_deg: tuple[float, float] = (0.0, 0.0)
+    """Tilt of the hole's axis about world x then y, degrees."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("depth_mm", "wall_mm", "clearance_mm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"hole.{name} must be a finite number > 0, got {value!r}")
+        if not (0 <= self.chamfer_mm < min(self.depth_mm, self.wall_mm)):
+            raise ValueError(
+                f"hole.chamfer_mm must be in [0, {min(self.depth_mm, self.wall_mm):g}), "
+                f"got {self.chamfer_mm!r}"
+            )
+        most = self.chamfer_mm * math.sqrt(2) / _ROUND_TANGENT  # the round's ends on the chamfer
+        if not (math.isfinite(self.edge_radius_mm) and 0 <= self.edge_radius_mm <= most):
+            raise ValueError(
+                f"hole.edge_radius_mm must be in [0, {most:.3g}] (the chamfer's length over "
+                f"tan 22.5°; 0 without a chamfer), got {self.edge_radius_mm!r}"
+            )
+        if not isinstance(self.pieces, int) or self.pieces < 4:
+            raise ValueError(f"hole.pieces must be an integer >= 4, got {self.pieces!r}")
+
+
+@dataclass(frozen=True)
 class Piece:
     """One convex collision piece of the hole, in the hole's frame."""
 
@@ -167,9 +219,14 @@ class Piece:
 
 
 def hole_pieces(
-    polygon: list[tuple[float, float]], depth: float, wall: float, chamfer: float
+    polygon: list[tuple[float, float]],
+    depth: float,
+    wall: float,
+    chamfer: float,
+    edge_radius: float = 0.0,
 ) -> list[Piece]:
-    """The walls (and chamfer collars) around ``polygon``, ``wall`` thick, ``depth`` deep."""
+    """The walls (and chamfer collars) around ``polygon``, ``wall`` thick, ``depth`` deep; with
+    ``edge_radius``, each collar's edge between the chamfer and the top face rounded."""
     pieces: list[Piece] = []
     n = len(polygon)
     ext = wall * math.tan(math.pi / n)  # extension past each vertex that closes the outer corners
@@ -194,13 +251,17 @@ def hole_pieces(
             # Collar cross-section (outward distance, z): (0, −c), (wall, −c), (wall, 0), (c, 0),
             # extruded along the edge. A piece never reaches inside the hole's outline, so the
             # overlap of neighbouring collars past a vertex only closes the corner.
-            verts = []
-            for s in (-1.0, 1.0):
-                verts += [
-                    (0.0, s * half_len, -chamfer),
-                    (wall, s * half_len, -chamfer),
-                    (wall, s * half_len, 0.0),
-                    (chamfer, s * half_len, 0.0),
-                ]
-            pieces.append(Piece("mesh", (mx, my, 0.0), yaw, vertices=tuple(verts)))
+            section = [(0.0, -chamfer), (wall, -chamfer), (wall, 0.0), *_edge(chamfer, edge_radius)]
+            verts = tuple((x, s * half_len, z) for s in (-1.0, 1.0) for x, z in section)
+            pieces.append(Piece("mesh", (mx, my, 0.0), yaw, vertices=verts))
     return pieces
+
+
+def _edge(chamfer: float, radius: float) -> list[tuple[float, float]]:
+    """The collar's cross-section (outward distance, z) from the top face down onto the
+    chamfer: the sharp edge (chamfer, 0), or a round of ``radius`` in ROUND_FACETS facets."""
+    if radius <= 0:
+        return [(chamfer, 0.0)]
+    cx, cz = chamfer + radius * _ROUND_TANGENT, -radius  # the round's centre
+    turns = (math.pi / 2 + math.pi / 4 * k / ROUND_FACETS for k in range(ROUND_FACETS + 1))
+    return [(cx + radius * math.cos(a), cz + radius * math.sin(a)) for a in turns]
