@@ -345,8 +345,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     sharp = {"env.scene.hole.chamfer_mm": 1.0}
     rounded = Cell("PPO", override(TrainConfig(), {**sharp, "env.scene.hole.edge_radius_mm": 0.8}))
     assert rounded.key != Cell("PPO", override(TrainConfig(), sharp)).key
-    slow = Cell("PPO", override(TrainConfig(), {"env.task.touch_off_descent_mm": 0.1}))
-    assert slow.key != old
+    assert Cell("PPO", override(TrainConfig(), {"env.task.touch_off_descent_mm": 0.1})).key != old
     tared = {"env.task.feel_search": True, "env.task.feel.tare": True}
     assert Cell("PPO", override(TrainConfig(), tared)).key not in (old, felt.key)
 
