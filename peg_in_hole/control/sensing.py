@@ -98,6 +98,13 @@ class ForceTorqueSensor:
         self._std = np.array(std, dtype=np.float64)
         self.noisy = bool(self._std.any())
 
+    def zero(self, offset: NDArray[np.float64]) -> None:
+        """Take ``offset`` (6,), the mean of readings with nothing touching the peg, as the
+        sensor's zero and subtract it from every reading after it, as a real cell's zeroing
+        does (UR's ``zeroFtSensor``): the bias then becomes what the readings' noise left of
+        it. A new episode's :meth:`set_errors` undoes it."""
+        self.bias = [float(b - o) for b, o in zip(self.bias, offset, strict=True)]
+
     @property
     def wrench(self) -> NDArray[np.float64]:
         """The held reading (6,): N, N·m, world axes (a new array of :attr:`values`)."""

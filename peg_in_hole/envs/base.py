@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -10,10 +11,14 @@ import mujoco
 import numpy as np
 
 from peg_in_hole.control import ComplianceController, ControlConfig
+from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import rotvec_between
 from peg_in_hole.control.touchoff import FaceProbe, TouchOff, TouchOffConfig, probe_geometry
 from peg_in_hole.sim import SceneConfig, build_model, names
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig, PhysicsRandomizer
+
+ZERO_TICKS = 20
+"""Control ticks whose readings the sensor's zero is the mean of (0.1 s at 200 Hz)."""
 
 HOME_SEED = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
 """Joint angles the homing IK starts from: elbow up, wrist down, facing the hole."""
@@ -95,7 +100,10 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         """The touch-off takes the true axis instead of touching (a training shortcut)."""
         self._probe_at = (0.0, 0.0)
         self.setup_s = 0.0
-        """Simulated time of the moves before the episode's first step (a touch-off), s."""
+        """Simulated time of the moves before the episode's first step (a zeroing, a
+        touch-off), s."""
+        self._holder: ComplianceController | None = None
+        """Holds the pose while the sensor is zeroed (:meth:`zero_sensor_at_start`)."""
 
     def make_probe(
         self,
@@ -128,6 +136,30 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             self.probe.config,
         )
 
+    def zero_sensor_at_start(self) -> None:
+        """Zero the F/T sensor at every reset, before the peg touches anything, as a real
+        cell does (UR's ``zeroFtSensor`` before the search, :mod:`peg_in_hole.deploy.ur`):
+        :meth:`measure_axis` then holds the pose in free air for one policy step and takes the
+        mean reading of the step's last 20 ticks (the tool float settled) as the sensor's zero.
+        A randomized bias is then left only as the noise of 20 readings."""
+        if self._share is not None:
+            raise ValueError("task.zero_sensor: a stage that takes over zeroes nothing")
+        c = self.controller
+        still = replace(c.config, force=ForceControlConfig(ki=(0.0,) * 6))  # no force law
+        self._holder = ComplianceController(c.model, c.arm, still)
+        self._holder.loop_steps = c.loop_steps
+
+    def _zero_sensor(self) -> float:
+        """Hold the pose for a step, zero the sensor on its readings; the time taken, s."""
+        holder, controller = self._holder, self.controller
+        assert holder is not None
+        holder.take_over(controller)
+        log = holder.step(np.zeros(6))
+        controller.take_over(holder)
+        settled = log.wrench[-ZERO_TICKS:]
+        controller.sensor.zero(settled[np.isfinite(settled).all(axis=1)].mean(axis=0))
+        return float(log.ticks * holder.config.tick_s)
+
     def sensor_lever_m(self) -> float:
         """The distance from the F/T sensor's origin to the peg's tip, m (the model's)."""
         sensor, tip = self.model.site(names.FT_SITE).id, self.model.site(names.PEG_TIP_SITE).id
@@ -136,8 +168,11 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
     def measure_axis(self, end: np.ndarray) -> TouchOff | None:
         """With a probe: touch off, make the measured axis this episode's frame (observation,
         actions, start) and finish at ``end`` (hole frame, m) along it, tool turned onto it.
-        Without one: the nominal frame. Call at reset, after the arm is homed."""
+        Without one: the nominal frame. Zeroes the sensor first where
+        :meth:`zero_sensor_at_start` asked it to. Call at reset, after the arm is homed."""
         self.hole_rot, self.aligned_quat, self.setup_s = self.nominal_rot, None, 0.0
+        if self._holder is not None:
+            self.setup_s = self._zero_sensor()
         if self.probe is None:
             return None
         given = self.true_rot[:, 2] if self.probe_from_truth else None
@@ -145,7 +180,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         self.adopt_frame(
             touch.rotation @ self.nominal_rot, self.controller.target_quat(touch.rotvec)
         )
-        self.setup_s = touch.time_s
+        self.setup_s += touch.time_s
         return touch
 
     def adopt_frame(self, hole_rot: np.ndarray, aligned_quat: np.ndarray | None) -> None:

@@ -75,6 +75,12 @@ class InsertionTaskConfig:
     touch_off_lift_mm: float = 2.0
     """Height above the highest the face can be at a touch point where each descent starts, mm
     (``TouchOffConfig.lift_mm``): with a slow descent, a lower start keeps the touch-off short."""
+    zero_sensor: bool = False
+    """Zero the F/T sensor at each reset, the peg held still in free air above the face,
+    before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
+    base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
+    ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
+    Its time counts in the episode's."""
     feel_search: bool = False
     """Feel for the mouth before the first step (:mod:`peg_in_hole.control.feel`): lower the
     peg onto the believed axis and step it towards the hole along the moments it reads until
@@ -219,6 +225,8 @@ class InsertionEnv(MujocoTaskEnv):
                 descent_mm=task.touch_off_descent_mm,
                 lift_mm=task.touch_off_lift_mm,
             )
+        if task.zero_sensor:
+            self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None
         if task.feel_search:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())

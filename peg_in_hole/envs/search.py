@@ -150,6 +150,8 @@ class SearchEnv(MujocoTaskEnv):
         randomized range can raise the face under the peg (0 with no tilt range)."""
         if task.touch_off:
             self.make_probe(config.scene.hole.clearance_mm, task.touch_off_from_truth)
+        if task.zero_sensor:
+            self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None
         if task.feel_after:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())

@@ -63,6 +63,12 @@ class SearchTaskConfig:
     """One of MASK_SOURCES."""
     unet_weights: str = ""
     """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
+    zero_sensor: bool = False
+    """Zero the F/T sensor at each reset, the peg held still in free air above the face,
+    before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
+    base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
+    ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
+    Its time counts in the episode's."""
     touch_off: bool = False
     """Measure the hole's axis at each reset (three guarded touches of the top face,
     :mod:`peg_in_hole.control.touchoff`) and search in the measured face plane with the tool
