@@ -157,6 +157,17 @@ the top face rounded (a sharp edge gives a peg on a thin crescent of the face a 
 the chamfer, 45° off the face's normal), and both stages pressing with 15 N instead of the
 paper's 25 N. Chosen on development seeds 80-82 (docs/robustness.md)."""
 
+SOFT_INSERT = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+RANDOMIZED = {
+    "search.task.zero_sensor": True,
+    "insertion.control.force.desired_wrench": SOFT_INSERT,
+}
+"""Table 9's randomized rows, on top of :data:`ACCURATE` and :data:`GENTLE` and with domain
+randomization at its default ranges besides the tilt: the sensor zeroed in free air at each
+reset, as a real cell does (``task.zero_sensor``: a bias of 0.5 N across the axis moves the
+centre of pressure the search by feel reads by 3 mm), and the insertion pressing with 10 N.
+Chosen on development seeds 80 and 81 (docs/robustness.md)."""
+
 
 def table9(quick: bool = False) -> Spec:
     """Paper Table 9: the whole assembly with the hole tilted uniformly within ±10° about
@@ -166,8 +177,9 @@ def table9(quick: bool = False) -> Spec:
     steps of the policy without a drop (``search.task.feel_after``), the same without a
     touch-off, and the classical pipeline (spiral search, 200 steps, then adaptive impedance)
     after the same touch-off; then the felt-for row and the classical one again with
-    :data:`ACCURATE` contacts, and both once more with the :data:`GENTLE` rim and press (the
-    felt-for one inserting by the PI force law alone)."""
+    :data:`ACCURATE` contacts, both once more with the :data:`GENTLE` rim and press (the
+    felt-for one inserting by the PI force law alone), and both again with domain
+    randomization on (:data:`RANDOMIZED`: the sensor zeroed, the PPO insertion at 10 N)."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -179,6 +191,7 @@ def table9(quick: bool = False) -> Spec:
     classical_label = "Spiral search + adaptive impedance, touch-off"
     accurate = ", contacts to 1e-10 m, yield at the halt"
     gentle = ", rim edge rounded, pressed at 15 N"
+    randomized = ", domain randomization on, sensor zeroed"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
@@ -197,6 +210,16 @@ def table9(quick: bool = False) -> Spec:
             classical_label + accurate + gentle,
             "spiral+impedance",
             {**classical, **ACCURATE, **GENTLE},
+        ),
+        (
+            felt_label + accurate + gentle + randomized + ", inserting at 10 N",
+            "bundled",
+            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED},
+        ),
+        (
+            classical_label + accurate + gentle + randomized,
+            "spiral+impedance",
+            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED},
         ),
     )
     cells = tuple(
@@ -227,6 +250,7 @@ __all__ = [
     "ACCURATE",
     "FELT_POLICIES",
     "GENTLE",
+    "RANDOMIZED",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
     "TABLE_10_CASES",
