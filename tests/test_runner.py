@@ -320,12 +320,10 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["init_from"]
     del data["train"]["init_log_std"]
     del data["train"]["env"]["randomize"]
-    del data["train"]["env"]["task"]["touch_off"]
-    del data["train"]["env"]["task"]["touch_off_descent_mm"]
-    del data["train"]["env"]["task"]["touch_off_lift_mm"]
-    del data["train"]["env"]["task"]["feel_search"]
-    del data["train"]["env"]["task"]["feel"]
-    del data["train"]["env"]["task"]["time_feature"]
+    for name in ("touch_off", "touch_off_descent_mm", "touch_off_lift_mm", "feel_search"):
+        del data["train"]["env"]["task"][name]
+    for name in ("feel", "time_feature", "zero_sensor"):
+        del data["train"]["env"]["task"][name]
     del data["train"]["time_limit"]
     del data["train"]["extractor"]
     del data["train"]["env"]["scene"]["contact"]["ccd_tolerance"]
