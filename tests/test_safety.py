@@ -191,3 +191,23 @@ def test_invalid_config_is_refused_with_the_field_named(field: str, value: objec
 def test_halt_samples_must_be_a_count() -> None:
     with pytest.raises(ValueError, match="halt_samples"):
         SafetyMonitor(SEARCH, Z, halt_samples=0)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("control.safety.guard_lateral_n", 20.0),
+        ("control.safety.average_samples", 3),
+        ("control.safety.yield_at_halt", True),
+    ],
+)
+def test_the_insertion_refuses_what_only_the_searchs_moves_use(key: str, value: object) -> None:
+    from peg_in_hole.envs.assembly import AssemblyEnv
+    from peg_in_hole.envs.insertion import InsertionEnv
+
+    name = key.rsplit(".", 1)[1]
+    with pytest.raises(ValueError, match=rf"control\.safety\.{name} only acts on the search"):
+        InsertionEnv(**{key: value})
+    with pytest.raises(ValueError, match=rf"control\.safety\.{name} only acts on the search"):
+        AssemblyEnv(**{f"insertion.{key}": value})
+    AssemblyEnv(**{f"search.{key}": value}).close()  # the search's own: taken

@@ -138,6 +138,20 @@ class InsertionEnvConfig:
     ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
 
 
+def _refuse_search_only_safety(control: ControlConfig) -> None:
+    """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
+    (:class:`~peg_in_hole.control.safety.SafetyMonitor`); the insertion's steps run without
+    them, so a setting of one here would change nothing: refuse it in one clear line."""
+    safety = control.safety
+    for name, off in (("average_samples", 0), ("guard_lateral_n", 0.0), ("yield_at_halt", False)):
+        value = getattr(safety, name)
+        if value != off:
+            raise ValueError(
+                f"control.safety.{name} only acts on the search's moves; the insertion's must "
+                f"be {off!r}, got {value!r}"
+            )
+
+
 class InsertionEnv(MujocoTaskEnv):
     """Insert the peg from just above the mouth to the success depth under PI force control.
 
@@ -185,6 +199,7 @@ class InsertionEnv(MujocoTaskEnv):
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
         config.task.validate()
+        _refuse_search_only_safety(config.control)
         task = config.task
         if config.scene.hole.depth_mm < task.success_depth_mm:
             raise ValueError(
