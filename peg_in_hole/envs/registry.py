@@ -172,6 +172,7 @@ TASKS: dict[str, TaskSpec] = {
             "spiral+bundled",
             "bundled+impedance",
             "spiral+zero",
+            "bundled+zero",
         ),
         bundled="",
         bundled_env={"search.task.masks": "unet"},
