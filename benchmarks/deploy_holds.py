@@ -5,7 +5,7 @@ holds the compliant pose while it waits for an action's tick: ``search_allowance
 ``allowance_ticks``), over the trials ``peg-in-hole run --seed 2024`` draws. The physics is the
 same as in the paced run; only the waiting is left out.
 
-    python benchmarks/deploy_holds.py [--trials 100] [--seed 2024] [--holds 0/0,5/1,6/2]
+    python benchmarks/deploy_holds.py [--trials 100] [--seed 2024] [--holds 0/0,5/1,6/2] [--onnx DIR]
 """
 
 from __future__ import annotations
@@ -24,8 +24,14 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=100)
     parser.add_argument("--seed", type=int, default=2024)
     parser.add_argument("--holds", default="0/0,5/1,6/2", help="S/I pairs, comma-separated")
+    parser.add_argument(
+        "--onnx",
+        default="runs/deploy/onnx",
+        help="exported policies' folder (default: the shipped ones; `peg-in-hole export onnx "
+        "--int8 search --out DIR` makes the int8 search)",
+    )
     args = parser.parse_args()
-    folder = ensure_onnx("runs/deploy/onnx")
+    folder = ensure_onnx(args.onnx)
     policy = load_assembly(folder)
     segmenter = OnnxSegmenter(folder / "unet.onnx")
     env = deployed_env()

@@ -72,3 +72,34 @@ def test_the_small_search_policy_exports_with_equal_actions(tmp_path: Path) -> N
             "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32),
         }
         np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)
+
+
+def test_an_int8_search_graph_acts_near_the_float_one_and_stays_int8(tmp_path: Path) -> None:
+    import onnx
+    import pytest
+
+    out = tmp_path / "onnx"
+    manifest = export_assembly(out, int8=("search",))
+    assert manifest["stages"]["search"]["int8"] and not manifest["stages"]["insertion"]["int8"]
+    ops = {n.op_type for n in onnx.load(str(out / "search.onnx")).graph.node}
+    assert "DynamicQuantizeMatMul" in ops or "MatMulInteger" in ops
+    assert "Gemm" not in ops and "Conv" in ops  # every matrix product int8, the convolution not
+    reference = ModelPolicy.load(task("search").bundled_model)
+    quantized = OnnxPolicy(out / "search.onnx")
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for _ in range(20):
+        obs = {
+            "masks": rng.integers(0, 3, (2, 64, 64)).astype(np.uint8),
+            "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32),
+        }
+        worst = max(worst, float(np.abs(quantized.act(obs) - reference.act(obs)).max()))
+    assert 0.0 < worst < 0.05  # quantized, and near the float actions (of a [-1, 1] range)
+    # exported again (the feature maps changed): its int8 stage stays int8
+    high = (30.0, 10.0, 5.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)  # y's bound: 15 → 10
+    before = (out / "search.onnx").stat().st_mtime_ns
+    changed = ensure_onnx(out, (("search.task.obs_high", high),))
+    assert (out / "search.onnx").stat().st_mtime_ns != before  # exported again
+    assert json.loads((changed / "manifest.json").read_text())["stages"]["search"]["int8"]
+    with pytest.raises(ValueError, match="int8 stages must be among"):
+        export_assembly(tmp_path / "bad", int8=("unet",))

@@ -21,6 +21,14 @@ def add_parsers(sub: Any) -> None:
     onnx.add_argument("--out", default="runs/deploy/onnx", help="folder (default %(default)s)")
     onnx.add_argument("--search", help="search model.zip (default: the shipped one)")
     onnx.add_argument("--insertion", help="insertion model.zip (default: the shipped one)")
+    onnx.add_argument(
+        "--int8",
+        action="append",
+        default=[],
+        choices=("search", "insertion"),
+        help="store this stage's matrix products' weights as int8 (repeatable; the search's "
+        "call: about 0.38 -> 0.14 ms, docs/deploy.md)",
+    )
     onnx.set_defaults(func=export_command)
 
     r = sub.add_parser("run", help="whole assemblies through the decision and control processes")
@@ -52,9 +60,10 @@ def add_parsers(sub: Any) -> None:
 
 def export_command(args: argparse.Namespace) -> int:
     sources = {k: v for k, v in (("search", args.search), ("insertion", args.insertion)) if v}
-    manifest = export_assembly(args.out, sources)
+    manifest = export_assembly(args.out, sources, int8=tuple(args.int8))
     for stage, entry in manifest["stages"].items():
-        print(f"{stage}: {entry['source']} -> {args.out}/{entry['onnx']}")
+        kind = " (int8 weights)" if entry["int8"] else ""
+        print(f"{stage}: {entry['source']} -> {args.out}/{entry['onnx']}{kind}")
     print(f"segmenter: {manifest['segmenter']['source']} -> {args.out}/unet.onnx")
     return 0
 

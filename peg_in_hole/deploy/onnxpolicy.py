@@ -79,6 +79,39 @@ def export_policy(policy: ModelPolicy, path: str | Path) -> Path:
     return _export(folded, inputs, path, input_names=names, output_names=["action"])
 
 
+INT8_OPS = ("MatMul", "Gemm")
+"""The operators whose weights :func:`quantize_graph` stores as int8: the matrix products. The
+search's convolution stays float, as ONNX Runtime's integer convolution is slower than its float
+one on this machine (docs/deploy.md)."""
+
+
+def quantize_graph(path: str | Path) -> Path:
+    """Store the weights of ``path``'s matrix products as int8, in place: ONNX Runtime's dynamic
+    quantization (per output channel; each call quantizes the activations it multiplies). The
+    search's first fully connected layer, 8.4 MB of float32 read once a call, then reads 2.1 MB.
+    The actions move by up to a few hundredths (tested); the assembly measured with them is in
+    docs/deploy.md."""
+    import logging
+
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    root = logging.getLogger()
+    level = root.level
+    root.setLevel(logging.ERROR)  # its advice to pre-process the graph first, on every call
+    try:
+        with atomic_path(path) as tmp:
+            quantize_dynamic(
+                Path(path),
+                Path(tmp),
+                weight_type=QuantType.QInt8,
+                per_channel=True,
+                op_types_to_quantize=list(INT8_OPS),
+            )
+    finally:
+        root.setLevel(level)
+    return Path(path)
+
+
 def _export(
     module: nn.Module, inputs: tuple[torch.Tensor, ...], path: str | Path, **names: Any
 ) -> Path:
@@ -185,13 +218,21 @@ def deployed_config(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnvCon
 
 
 def export_assembly(
-    out: str | Path, sources: dict[str, str] | None = None, config: AssemblyEnvConfig | None = None
+    out: str | Path,
+    sources: dict[str, str] | None = None,
+    config: AssemblyEnvConfig | None = None,
+    int8: tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """Write ``search.onnx`` and ``insertion.onnx`` (each stage's shipped policy, or the model
     files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
     ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
     bounds, from ``config``, default :func:`deployed_config`), with which the decision process
-    builds the observations from the control process's measurements."""
+    builds the observations from the control process's measurements. The stages named in
+    ``int8`` have their matrix products' weights stored as int8 (:func:`quantize_graph`); the
+    manifest says which."""
+    unknown = [s for s in int8 if s not in STAGE_TASKS]
+    if unknown:
+        raise ValueError(f"int8 stages must be among {list(STAGE_TASKS)}, got {unknown}")
     out = Path(out)
     maps = (config or deployed_config()).feature_maps()
     manifest: dict[str, Any] = {
@@ -202,11 +243,14 @@ def export_assembly(
         source = Path((sources or {}).get(stage) or task(task_name).bundled_model)
         policy = ModelPolicy.load(source)
         target = export_policy(policy, out / f"{stage}.onnx")
+        if stage in int8:
+            quantize_graph(target)
         manifest["stages"][stage] = {
             "source": str(source),
             "source_sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
             "onnx": target.name,
             "onnx_sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
+            "int8": stage in int8,
         }
     unet = export_segmenter(out / "unet.onnx")
     manifest["segmenter"] = {
@@ -239,4 +283,5 @@ __all__ = [
     "export_policy",
     "export_segmenter",
     "load_assembly",
+    "quantize_graph",
 ]

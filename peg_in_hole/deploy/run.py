@@ -158,13 +158,15 @@ def control_main(config: RunConfig, out: Any) -> None:
 def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -> Path:
     """``folder`` with both stages' ONNX graphs and the feature maps of the deployed env with
     ``changes``. A folder exported from other model files (``export onnx --search M``) keeps
-    them; it is exported again, from the same files (the shipped ones where it names none),
-    when a graph is missing, a source file has changed since, or the maps differ."""
+    them, and its int8 stages stay int8; it is exported again, from the same files (the
+    shipped ones where it names none), when a graph is missing, a source file has changed
+    since, or the maps differ."""
     folder = Path(folder)
     config = deployed_config(changes)
     maps = maps_to_dict(config.feature_maps())
     manifest = folder / "manifest.json"
     sources: dict[str, str] = {}
+    int8: tuple[str, ...] = ()
     if manifest.is_file():
         written = json.loads(manifest.read_text())
         stages = written.get("stages", {})
@@ -173,6 +175,7 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
             for stage, info in stages.items()
             if stage in STAGE_TASKS and Path(str(info.get("source", ""))).is_file()
         }
+        int8 = tuple(s for s, info in stages.items() if s in STAGE_TASKS and info.get("int8"))
         unet = written.get("segmenter", {})
         current = (folder / "unet.onnx").is_file() and unet.get("source_sha256") == _sha(SHIPPED)
         current = current and all(
@@ -181,7 +184,7 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
         )
         if current and written.get("features") == maps:
             return folder
-    export_assembly(folder, sources, config=config)
+    export_assembly(folder, sources, config=config, int8=int8)
     return folder
 
 
