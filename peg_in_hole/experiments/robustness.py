@@ -167,6 +167,12 @@ randomization at its default ranges besides the tilt: the sensor zeroed in free 
 reset, as a real cell does (``task.zero_sensor``: a bias of 0.5 N across the axis moves the
 centre of pressure the search by feel reads by 3 mm), and the insertion pressing with 10 N.
 Chosen on development seeds 80 and 81 (docs/robustness.md)."""
+GUARD_N = 20.0
+RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.safety.guard_lateral_n": GUARD_N}
+"""Table 9's last two rows: :data:`RANDOMIZED` with the search's moves stopped once the force
+across the tool axis passes 20 N instead of 30 N (the guarded move of
+:class:`~peg_in_hole.control.safety.SafetyConfig`). Chosen on development seeds 80, 81 and 82
+(docs/robustness.md)."""
 
 
 def table9(quick: bool = False) -> Spec:
@@ -179,7 +185,8 @@ def table9(quick: bool = False) -> Spec:
     after the same touch-off; then the felt-for row and the classical one again with
     :data:`ACCURATE` contacts, both once more with the :data:`GENTLE` rim and press (the
     felt-for one inserting by the PI force law alone), and both again with domain
-    randomization on (:data:`RANDOMIZED`: the sensor zeroed, the PPO insertion at 10 N)."""
+    randomization on (:data:`RANDOMIZED`: the sensor zeroed, the PPO insertion at 10 N), and
+    both with the search's guarded move at 20 N (:data:`RANDOMIZED_GUARDED`)."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -192,6 +199,7 @@ def table9(quick: bool = False) -> Spec:
     accurate = ", contacts to 1e-10 m, yield at the halt"
     gentle = ", rim edge rounded, pressed at 15 N"
     randomized = ", domain randomization on, sensor zeroed"
+    guarded = f", the search guarded at {GUARD_N:g} N"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
@@ -220,6 +228,16 @@ def table9(quick: bool = False) -> Spec:
             classical_label + accurate + gentle + randomized,
             "spiral+impedance",
             {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED},
+        ),
+        (
+            felt_label + accurate + gentle + randomized + ", inserting at 10 N" + guarded,
+            "bundled",
+            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_GUARDED},
+        ),
+        (
+            classical_label + accurate + gentle + randomized + guarded,
+            "spiral+impedance",
+            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_GUARDED},
         ),
     )
     cells = tuple(
@@ -251,6 +269,7 @@ __all__ = [
     "FELT_POLICIES",
     "GENTLE",
     "RANDOMIZED",
+    "RANDOMIZED_GUARDED",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
     "TABLE_10_CASES",
