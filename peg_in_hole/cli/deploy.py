@@ -8,7 +8,7 @@ from typing import Any
 
 from peg_in_hole.deploy.control import ControlProcessConfig
 from peg_in_hole.deploy.link import LinkConfig
-from peg_in_hole.deploy.onnxpolicy import export_assembly
+from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
 from peg_in_hole.deploy.run import BACKENDS, RunConfig, run
 from peg_in_hole.deploy.ur import URConfig
 
@@ -25,9 +25,9 @@ def add_parsers(sub: Any) -> None:
         "--int8",
         action="append",
         default=[],
-        choices=("search", "insertion"),
+        choices=tuple(STAGE_TASKS),
         help="store this stage's matrix products' weights as int8 (repeatable; the search's "
-        "call: about 0.38 -> 0.14 ms, docs/deploy.md)",
+        "call: 0.42 -> 0.15 ms p50, docs/deploy.md)",
     )
     onnx.set_defaults(func=export_command)
 

@@ -179,6 +179,13 @@ class ComplianceController:
         self._prev_action[:] = 0.0
         self._pending[:] = 0.0
 
+    def sibling(self, config: ControlConfig) -> ComplianceController:
+        """Another controller with ``config`` on this one's arm (one sensor, one step count):
+        a touch-off's, a walk's or a zeroing's moves, handed over with :meth:`take_over`."""
+        other = ComplianceController(self.model, self.arm, config)
+        other.loop_steps = self.loop_steps
+        return other
+
     def take_over(self, other: ComplianceController) -> None:
         """Go on from where ``other`` leaves the arm they share, with no reset (a stage
         hand-off): the same commanded joints, and as pose target the one ``other`` was

@@ -154,10 +154,7 @@ class FeelSearch:
             max_step=(*base.max_step[:2], config.approach_mm_s * 1e-3 * tick, *base.max_step[3:]),
             max_offset=base.max_offset,
         )
-        self.probe = ComplianceController(
-            controller.model, controller.arm, replace(controller.config, force=law)
-        )
-        self.probe.loop_steps = controller.loop_steps
+        self.probe = controller.sibling(replace(controller.config, force=law))
         self.offset: Array | None = None
         """The last run's tare (the wrench read in free air, world axes), None without one."""
 

@@ -90,8 +90,7 @@ class FaceProbe:
         config.validate()
         self.config = config
         self.task_controller = controller
-        self.probe = ComplianceController(controller.model, controller.arm, config.control)
-        self.probe.loop_steps = controller.loop_steps
+        self.probe = controller.sibling(config.control)
         self._torque = 0.0
 
     def run(

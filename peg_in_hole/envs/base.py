@@ -68,8 +68,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
                     "match the first stage's"
                 )
             self.model, self.data = share.model, share.data
-            self.controller = ComplianceController(self.model, share.controller.arm, control)
-            self.controller.loop_steps = share.controller.loop_steps
+            self.controller = share.controller.sibling(control)
         self._mouth_site = self.model.site(names.HOLE_MOUTH_SITE).id
         self._peg_body = self.model.body(names.PEG_BODY).id
         mujoco.mj_kinematics(self.model, self.data)
@@ -145,9 +144,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._share is not None:
             raise ValueError("task.zero_sensor: a stage that takes over zeroes nothing")
         c = self.controller
-        still = replace(c.config, force=ForceControlConfig(ki=(0.0,) * 6))  # no force law
-        self._holder = ComplianceController(c.model, c.arm, still)
-        self._holder.loop_steps = c.loop_steps
+        self._holder = c.sibling(replace(c.config, force=ForceControlConfig(ki=(0.0,) * 6)))
 
     def _zero_sensor(self) -> float:
         """Hold the pose for a step, zero the sensor on its readings; the time taken, s."""

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from peg_in_hole.config import override
-from peg_in_hole.control import ControlConfig, StepLog
+from peg_in_hole.control import ControlConfig, SafetyConfig, StepLog
 from peg_in_hole.control.feel import FeelConfig, FeelSearch
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
@@ -142,9 +142,9 @@ def _refuse_search_only_safety(control: ControlConfig) -> None:
     """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
     (:class:`~peg_in_hole.control.safety.SafetyMonitor`); the insertion's steps run without
     them, so a setting of one here would change nothing: refuse it in one clear line."""
-    safety = control.safety
-    for name, off in (("average_samples", 0), ("guard_lateral_n", 0.0), ("yield_at_halt", False)):
-        value = getattr(safety, name)
+    safety, neutral = control.safety, SafetyConfig()
+    for name in ("average_samples", "guard_lateral_n", "yield_at_halt"):
+        value, off = getattr(safety, name), getattr(neutral, name)
         if value != off:
             raise ValueError(
                 f"control.safety.{name} only acts on the search's moves; the insertion's must "
