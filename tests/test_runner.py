@@ -322,7 +322,7 @@ def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
     del data["train"]["env"]["randomize"]
     for name in ("touch_off", "touch_off_descent_mm", "touch_off_lift_mm", "feel_search"):
         del data["train"]["env"]["task"][name]
-    for name in ("feel", "time_feature", "zero_sensor"):
+    for name in ("feel", "time_feature", "zero_sensor", "handoff_axis_n", "recentre_depth_mm"):
         del data["train"]["env"]["task"][name]
     del data["train"]["time_limit"]
     del data["train"]["extractor"]

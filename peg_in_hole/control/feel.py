@@ -134,6 +134,23 @@ def centre_of_pressure(wrench: Array, lever_m: float, frame: Array | None = None
     return np.array([-(m[1] + lever_m * f[0]) / f[2], (m[0] - lever_m * f[1]) / f[2]])
 
 
+def axis_from_chamfer(
+    force: Array, height_mm: float, clearance_mm: float, chamfer_mm: float, min_push_n: float
+) -> Array:
+    """Where the hole's axis lies from a tip resting in the mouth's 45° chamfer, relative to the
+    tip, mm, across the axis (``force``: the contact force on the peg in the hole's frame;
+    ``height_mm``: the tip's height above the mouth's plane, negative below it). The chamfer
+    pushes the peg towards the axis, and at depth ``d`` its face lies ``clearance/2 + chamfer
+    − d`` from the bore: so far along the push. Zero where the push across the axis is under
+    ``min_push_n`` (no direction to read) or the tip is already in the bore."""
+    lateral = np.asarray(force[:2], dtype=float)
+    push = float(np.linalg.norm(lateral))
+    reach = clearance_mm / 2 + chamfer_mm + min(height_mm, 0.0)
+    if push < min_push_n or reach <= 0:
+        return np.zeros(2)
+    return lateral / push * reach
+
+
 class FeelSearch:
     """Feels for the mouth with the arm of ``controller`` (not owned); ``lever_m``: the
     distance from the F/T sensor's origin to the peg's end."""

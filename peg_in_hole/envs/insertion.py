@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, SafetyConfig, StepLog
-from peg_in_hole.control.feel import FeelConfig, FeelSearch
+from peg_in_hole.control.feel import FeelConfig, FeelSearch, axis_from_chamfer
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.envs.features import FeatureMap
@@ -90,6 +90,16 @@ class InsertionTaskConfig:
     count in the episode's."""
     feel: FeelConfig = field(default_factory=FeelConfig)
     """How the mouth is felt for (with ``feel_search``)."""
+    handoff_axis_n: float = 0.0
+    """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
+    from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
+    axis_from_chamfer`, the hole's clearance and chamfer as designed) where that push is at least
+    this many newtons, N; 0: from the tip, where the search left it."""
+    recentre_depth_mm: float = 0.0
+    """Once the tip is this far below the mouth's plane (past the chamfer, in the bore), count
+    the lateral position from where it is then, mm; 0: never. In the bore the axis lies within
+    the clearance of the tip, so the origin the policy steers to can be reached; counted from a
+    search's hand-off in the chamfer, up to 1 mm off the axis, it lies in the wall."""
 
     def feature_map(self) -> FeatureMap:
         """Eq. 25 on the raw observation (all 12 entries)."""
@@ -97,7 +107,8 @@ class InsertionTaskConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg"):
+        names = ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg")
+        for name in (*names, "recentre_depth_mm", "handoff_axis_n"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
@@ -223,14 +234,17 @@ class InsertionEnv(MujocoTaskEnv):
         """The raw observation (mm, deg, N, N·m) behind the last observation returned."""
         t, r = task.max_translation_mm * 1e-3, math.radians(task.max_rotation_deg)
         self._action_scale = np.array([t, t, t, r, r, r])
-        self.start_height_mm = task.start_height_mm + _tilt_rise_mm(config)
+        reach = config.scene.peg.size_mm / 2 + math.sqrt(2) * task.offset_mm
+        rise = tilt_slope(config.randomize.hole_tilt_deg) * (reach + config.scene.hole.clearance_mm)
+        self.start_height_mm = task.start_height_mm + rise
         """Start height above the (believed) mouth: the task's, plus the most a hole tilted
-        within the randomized range lifts the face under the peg (the tolerance is known, the
-        tilt is not)."""
+        within the randomized range (on both axes) lifts the face under a peg started anywhere
+        in the offset range (the tolerance is known, the tilt is not)."""
         self._q_home = self.home(
             self.mouth + self.hole_rot @ np.array([0, 0, self.start_height_mm * 1e-3])
         )
         self._step = 0
+        self._recentre_at = 0.0  # the depth that re-counts the lateral origin, until it has
         self._depth_mm = 0.0
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
@@ -289,6 +303,7 @@ class InsertionEnv(MujocoTaskEnv):
             if feel.found:  # where the peg entered is the best estimate of the hole's axis
                 self._origin_mm = np.array([*(self.to_hole(start)[:2] * 1e3), 0.0])
         self._step = 0
+        self._recentre_at = self.task.recentre_depth_mm
         self.last_log = None
         turned = touch is not None or feel is not None
         rotvec = self.controller.tcp_pose()[1] if turned else np.zeros(3)
@@ -327,7 +342,13 @@ class InsertionEnv(MujocoTaskEnv):
         pos, rotvec = self.controller.tcp_pose()
         tip = self.to_hole(pos) * 1e3
         self._origin_mm = np.array([tip[0], tip[1], 0.0])
+        if self.task.handoff_axis_n:
+            hole, force = self.config.scene.hole, self.hole_rot.T @ self.controller.wrench[:3]
+            self._origin_mm[:2] += axis_from_chamfer(
+                force, tip[2], hole.clearance_mm, hole.chamfer_mm, self.task.handoff_axis_n
+            )
         self._step = 0
+        self._recentre_at = self.task.recentre_depth_mm
         self.last_log = None
         raw = self._raw_obs(pos, rotvec, self.controller.wrench)
         self._depth_mm = self._true_depth_mm(pos)
@@ -343,6 +364,10 @@ class InsertionEnv(MujocoTaskEnv):
         self._step += 1
         tip = log.final_pos
         raw = self._raw_obs(tip, log.final_rotvec, log.wrench[-1])
+        if self._recentre_at and raw[2] <= -self._recentre_at:  # in the bore: count from here
+            self._origin_mm[:2] += raw[:2]
+            raw[:2] = 0.0
+            self._recentre_at = 0.0
         unstable = bool(log.unstable or not np.isfinite(raw).all())
         depth = self._true_depth_mm(tip) if not unstable else 0.0
         dz = depth - self._depth_mm
@@ -370,15 +395,3 @@ class InsertionEnv(MujocoTaskEnv):
         }
         reward = float(terms.total) if not unstable else 0.0
         return self.normalize(raw), reward, terminated, truncated, info
-
-
-def _tilt_rise_mm(config: InsertionEnvConfig) -> float:
-    """How far above the mouth's plane a hole tilted at the randomized range's extreme (on
-    both axes) puts the face under a peg started anywhere in the offset range, mm; 0 with no
-    tilt range."""
-    reach = (
-        config.scene.peg.size_mm / 2
-        + math.sqrt(2) * config.task.offset_mm
-        + config.scene.hole.clearance_mm
-    )
-    return tilt_slope(config.randomize.hole_tilt_deg) * reach

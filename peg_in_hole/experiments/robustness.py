@@ -173,6 +173,14 @@ RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.safety.guard_lateral_n": GUA
 across the tool axis passes 20 N instead of 30 N (the guarded move of
 :class:`~peg_in_hole.control.safety.SafetyConfig`). Chosen on development seeds 80, 81 and 82
 (docs/robustness.md)."""
+ORIGIN = {"insertion.task.handoff_axis_n": 1.0, "insertion.task.recentre_depth_mm": 1.5}
+RANDOMIZED_ORIGIN = {**RANDOMIZED_GUARDED, **ORIGIN}
+"""Table 9's last two rows: :data:`RANDOMIZED_GUARDED` with the insertion counting its lateral
+position from the axis the chamfer's push points to at the hand-off (where it pushes with 1 N
+or more, over three times the sensor noise's largest deviation) instead of from the tip, and
+from where the tip is once it is 1.5 mm down (past the 1 mm chamfer, in the bore). Counted from
+the tip, the PPO insertion steered for a point up to 1 mm off the axis, in the wall. Chosen on
+development seeds 80-82 (docs/robustness.md)."""
 
 
 def table9(quick: bool = False) -> Spec:
@@ -186,7 +194,8 @@ def table9(quick: bool = False) -> Spec:
     :data:`ACCURATE` contacts, both once more with the :data:`GENTLE` rim and press (the
     felt-for one inserting by the PI force law alone), and both again with domain
     randomization on (:data:`RANDOMIZED`: the sensor zeroed, the PPO insertion at 10 N), and
-    both with the search's guarded move at 20 N (:data:`RANDOMIZED_GUARDED`)."""
+    both with the search's guarded move at 20 N (:data:`RANDOMIZED_GUARDED`), and both with the
+    insertion's lateral origin read off the chamfer (:data:`RANDOMIZED_ORIGIN`)."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -200,6 +209,7 @@ def table9(quick: bool = False) -> Spec:
     gentle = ", rim edge rounded, pressed at 15 N"
     randomized = ", domain randomization on, sensor zeroed"
     guarded = f", the search guarded at {GUARD_N:g} N"
+    origin = ", the insertion's origin read off the chamfer and again in the bore"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
@@ -239,6 +249,16 @@ def table9(quick: bool = False) -> Spec:
             "spiral+impedance",
             {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_GUARDED},
         ),
+        (
+            felt_label + accurate + gentle + randomized + ", inserting at 10 N" + guarded + origin,
+            "bundled",
+            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_ORIGIN},
+        ),
+        (
+            classical_label + accurate + gentle + randomized + guarded + origin,
+            "spiral+impedance",
+            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_ORIGIN},
+        ),
     )
     cells = tuple(
         Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
@@ -268,8 +288,10 @@ __all__ = [
     "ACCURATE",
     "FELT_POLICIES",
     "GENTLE",
+    "ORIGIN",
     "RANDOMIZED",
     "RANDOMIZED_GUARDED",
+    "RANDOMIZED_ORIGIN",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
     "TABLE_10_CASES",
