@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.decision import _await
@@ -103,3 +104,23 @@ def test_an_int8_search_graph_acts_near_the_float_one_and_stays_int8(tmp_path: P
     assert json.loads((changed / "manifest.json").read_text())["stages"]["search"]["int8"]
     with pytest.raises(ValueError, match="int8 stages must be among"):
         export_assembly(tmp_path / "bad", int8=("unet",))
+
+
+def test_the_search_graph_reads_only_the_weights_of_its_nonzero_inputs(tmp_path: Path) -> None:
+    import onnx
+
+    reference = ModelPolicy.load(task("search").bundled_model)
+    path = export_policy(reference, tmp_path / "search.onnx")
+    ops = [n.op_type for n in onnx.load(str(path)).graph.node]
+    assert "NonZero" in ops and "Gather" in ops
+    exported = OnnxPolicy(path)
+    extractor = reference.model.policy.features_extractor
+    assert isinstance(extractor.fc[1], torch.nn.Linear)  # the loaded policy is left as it was
+    rng = np.random.default_rng(3)
+    masks = np.zeros((2, 64, 64), np.uint8)
+    masks[0, 20:40, 10:30], masks[1, 30:50, 25:45] = 1, 2  # a peg and a hole, as in a frame
+    cases = [masks, np.zeros_like(masks), np.full_like(masks, 2)]  # sparse, emptiest, densest
+    for case in cases:
+        for _ in range(3):
+            obs = {"masks": case, "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32)}
+            np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)

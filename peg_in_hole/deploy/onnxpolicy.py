@@ -10,6 +10,7 @@ thread; :func:`export_assembly` writes both stages' graphs and a manifest naming
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import warnings
 from pathlib import Path
@@ -34,13 +35,39 @@ STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
 """The task whose shipped policy each stage of the assembly runs (phased learning)."""
 
 
+class _GatherLinear(nn.Module):
+    """A linear layer on one row that reads only the weights its input's nonzeros multiply (for
+    ONNX: ``NonZero``, ``Gather``, ``MatMul``). The search's first fully connected layer reads
+    the ReLU'd convolution of two mask planes: about 180 of its 8,160 inputs are nonzero on the
+    deployed scene, so it reads 0.2 of its 8.4 MB of weights. Exact: the skipped products are
+    zeros (the action moves by float rounding, 4e-7 measured; docs/deploy.md)."""
+
+    def __init__(self, linear: nn.Linear) -> None:
+        super().__init__()
+        self.weight_t = nn.Buffer(linear.weight.detach().t().contiguous())  # a row per input
+        bias = linear.bias if linear.bias is not None else torch.zeros(linear.out_features)
+        self.bias = nn.Buffer(bias.detach().clone())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        row = x[0]
+        used = torch.nonzero(row).squeeze(1)
+        out = row.index_select(0, used) @ self.weight_t.index_select(0, used) + self.bias
+        return out.unsqueeze(0)
+
+
 class _Folded(nn.Module):
-    """Normalizer + actor + clip of one SB3 actor-critic policy, as one torch module."""
+    """Normalizer + actor + clip of one SB3 actor-critic policy, as one torch module (one
+    observation a call). The search's first fully connected layer becomes a
+    :class:`_GatherLinear` (on a copy: the loaded policy is left as it is)."""
 
     def __init__(self, policy: ModelPolicy) -> None:
         super().__init__()
         self.policy = policy.model.policy
         self.dict_obs = isinstance(policy.model.observation_space, spaces.Dict)
+        if self.dict_obs:
+            self.policy = copy.deepcopy(self.policy)
+            fc = self.policy.pi_features_extractor.fc
+            fc[1] = _GatherLinear(fc[1])
         norm = policy.normalizer
         n = 12
         mean, scale, clip = np.zeros(n), np.ones(n), np.inf
