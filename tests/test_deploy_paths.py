@@ -16,7 +16,7 @@ import torch
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.decision import _await
 from peg_in_hole.deploy.link import LEGS, trip_legs
-from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, export_assembly, export_policy
+from peg_in_hole.deploy.onnxpolicy import GRAPH_FORMAT, OnnxPolicy, export_assembly, export_policy
 from peg_in_hole.deploy.run import ensure_onnx
 from peg_in_hole.envs.registry import task
 
@@ -42,6 +42,13 @@ def test_a_folder_exported_from_other_model_files_keeps_them(tmp_path: Path) -> 
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["stages"]["search"]["source"] == str(mine / shipped.name)
     assert graph.stat().st_mtime_ns == written  # not exported again from the shipped model
+    # a folder written before the graphs gathered (format 1) is exported again, from its files
+    manifest["format"] = 1
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    ensure_onnx(out)
+    again = json.loads((out / "manifest.json").read_text())
+    assert graph.stat().st_mtime_ns != written and again["format"] == GRAPH_FORMAT
+    assert again["stages"]["search"]["source"] == str(mine / shipped.name)
 
 
 def test_the_decision_side_spins_only_in_its_window_and_returns_on_data() -> None:

@@ -34,6 +34,11 @@ from peg_in_hole.vision.unet import SHIPPED, load_weights
 STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
 """The task whose shipped policy each stage of the assembly runs (phased learning)."""
 
+GRAPH_FORMAT = 2
+"""How :func:`export_policy` builds a graph, as the manifest records it; a folder written in
+another is exported again (:func:`~peg_in_hole.deploy.run.ensure_onnx`). 2: the search's first
+fully connected layer gathers the weights of its nonzero inputs (:class:`_GatherLinear`)."""
+
 
 class _GatherLinear(nn.Module):
     """A linear layer on one row that reads only the weights its input's nonzeros multiply (for
@@ -263,6 +268,7 @@ def export_assembly(
     out = Path(out)
     maps = (config or deployed_config()).feature_maps()
     manifest: dict[str, Any] = {
+        "format": GRAPH_FORMAT,
         "stages": {},
         "features": maps_to_dict(maps),
     }
@@ -302,6 +308,7 @@ def load_assembly(folder: str | Path) -> StagedPolicy:
 
 
 __all__ = [
+    "GRAPH_FORMAT",
     "STAGE_TASKS",
     "OnnxPolicy",
     "OnnxSegmenter",

@@ -29,7 +29,12 @@ from peg_in_hole.deploy.clock import PacedArm, TickClock
 from peg_in_hole.deploy.control import ControlLoop, ControlProcessConfig, DecisionLostError
 from peg_in_hole.deploy.decision import DecisionConfig, decision_process
 from peg_in_hole.deploy.link import Link
-from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, deployed_config, export_assembly
+from peg_in_hole.deploy.onnxpolicy import (
+    GRAPH_FORMAT,
+    STAGE_TASKS,
+    deployed_config,
+    export_assembly,
+)
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.features import maps_to_dict
@@ -160,7 +165,8 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
     ``changes``. A folder exported from other model files (``export onnx --search M``) keeps
     them, and its int8 stages stay int8; it is exported again, from the same files (the
     shipped ones where it names none), when a graph is missing, a source file has changed
-    since, or the maps differ."""
+    since, the maps differ or it was written in another :data:`~peg_in_hole.deploy.
+    onnxpolicy.GRAPH_FORMAT`."""
     folder = Path(folder)
     config = deployed_config(changes)
     maps = maps_to_dict(config.feature_maps())
@@ -182,7 +188,7 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
             stage in stages and _stage_current(folder / f"{stage}.onnx", stages[stage])
             for stage in STAGE_TASKS
         )
-        if current and written.get("features") == maps:
+        if current and written.get("features") == maps and written.get("format") == GRAPH_FORMAT:
             return folder
     export_assembly(folder, sources, config=config, int8=int8)
     return folder
