@@ -1,6 +1,7 @@
 """The deployment path's timing targets (issue 17), each measured here and printed:
 
-- the ONNX decision step of each stage (normalization folded in), and the U-Net on two frames;
+- the ONNX decision step of each stage (normalization folded in; the search's on observations of
+  the deployed scene, the U-Net's masks, and on random ones), and the U-Net on two frames;
 - the TCP round trip between two processes on 127.0.0.1 with observation- and action-sized
   messages of the protocol (decision → control → decision);
 - the control loop's lateness on the wall clock at 200 Hz and 500 Hz: hold ticks of the MuJoCo
@@ -30,7 +31,7 @@ from peg_in_hole.deploy.decision import ObservationBuilder
 from peg_in_hole.deploy.link import LinkConfig
 from peg_in_hole.deploy.messages import Channel
 from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter, load_assembly
-from peg_in_hole.deploy.run import RunConfig, ensure_onnx, run
+from peg_in_hole.deploy.run import RunConfig, ensure_onnx, run, scene_observations
 from peg_in_hole.envs.insertion import InsertionEnv
 
 
@@ -49,6 +50,8 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
     raw = InsertionEnv().features.inverse(rng.uniform(-1, 1, 12)).tolist()  # mm, deg, N, N·m
     features = rng.uniform(-1, 1, 12).astype(np.float32)
     masks = rng.integers(0, 3, (2, 64, 64)).astype(np.uint8)
+    scene = scene_observations(folder)
+    shown = iter(range(10**9))
     frames = rng.integers(0, 255, (2, 64, 64, 3)).astype(np.uint8)
     cases: dict[str, Callable[[], object]] = {
         "insertion policy": lambda: insertion.act(features),
@@ -56,7 +59,12 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
         "stage flag, staged policy)": lambda: staged.act(
             {"masks": masks[:, :1, :1], "features": builder("insertion", raw)}
         ),
-        "search policy": lambda: search.act({"masks": masks, "features": features}),
+        "search policy (observations of the deployed scene: 20 searches' first, dev seed 78)": (
+            lambda: search.act(scene[next(shown) % len(scene)])
+        ),
+        "search policy, random masks (two thirds of the pixels set: its slowest)": lambda: (
+            search.act({"masks": masks, "features": features})
+        ),
         "U-Net, two 64x64 frames": lambda: unet.predict(frames),
     }
     out: dict[str, list[float]] = {}

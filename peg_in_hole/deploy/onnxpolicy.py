@@ -62,14 +62,14 @@ class _GatherLinear(nn.Module):
 
 class _Folded(nn.Module):
     """Normalizer + actor + clip of one SB3 actor-critic policy, as one torch module (one
-    observation a call). The search's first fully connected layer becomes a
+    observation a call). With ``gather``, the search's first fully connected layer becomes a
     :class:`_GatherLinear` (on a copy: the loaded policy is left as it is)."""
 
-    def __init__(self, policy: ModelPolicy) -> None:
+    def __init__(self, policy: ModelPolicy, gather: bool = True) -> None:
         super().__init__()
         self.policy = policy.model.policy
         self.dict_obs = isinstance(policy.model.observation_space, spaces.Dict)
-        if self.dict_obs:
+        if self.dict_obs and gather:
             self.policy = copy.deepcopy(self.policy)
             fc = self.policy.pi_features_extractor.fc
             fc[1] = _GatherLinear(fc[1])
@@ -98,9 +98,10 @@ class _Folded(nn.Module):
         return self._act({"masks": masks, "features": x} if masks is not None else x)
 
 
-def export_policy(policy: ModelPolicy, path: str | Path) -> Path:
-    """Write ``policy`` (a loaded PPO model and its normalizer) as ONNX to ``path``."""
-    folded = _Folded(policy).eval()
+def export_policy(policy: ModelPolicy, path: str | Path, gather: bool = True) -> Path:
+    """Write ``policy`` (a loaded PPO model and its normalizer) as ONNX to ``path``;
+    ``gather=False`` keeps the search's first layer dense (format 1, for comparison)."""
+    folded = _Folded(policy, gather).eval()
     features = torch.zeros(1, 12)
     inputs: tuple[torch.Tensor, ...] = (features,)
     names = ["features"]

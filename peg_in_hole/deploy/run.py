@@ -22,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
+from numpy.typing import NDArray
 
 from peg_in_hole.control import ComplianceController
 from peg_in_hole.control.ik import ArmKinematics
@@ -32,6 +34,7 @@ from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.onnxpolicy import (
     GRAPH_FORMAT,
     STAGE_TASKS,
+    OnnxSegmenter,
     deployed_config,
     export_assembly,
 )
@@ -93,6 +96,26 @@ def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
     env.render_masks = False  # the phased insertion skill sees only the features
     env.search.observe_masks = False  # the decision process segments the frames
     return env
+
+
+def scene_observations(
+    folder: str | Path, count: int = 20, seed: int = 78
+) -> list[dict[str, NDArray[Any]]]:
+    """The search policy's first observation in ``count`` searches of the deployed scene, as the
+    decision process builds it: the masks the exported U-Net in ``folder`` segments from both
+    cameras' frames, and the 12 features (``seed``: the resets', a development seed). What the
+    search graph is timed on: about 180 of its first layer's 8,160 inputs are nonzero here,
+    against two thirds of them with random masks."""
+    segmenter = OnnxSegmenter(Path(folder) / "unet.onnx")
+    env = deployed_env()
+    out: list[dict[str, NDArray[Any]]] = []
+    for s in np.random.default_rng(seed).integers(2**31, size=count):
+        obs, _ = env.reset(seed=int(s))
+        masks: NDArray[Any] = segmenter.predict(env.search.cameras.rgb(env.data))
+        features: NDArray[Any] = np.asarray(obs["features"][:12], np.float32)
+        out.append({"masks": masks, "features": features})
+    env.close()
+    return out
 
 
 def sim_env(changes: tuple[tuple[str, Any], ...] = ()) -> tuple[AssemblyEnv, PacedArm]:
@@ -279,6 +302,7 @@ __all__ = [
     "deployed_env",
     "ensure_onnx",
     "run",
+    "scene_observations",
     "sim_env",
     "ur_env",
     "with_link",

@@ -1,10 +1,11 @@
-"""Where the shipped search graph's call goes, and what int8 weights do to it: the graph exported
-as float, with its matrix products' weights int8 (``export onnx --int8 search``), and with
-every operator ONNX Runtime can quantize (the convolution too). For each it prints the call's
-p50/p99 over random observations, the largest action difference from the float graph, and
-the costliest nodes by ONNX Runtime's profiler (one thread).
+"""Where the shipped search graph's call goes: its first fully connected layer dense (format 1)
+or gathering the weights of its nonzero inputs (the default export, ``GRAPH_FORMAT`` 2), each
+as float and with its matrix products' weights int8 (``export onnx --int8 search``). For each
+it prints the call's p50/p99 over observations with the masks of the deployed scene (the
+U-Net's, 20 searches' first of dev seed 78: ``scene_observations``), the largest action difference
+from the dense float graph, and the costliest nodes by ONNX Runtime's profiler (one thread).
 
-    python benchmarks/onnx_int8.py [--calls 2000] [--out runs/onnx_int8]
+    python benchmarks/onnx_search.py [--calls 2000] [--out runs/onnx_search]
 """
 
 from __future__ import annotations
@@ -12,28 +13,21 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import logging
 import time
 from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
-from onnxruntime.quantization import QuantType, quantize_dynamic
 
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, export_policy, quantize_graph
+from peg_in_hole.deploy.run import ensure_onnx, scene_observations
 from peg_in_hole.envs.registry import task
 
 
-def observations(n: int) -> list[dict[str, np.ndarray]]:
-    rng = np.random.default_rng(0)
-    return [
-        {
-            "masks": rng.integers(0, 3, (2, 64, 64)).astype(np.uint8),
-            "features": rng.uniform(-1.0, 1.0, 12).astype(np.float32),
-        }
-        for _ in range(n)
-    ]
+def observations(n: int, scene: list[dict[str, np.ndarray]]) -> list[dict[str, np.ndarray]]:
+    """``n`` observations: the deployed scene's in turn."""
+    return [scene[k % len(scene)] for k in range(n)]
 
 
 def call_ms(policy: OnnxPolicy, obs: list[dict[str, np.ndarray]]) -> tuple[float, float]:
@@ -48,7 +42,9 @@ def call_ms(policy: OnnxPolicy, obs: list[dict[str, np.ndarray]]) -> tuple[float
     return float(p50), float(p99)
 
 
-def profile(path: Path, calls: int, top: int = 4) -> list[tuple[float, str]]:
+def profile(
+    path: Path, calls: int, obs: dict[str, np.ndarray], top: int = 4
+) -> list[tuple[float, str]]:
     """The ``top`` costliest nodes, µs a call (ONNX Runtime's profiler, one thread)."""
     options = ort.SessionOptions()
     options.intra_op_num_threads = options.inter_op_num_threads = 1
@@ -56,8 +52,8 @@ def profile(path: Path, calls: int, top: int = 4) -> list[tuple[float, str]]:
     options.profile_file_prefix = str(path.with_suffix(""))
     session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     feeds = {
-        "features": np.zeros((1, 12), np.float32),
-        "masks": np.ones((1, 2, 64, 64), np.float32),
+        "features": obs["features"][None],
+        "masks": obs["masks"][None].astype(np.float32),
     }
     feeds = {i.name: feeds[i.name] for i in session.get_inputs()}
     for _ in range(calls):
@@ -77,24 +73,27 @@ def profile(path: Path, calls: int, top: int = 4) -> list[tuple[float, str]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--calls", type=int, default=2000, help="calls per timing and profile")
-    parser.add_argument("--out", default="runs/onnx_int8", help="the graphs and profiles go here")
+    parser.add_argument("--out", default="runs/onnx_search", help="the graphs and profiles go here")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     source = ModelPolicy.load(task("search").bundled_model)
-    plain = export_policy(source, out / "float.onnx")
-    matmuls = quantize_graph(export_policy(source, out / "int8_matmul.onnx"))
-    everything = out / "int8_all.onnx"
-    logging.getLogger().setLevel(logging.ERROR)
-    quantize_dynamic(plain, everything, weight_type=QuantType.QInt8, per_channel=True)
-    obs = observations(args.calls)
-    reference = OnnxPolicy(plain)
+    scene = scene_observations(ensure_onnx("runs/deploy/onnx"))
+    dense = export_policy(source, out / "dense.onnx", gather=False)
+    gathered = export_policy(source, out / "gathered.onnx")
+    variants = (
+        ("dense float (format 1)", dense),
+        (
+            "dense, int8 matrix products",
+            quantize_graph(export_policy(source, out / "d8.onnx", False)),
+        ),
+        ("gathered float (the default export)", gathered),
+        ("gathered, int8 matrix products", quantize_graph(export_policy(source, out / "g8.onnx"))),
+    )
+    obs = observations(args.calls, scene)
+    reference = OnnxPolicy(dense)
     wanted = [reference.act(o) for o in obs[:200]]
-    for name, path in (
-        ("float", plain),
-        ("int8 matrix products", matmuls),
-        ("int8 all", everything),
-    ):
+    for name, path in variants:
         policy = OnnxPolicy(path)
         diff = max(
             float(np.abs(policy.act(o) - w).max()) for o, w in zip(obs[:200], wanted, strict=True)
@@ -102,9 +101,9 @@ def main() -> None:
         p50, p99 = call_ms(policy, obs)
         print(
             f"## {name}: call p50 {p50:.3f} ms, p99 {p99:.3f} ms; largest action difference "
-            f"from float over 200 observations {diff:.4f}; {path.stat().st_size / 1e6:.1f} MB"
+            f"from dense float over 200 observations {diff:.2e}; {path.stat().st_size / 1e6:.1f} MB"
         )
-        for us, node in profile(path, args.calls):
+        for us, node in profile(path, args.calls, scene[0]):
             print(f"- {us:7.1f} µs  {node}")
 
 
