@@ -121,3 +121,19 @@ def test_each_trial_records_the_walk_and_the_summary_counts_them(tmp_path) -> No
     assert walks and all(w["found"] for w in walks)  # a start over the mouth drops at once
     assert summary["feel_search"] == {"episodes": len(walks), "found": len(walks)}
     assert summary["success_rate"] == 1.0
+
+
+def test_kept_to_the_offsets_the_peg_stops_at_the_box_that_holds_the_hole() -> None:
+    keys = {**FAST, "task.offset_x_mm": 3.0}  # the hole lies within 3 mm of the start on x
+    plain, kept = SearchEnv(**keys), SearchEnv(**{**keys, "task.keep_to_offsets": True})
+    reached = []
+    for env in (plain, kept):
+        env.reset(seed=2, options={"offset_mm": (2.5, 0.0)})  # the hole 2.5 mm to -x
+        towards = env.step(np.array([-0.1, 0.05], np.float32))  # inside the box: as asked
+        env.reset(seed=2, options={"offset_mm": (2.5, 0.0)})
+        for _ in range(3):  # 2 mm a step away from the hole
+            env.step(np.array([0.2, 0.0], np.float32))
+        reached.append((towards[0], float(env.last_raw[0])))
+    assert np.array_equal(reached[0][0], reached[1][0])
+    assert reached[0][1] > 5.5  # walked on out
+    assert 2.9 < reached[1][1] < 3.3  # held at the box's edge, to the arm's tracking

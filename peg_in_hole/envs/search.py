@@ -133,6 +133,12 @@ class SearchEnv(MujocoTaskEnv):
         self.last_raw = np.zeros(12)
         """The raw observation (mm, deg, N, N·m) behind the last observation returned."""
         self._step_m = task.max_translation_mm * 1e-3
+        tolerance = max(abs(v) for v in config.randomize.hole_shift_mm)
+        self._box_m = (
+            (np.array([task.offset_x_mm, task.offset_y_mm]) + tolerance) * 1e-3
+            if task.keep_to_offsets
+            else None
+        )
         axis = self.hole_rot[:, 2].copy()
         desired = config.control.force.desired_wrench[2]
         self.monitor = SafetyMonitor(
@@ -262,8 +268,12 @@ class SearchEnv(MujocoTaskEnv):
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         a = self.check_action(action)
+        move = np.array([a[0], a[1]]) * self._step_m  # m, hole frame
+        if self._box_m is not None:  # keep to the box round the start that holds the hole
+            at = self.last_raw[:2] * 1e-3
+            move = np.clip(at + move, -self._box_m, self._box_m) - at
         delta = np.zeros(6)
-        delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
+        delta[:3] = self.hole_rot @ np.array([move[0], move[1], 0.0])
         self.monitor.reset()
         self.disturb()
         log = self.controller.step(delta, halt=self.monitor.watch, yield_normal=self._yield_normal)

@@ -101,6 +101,13 @@ class SearchTaskConfig:
     mouth. The step ends the episode, a success if the peg dropped in; 0: never."""
     feel: FeelConfig = field(default_factory=search_feel)
     """How the search by feel walks (with ``feel_after``)."""
+    keep_to_offsets: bool = False
+    """Clip each of the policy's moves so that the peg stays within the start's offsets of
+    where it started (``offset_x_mm`` on x, ``offset_y_mm`` on y, plus the hole's position
+    tolerance ``randomize.hole_shift_mm``; in the episode's hole frame): the hole lies in
+    that box, and clipping a point onto a box that holds the hole never takes it farther from
+    the hole. A policy that walks away, misled by its views, then stops at the box's edge
+    instead of leaving the search range (docs/robustness.md)."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""

@@ -142,6 +142,8 @@ KEY_ADDED_OPTIONS: dict[str, Any] = {
     "train.env.insertion.task.recentre_depth_mm": 0.0,
     "train.env.task.handoff_axis_n": 0.0,
     "train.env.insertion.task.handoff_axis_n": 0.0,
+    "train.env.task.keep_to_offsets": False,
+    "train.env.search.task.keep_to_offsets": False,
     "train.init_from": "",
     "train.extractor": as_dict(ExtractorConfig()),
     "train.init_log_std": None,

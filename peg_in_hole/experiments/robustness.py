@@ -181,6 +181,11 @@ or more, over three times the sensor noise's largest deviation) instead of from 
 from where the tip is once it is 1.5 mm down (past the 1 mm chamfer, in the bore). Counted from
 the tip, the PPO insertion steered for a point up to 1 mm off the axis, in the wall. Chosen on
 development seeds 80-82 (docs/robustness.md)."""
+RANDOMIZED_KEPT = {**RANDOMIZED_ORIGIN, "search.task.keep_to_offsets": True}
+"""Table 9's last two rows: :data:`RANDOMIZED_ORIGIN` with the search's moves clipped to the
+box round its start that holds the hole (``search.task.keep_to_offsets``): a policy misled by
+its views at the steepest tilts walked out of the search range before the walk by feel was
+due. Chosen on 1,000 trials each of development seeds 83 and 84 (docs/robustness.md)."""
 
 
 def table9(quick: bool = False) -> Spec:
@@ -195,7 +200,8 @@ def table9(quick: bool = False) -> Spec:
     felt-for one inserting by the PI force law alone), and both again with domain
     randomization on (:data:`RANDOMIZED`: the sensor zeroed, the PPO insertion at 10 N), and
     both with the search's guarded move at 20 N (:data:`RANDOMIZED_GUARDED`), and both with the
-    insertion's lateral origin read off the chamfer (:data:`RANDOMIZED_ORIGIN`)."""
+    insertion's lateral origin read off the chamfer (:data:`RANDOMIZED_ORIGIN`), and both with
+    the search kept to the box that holds the hole (:data:`RANDOMIZED_KEPT`)."""
     groups, trials = (2, 10) if quick else (5, 50)
     tilt = {"randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
     touch = {"search.task.touch_off": True}
@@ -210,6 +216,7 @@ def table9(quick: bool = False) -> Spec:
     randomized = ", domain randomization on, sensor zeroed"
     guarded = f", the search guarded at {GUARD_N:g} N"
     origin = ", the insertion's origin read off the chamfer and again in the bore"
+    kept = ", the search kept to its start's offsets"
     rows = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
@@ -259,6 +266,23 @@ def table9(quick: bool = False) -> Spec:
             "spiral+impedance",
             {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_ORIGIN},
         ),
+        (
+            felt_label
+            + accurate
+            + gentle
+            + randomized
+            + ", inserting at 10 N"
+            + guarded
+            + origin
+            + kept,
+            "bundled",
+            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_KEPT},
+        ),
+        (
+            classical_label + accurate + gentle + randomized + guarded + origin + kept,
+            "spiral+impedance",
+            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_KEPT},
+        ),
     )
     cells = tuple(
         Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
@@ -291,6 +315,7 @@ __all__ = [
     "ORIGIN",
     "RANDOMIZED",
     "RANDOMIZED_GUARDED",
+    "RANDOMIZED_KEPT",
     "RANDOMIZED_ORIGIN",
     "ROBUST_TRAINING",
     "TABLE_8_CASES",
