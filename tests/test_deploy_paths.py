@@ -131,3 +131,21 @@ def test_the_search_graph_reads_only_the_weights_of_its_nonzero_inputs(tmp_path:
         for _ in range(3):
             obs = {"masks": case, "features": rng.uniform(-1.5, 1.5, 12).astype(np.float32)}
             np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)
+
+
+def test_the_deployed_scene_solves_its_contacts_to_1e10_and_changes_nothing_else() -> None:
+    from dataclasses import replace
+
+    from peg_in_hole.config import override
+    from peg_in_hole.deploy.onnxpolicy import DEPLOYED_SCENE, deployed_config
+    from peg_in_hole.deploy.run import deployed_env
+    from peg_in_hole.envs.assembly import AssemblyEnvConfig
+
+    assert DEPLOYED_SCENE == {"scene.contact.ccd_tolerance": 1e-10}
+    deployed = deployed_config()
+    shipped = override(AssemblyEnvConfig(), dict(task("assembly").bundled_env))
+    contact = replace(shipped.scene.contact, ccd_tolerance=1e-10)
+    assert deployed == replace(shipped, scene=replace(shipped.scene, contact=contact))
+    env = deployed_env()
+    assert env.model.opt.ccd_tolerance == 1e-10
+    env.close()

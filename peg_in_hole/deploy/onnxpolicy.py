@@ -245,9 +245,19 @@ def _session(path: str | Path) -> ort.InferenceSession:
     return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
 
+DEPLOYED_SCENE = {"scene.contact.ccd_tolerance": 1e-10}
+"""What the deployed scene sets beyond the shipped assembly's config: its contacts solved to
+1e-10 m (``robustness.ACCURATE``'s tolerance). At MuJoCo's 1e-6 the convex collision search
+can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis
+(docs/robustness.md, "Contacts from the wrong side"), which a real arm's contacts do not have.
+Chosen on 300 trials of development seed 77 (docs/deploy.md)."""
+
+
 def deployed_config(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnvConfig:
-    """The assembly's config as the shipped policies run it (with ``changes``)."""
-    return override(AssemblyEnvConfig(), {**dict(task("assembly").bundled_env), **dict(changes)})
+    """The assembly's config as the deployment runs the shipped policies (with ``changes``):
+    the shipped assembly's and :data:`DEPLOYED_SCENE`."""
+    keys = {**dict(task("assembly").bundled_env), **DEPLOYED_SCENE, **dict(changes)}
+    return override(AssemblyEnvConfig(), keys)
 
 
 def export_assembly(
@@ -309,6 +319,7 @@ def load_assembly(folder: str | Path) -> StagedPolicy:
 
 
 __all__ = [
+    "DEPLOYED_SCENE",
     "GRAPH_FORMAT",
     "STAGE_TASKS",
     "OnnxPolicy",
