@@ -268,12 +268,14 @@ class SearchEnv(MujocoTaskEnv):
 
     def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         a = self.check_action(action)
-        move = np.array([a[0], a[1]]) * self._step_m  # m, hole frame
-        if self._box_m is not None:  # keep to the box round the start that holds the hole
-            at = self.last_raw[:2] * 1e-3
-            move = np.clip(at + move, -self._box_m, self._box_m) - at
         delta = np.zeros(6)
-        delta[:3] = self.hole_rot @ np.array([move[0], move[1], 0.0])
+        if self._box_m is None:
+            delta[:3] = self.hole_rot @ np.array([a[0], a[1], 0.0]) * self._step_m
+        else:  # keep to the box round the start that holds the hole
+            at = self.last_raw[:2] * 1e-3
+            move = np.clip(at + np.array([a[0], a[1]]) * self._step_m, -self._box_m, self._box_m)
+            move -= at
+            delta[:3] = self.hole_rot @ np.array([move[0], move[1], 0.0])
         self.monitor.reset()
         self.disturb()
         log = self.controller.step(delta, halt=self.monitor.watch, yield_normal=self._yield_normal)
