@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import multiprocessing as mp
 import socket
@@ -50,8 +51,7 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
     raw = InsertionEnv().features.inverse(rng.uniform(-1, 1, 12)).tolist()  # mm, deg, N, N·m
     features = rng.uniform(-1, 1, 12).astype(np.float32)
     masks = rng.integers(0, 3, (2, 64, 64)).astype(np.uint8)
-    scene = scene_observations(folder)
-    shown = iter(range(10**9))
+    scene = itertools.cycle(scene_observations(folder))
     frames = rng.integers(0, 255, (2, 64, 64, 3)).astype(np.uint8)
     cases: dict[str, Callable[[], object]] = {
         "insertion policy": lambda: insertion.act(features),
@@ -60,7 +60,7 @@ def decision_steps(folder: Path, calls: int = 2000) -> dict[str, list[float]]:
             {"masks": masks[:, :1, :1], "features": builder("insertion", raw)}
         ),
         "search policy (observations of the deployed scene: 20 searches' first, dev seed 78)": (
-            lambda: search.act(scene[next(shown) % len(scene)])
+            lambda: search.act(next(scene))
         ),
         "search policy, random masks (two thirds of the pixels set: its slowest)": lambda: (
             search.act({"masks": masks, "features": features})

@@ -169,13 +169,13 @@ centre of pressure the search by feel reads by 3 mm), and the insertion pressing
 Chosen on development seeds 80 and 81 (docs/robustness.md)."""
 GUARD_N = 20.0
 RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.safety.guard_lateral_n": GUARD_N}
-"""Table 9's last two rows: :data:`RANDOMIZED` with the search's moves stopped once the force
+"""Table 9's guarded rows: :data:`RANDOMIZED` with the search's moves stopped once the force
 across the tool axis passes 20 N instead of 30 N (the guarded move of
 :class:`~peg_in_hole.control.safety.SafetyConfig`). Chosen on development seeds 80, 81 and 82
 (docs/robustness.md)."""
 ORIGIN = {"insertion.task.handoff_axis_n": 1.0, "insertion.task.recentre_depth_mm": 1.5}
 RANDOMIZED_ORIGIN = {**RANDOMIZED_GUARDED, **ORIGIN}
-"""Table 9's last two rows: :data:`RANDOMIZED_GUARDED` with the insertion counting its lateral
+"""Table 9's origin rows: :data:`RANDOMIZED_GUARDED` with the insertion counting its lateral
 position from the axis the chamfer's push points to at the hand-off (where it pushes with 1 N
 or more, over three times the sensor noise's largest deviation) instead of from the tip, and
 from where the tip is once it is 1.5 mm down (past the 1 mm chamfer, in the bore). Counted from
@@ -217,7 +217,13 @@ def table9(quick: bool = False) -> Spec:
     guarded = f", the search guarded at {GUARD_N:g} N"
     origin = ", the insertion's origin read off the chamfer and again in the bore"
     kept = ", the search kept to its start's offsets"
-    rows = (
+    randomized_rows = (  # each ours, then the classical pipeline, randomized
+        ("", RANDOMIZED),
+        (guarded, RANDOMIZED_GUARDED),
+        (guarded + origin, RANDOMIZED_ORIGIN),
+        (guarded + origin + kept, RANDOMIZED_KEPT),
+    )
+    rows: tuple[tuple[str, str, dict[str, Any]], ...] = (
         ("PPO (shipped), touch-off", "bundled", {**unet, **tilt, **touch}),
         ("PPO (shipped), touch-off, views rectified", "bundled", rectified),
         (felt_label, "bundled", felt),
@@ -236,52 +242,21 @@ def table9(quick: bool = False) -> Spec:
             "spiral+impedance",
             {**classical, **ACCURATE, **GENTLE},
         ),
-        (
-            felt_label + accurate + gentle + randomized + ", inserting at 10 N",
-            "bundled",
-            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED},
-        ),
-        (
-            classical_label + accurate + gentle + randomized,
-            "spiral+impedance",
-            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED},
-        ),
-        (
-            felt_label + accurate + gentle + randomized + ", inserting at 10 N" + guarded,
-            "bundled",
-            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_GUARDED},
-        ),
-        (
-            classical_label + accurate + gentle + randomized + guarded,
-            "spiral+impedance",
-            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_GUARDED},
-        ),
-        (
-            felt_label + accurate + gentle + randomized + ", inserting at 10 N" + guarded + origin,
-            "bundled",
-            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_ORIGIN},
-        ),
-        (
-            classical_label + accurate + gentle + randomized + guarded + origin,
-            "spiral+impedance",
-            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_ORIGIN},
-        ),
-        (
-            felt_label
-            + accurate
-            + gentle
-            + randomized
-            + ", inserting at 10 N"
-            + guarded
-            + origin
-            + kept,
-            "bundled",
-            {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **RANDOMIZED_KEPT},
-        ),
-        (
-            classical_label + accurate + gentle + randomized + guarded + origin + kept,
-            "spiral+impedance",
-            {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **RANDOMIZED_KEPT},
+        *(
+            row
+            for more, keys in randomized_rows
+            for row in (
+                (
+                    felt_label + accurate + gentle + randomized + ", inserting at 10 N" + more,
+                    "bundled",
+                    {**randomize_keys(), **felt, **ACCURATE, **GENTLE, **keys},
+                ),
+                (
+                    classical_label + accurate + gentle + randomized + more,
+                    "spiral+impedance",
+                    {**randomize_keys(), **classical, **ACCURATE, **GENTLE, **keys},
+                ),
+            )
         ),
     )
     cells = tuple(
