@@ -14,10 +14,10 @@ import numpy as np
 import torch
 
 from peg_in_hole.agents.policies import ModelPolicy
+from peg_in_hole.deploy.artifacts import ensure_onnx
 from peg_in_hole.deploy.decision import _await
 from peg_in_hole.deploy.link import LEGS, trip_legs
 from peg_in_hole.deploy.onnxpolicy import GRAPH_FORMAT, OnnxPolicy, export_assembly, export_policy
-from peg_in_hole.deploy.run import ensure_onnx
 from peg_in_hole.envs.registry import task
 
 

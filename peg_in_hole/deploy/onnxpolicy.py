@@ -36,7 +36,7 @@ STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
 
 GRAPH_FORMAT = 2
 """How :func:`export_policy` builds a graph, as the manifest records it; a folder written in
-another is exported again (:func:`~peg_in_hole.deploy.run.ensure_onnx`). 2: the search's first
+another is exported again (:func:`~peg_in_hole.deploy.artifacts.ensure_onnx`). 2: the search's first
 fully connected layer gathers the weights of its nonzero inputs (:class:`_GatherLinear`)."""
 
 
