@@ -5,10 +5,16 @@ A lock file names its holder: host, process id and the process's start time (fro
 a lock whose process is gone, or whose process id now belongs to another process (a reused id:
 its start time differs), is stale and taken over. A lock from another host is taken at face
 value (its process cannot be checked from here).
+
+Taking a lock, stale or not, happens under an exclusive ``fcntl.flock`` on a guard file beside
+it (``.<lock name>.guard``, kept): the kernel releases that guard when its process ends, so a
+crash never leaves it held, and of several processes taking over one stale lock at once exactly
+one finds it stale and replaces it; the others then find the winner's live record.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import socket
@@ -68,28 +74,44 @@ def holder(lock: Path) -> dict[str, object] | None:
     return dict(record)
 
 
+def guard_path(lock: Path) -> Path:
+    """The guard file under whose ``flock`` ``lock`` is taken (kept beside it)."""
+    return lock.with_name(f".{lock.name}.guard")
+
+
+@contextmanager
+def _guarded(lock: Path) -> Iterator[None]:
+    """Hold the exclusive ``flock`` of ``lock``'s guard file for the block (blocking: the
+    block is a few file operations; the kernel drops the guard of a process that dies)."""
+    fd = os.open(guard_path(lock), os.O_CREAT | os.O_RDWR, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # closing the descriptor releases the flock
+
+
 def acquire(lock: Path, what: str) -> None:
     """Take ``lock`` or raise :class:`LockBusyError` naming ``what`` and the holder; a stale
-    lock is taken over."""
+    lock is taken over (by exactly one of several processes taking it at once)."""
     lock.parent.mkdir(parents=True, exist_ok=True)
     pid = os.getpid()
     me = {"host": socket.gethostname(), "pid": pid, "start": process_start(pid)}
-    for _ in range(3):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
+    with _guarded(lock):
+        if lock.exists() or lock.is_symlink():
             held = holder(lock)
             if held is not None:
                 raise LockBusyError(
                     f"{what} is in use by process {held['pid']} on {held['host']} "
                     f"(lock file {lock})"
-                ) from None
+                )
             lock.unlink(missing_ok=True)  # stale: its process is gone
-            continue
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:  # made meanwhile by a process that did not take the guard
+            raise LockBusyError(f"{what}: its lock {lock} was taken meanwhile") from None
         with os.fdopen(fd, "w") as handle:
             json.dump(me, handle)
-        return
-    raise LockBusyError(f"{what}: could not take its lock {lock}")
 
 
 @contextmanager
@@ -102,4 +124,4 @@ def locked(lock: Path, what: str) -> Iterator[None]:
         lock.unlink(missing_ok=True)
 
 
-__all__ = ["LockBusyError", "acquire", "holder", "locked", "process_start"]
+__all__ = ["LockBusyError", "acquire", "guard_path", "holder", "locked", "process_start"]
