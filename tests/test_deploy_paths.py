@@ -92,6 +92,12 @@ def test_an_int8_search_graph_acts_near_the_float_one_and_stays_int8(tmp_path: P
     ops = {n.op_type for n in onnx.load(str(out / "search.onnx")).graph.node}
     assert "DynamicQuantizeMatMul" in ops or "MatMulInteger" in ops
     assert "Gemm" not in ops and "Conv" in ops  # every matrix product int8, the convolution not
+    # u8 weights, whose products no processor's kernel saturates (U8S8 without VNNI can: s8
+    # weights moved an action by 0.17 on an AVX2 machine, benchmarks/onnx_int8.py)
+    weights = [
+        t for t in onnx.load(str(out / "search.onnx")).graph.initializer if "quantized" in t.name
+    ]
+    assert weights and {t.data_type for t in weights} == {onnx.TensorProto.UINT8}
     reference = ModelPolicy.load(task("search").bundled_model)
     quantized = OnnxPolicy(out / "search.onnx")
     rng = np.random.default_rng(2)

@@ -26,9 +26,9 @@ def add_parsers(sub: Any) -> None:
         action="append",
         default=[],
         choices=tuple(STAGE_TASKS),
-        help="store this stage's matrix products' weights as int8 (repeatable). The search's "
-        "default graph, gathering the weights of its nonzero inputs, calls in 0.081 ms p50; int8 "
-        "makes it 0.097 ms and moves its actions by 0.01 (docs/deploy.md)",
+        help="store this stage's matrix products' weights as 8-bit integers (repeatable). The "
+        "search's default graph, gathering the weights of its nonzero inputs, gains no speed "
+        "from it, and its actions move by up to 0.03 (benchmarks/onnx_int8.py, docs/deploy.md)",
     )
     onnx.set_defaults(func=export_command)
 

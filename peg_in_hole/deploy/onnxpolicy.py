@@ -118,16 +118,38 @@ search's convolution stays float, as ONNX Runtime's integer convolution is slowe
 one on this machine (docs/deploy.md)."""
 
 
-def quantize_graph(path: str | Path) -> Path:
-    """Store the weights of ``path``'s matrix products as int8, in place: ONNX Runtime's dynamic
-    quantization (per output channel; each call quantizes the activations it multiplies). The
-    search's first fully connected layer, 8.4 MB of float32 read once a call, then reads 2.1 MB.
-    The actions move by up to a few hundredths (tested); the assembly measured with them is in
+INT8_VARIANTS: dict[str, dict[str, Any]] = {
+    "s8": {"weight_type": "QInt8", "reduce_range": False},
+    "s8-7bit": {"weight_type": "QInt8", "reduce_range": True},
+    "u8": {"weight_type": "QUInt8", "reduce_range": False},
+}
+"""How :func:`quantize_graph` can store the weights (ONNX Runtime's ``quantize_dynamic``
+arguments; the activations are u8 in all): ``s8`` as signed 8-bit, ``s8-7bit`` as signed 7-bit
+(``reduce_range``), ``u8`` as unsigned 8-bit (its U8U8 kernels). ONNX Runtime's U8S8 kernel on
+x86 without VNNI sums each pair of u8 x s8 products into int16, which ``s8`` weights can
+saturate (an action off by 0.17 on an AVX2 processor) and 7-bit ones cannot; its U8U8 kernels
+widen to 16 bits first and never saturate. ``benchmarks/onnx_int8.py`` measures each."""
+
+INT8_VARIANT = "u8"
+"""The weights :func:`quantize_graph` stores by default: of :data:`INT8_VARIANTS`, the ones
+whose products no processor's kernel saturates, at 8 bits (``benchmarks/onnx_int8.py``,
+results/deploy/int8/)."""
+
+
+def quantize_graph(path: str | Path, variant: str = INT8_VARIANT) -> Path:
+    """Store the weights of ``path``'s matrix products as 8-bit integers, in place: ONNX
+    Runtime's dynamic quantization (per output channel; each call quantizes the activations it
+    multiplies), the weights as :data:`INT8_VARIANTS` ``[variant]``. The search's first fully
+    connected layer gathers its weights (:class:`_GatherLinear`) and stays float. The actions
+    move by up to a few hundredths (tested); the assembly measured with them is in
     docs/deploy.md."""
     import logging
 
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
+    if variant not in INT8_VARIANTS:
+        raise ValueError(f"int8 variant must be one of {list(INT8_VARIANTS)}, got {variant!r}")
+    settings = INT8_VARIANTS[variant]
     root = logging.getLogger()
     level = root.level
     root.setLevel(logging.ERROR)  # its advice to pre-process the graph first, on every call
@@ -136,7 +158,8 @@ def quantize_graph(path: str | Path) -> Path:
             quantize_dynamic(
                 Path(path),
                 Path(tmp),
-                weight_type=QuantType.QInt8,
+                weight_type=QuantType[settings["weight_type"]],
+                reduce_range=settings["reduce_range"],
                 per_channel=True,
                 op_types_to_quantize=list(INT8_OPS),
             )
@@ -321,6 +344,8 @@ def load_assembly(folder: str | Path) -> StagedPolicy:
 __all__ = [
     "DEPLOYED_SCENE",
     "GRAPH_FORMAT",
+    "INT8_VARIANT",
+    "INT8_VARIANTS",
     "STAGE_TASKS",
     "OnnxPolicy",
     "OnnxSegmenter",
