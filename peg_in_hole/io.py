@@ -15,18 +15,30 @@ from typing import IO, Any
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed onto ``path``.
 
-    An interrupted write leaves the old file (or none) in place, never a half-written one.
+    An interrupted write leaves the old file (or none) in place, never a half-written one. An
+    ``OSError`` of the write (a full disk, a file too large) names ``path``, not the temporary
+    file or nothing, so its one line says which file was not written.
     """
     target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
+    tmp = ""
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.", suffix=target.suffix, dir=target.parent
+        )
+        os.close(fd)
         yield Path(tmp)
         os.chmod(tmp, 0o644)  # mkstemp makes files private; results are meant to be read
         os.replace(tmp, target)
+    except OSError as err:
+        named = None if err.filename is None else str(err.filename)
+        if named not in (None, tmp, str(target)):
+            raise  # about another file (the folder, a file read): its own name is the one
+        lines = str(err).splitlines()
+        strerror = err.strerror or (lines[0] if lines else "the write failed")
+        raise OSError(err.errno, strerror, str(target)) from err
     finally:
-        if os.path.exists(tmp):
+        if tmp and os.path.exists(tmp):
             os.unlink(tmp)
 
 

@@ -5,7 +5,8 @@ the task's own fields; one JSON summary, one trials file, one set of figures.
 The summary's fields: ``task``, ``policy``, ``seed``, ``n_trials``, ``success_rate``,
 ``groups`` (success per group), ``steps`` and ``time_s`` over the successful trials,
 ``steps_all_trials``, ``max_force_n`` and ``max_torque_nm`` {median, p95, max} over every
-trial, ``force_limit_trials``, ``sim_unstable_trials``, then the task's fields (the search:
+trial whose simulation did not diverge, ``force_limit_trials``, ``sim_unstable_trials`` (the
+diverged ones, flagged in the table), then the task's fields (the search:
 ``observation``, ``masks``, ``range_violations``, ``detector``), the run's ``config`` and its
 provenance (git revision, package versions).
 """
@@ -91,6 +92,20 @@ def run_trials(
 ) -> list[Trial]:
     """Every trial of the protocol, with a progress bar on stderr; with ``video``, the trials
     numbered ``video_trials`` (0-based, in protocol order) recorded into that MP4 file."""
+    trials, recorder = _record_trials(cfg, progress, video, video_trials)
+    if recorder is not None:
+        recorder.write()
+    return trials
+
+
+def _record_trials(
+    cfg: EvalConfig,
+    progress: bool,
+    video: str | Path | None,
+    video_trials: tuple[int, ...],
+) -> tuple[list[Trial], VideoRecorder | None]:
+    """:func:`run_trials`' trials and, with ``video``, the recorder holding the chosen trials'
+    frames, not written yet (its renderer freed)."""
     cfg.validate()
     total = cfg.groups * cfg.trials
     if video is not None and not all(0 <= k < total for k in video_trials):
@@ -117,10 +132,9 @@ def run_trials(
         )
         trials.append(trial)
     if recorder is not None:
-        recorder.write()
         recorder.close()
     env.close()
-    return trials
+    return trials, recorder
 
 
 LOOPS = ("compiled", "python", "both")
@@ -145,6 +159,7 @@ def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
     """The JSON summary of a run (fields in the module's docstring)."""
     spec = task(cfg.task)
     ok = [t for t in trials if t.success]
+    stable = [t for t in trials if not t.sim_unstable]
     groups = [
         float(np.mean([t.success for t in trials if t.group == g])) for g in range(cfg.groups)
     ]
@@ -161,8 +176,9 @@ def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
         "steps": _stats([t.steps for t in ok], ("mean", "median", "p95")),
         "steps_all_trials": _stats([t.steps for t in trials], ("mean", "median", "p95")),
         "time_s": _stats([t.time_s for t in ok], ("mean", "median")),
-        "max_force_n": _stats([t.max_force_n for t in trials], ("median", "p95", "max")),
-        "max_torque_nm": _stats([t.max_torque_nm for t in trials], ("median", "p95", "max")),
+        # a diverged simulation's readings are not forces: its trials are counted, not scored
+        "max_force_n": _stats([t.max_force_n for t in stable], ("median", "p95", "max")),
+        "max_torque_nm": _stats([t.max_torque_nm for t in stable], ("median", "p95", "max")),
         "force_limit_trials": sum(t.force_limit for t in trials),
         "sim_unstable_trials": sum(t.sim_unstable for t in trials),
         "tick_loop_trials": {k: sum(t.tick_loop == k for t in trials) for k in LOOPS},
@@ -183,16 +199,25 @@ def format_table(rows: list[tuple[str, dict[str, Any]]]) -> str:
         + ["average", "steps med", "time s", "F p95 N", "M p95 N·m"]
     )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    notes: list[str] = []
     for label, s in rows:
         cells = [label] + [f"{100 * g:.1f}%" for g in s["groups"]]
         cells.append(f"{100 * s['success_rate']:.1f}%")
         med, tm = s["steps"]["median"], s["time_s"]["mean"]
         cells.append("–" if med is None else f"{med:g}")
         cells.append("–" if tm is None else f"{tm:.3f}")
-        cells.append(f"{s['max_force_n']['p95']:.2f}")
-        cells.append(f"{s['max_torque_nm']['p95']:.3f}")
+        unstable = s.get("sim_unstable_trials", 0)
+        mark = "*" if unstable else ""
+        f95, m95 = s["max_force_n"]["p95"], s["max_torque_nm"]["p95"]
+        cells.append(("–" if f95 is None else f"{f95:.2f}") + mark)
+        cells.append(("–" if m95 is None else f"{m95:.3f}") + mark)
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        if unstable:
+            notes.append(
+                f"* {label}: {unstable} of {s['n_trials']} trials diverged (sim_unstable); "
+                "their readings are left out of F and M"
+            )
+    return "\n".join(lines + notes)
 
 
 def evaluate(
@@ -203,17 +228,24 @@ def evaluate(
     video: str | Path | None = None,
     video_trials: tuple[int, ...] = (0,),
 ) -> dict[str, Any]:
-    """Run the protocol; write the summary, the trials, the figures and a video of chosen
-    trials when asked; return the summary."""
-    trials = run_trials(cfg, progress=progress, video=video, video_trials=video_trials)
+    """Run the protocol; write the trials and the summary, then the figures, then a video of
+    chosen trials when asked; return the summary. Each file is written atomically, the results
+    first: a figure or the video that cannot be written (a full disk) loses none of them."""
+    trials, recorder = _record_trials(cfg, progress, video, video_trials)
     summary = summarize(trials, cfg)
+    results = [] if json_path is None else [Path(json_path)]
+    if out is not None:
+        summary["trials_file"] = str(save_trials(trials, Path(out) / "trials.npz"))
+        results.insert(0, Path(out) / "summary.json")
+    for path in results:
+        write_json(path, summary)
     if out is not None:
         label = f"{task(cfg.task).label_prefix}{cfg.policy}"
         summary["figures"] = [str(p) for p in write_figures(trials, Path(out), label)]
-        summary["trials_file"] = str(save_trials(trials, Path(out) / "trials.npz"))
-        write_json(Path(out) / "summary.json", summary)
-    if json_path is not None:
-        write_json(json_path, summary)
+        for path in results:  # now naming the figures
+            write_json(path, summary)
+    if recorder is not None:
+        recorder.write()
     return summary
 
 

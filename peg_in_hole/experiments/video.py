@@ -10,10 +10,12 @@ video's view size, so the env's own renderers (the search's 64×64 cameras) are 
 from __future__ import annotations
 
 import copy
+import errno
 from pathlib import Path
 from typing import Any
 
 import imageio.v2 as imageio
+import imageio_ffmpeg  # type: ignore[import-untyped]
 import mujoco
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -112,8 +114,9 @@ class VideoRecorder:
         self.frames.append(np.ascontiguousarray(frame[:h, :w]))
 
     def write(self) -> Path:
-        """Encode the frames to ``path`` (a temporary name, then renamed)."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        """Encode the frames to ``path``: to a temporary name, read back (every frame there),
+        then renamed. The encoder can end without an error on a full disk, its file cut short;
+        that file is never renamed, and the ``OSError`` names ``path``."""
         with atomic_path(self.path) as tmp:
             writer = imageio.get_writer(
                 str(tmp), format="FFMPEG", fps=FPS, codec="libx264", macro_block_size=16
@@ -123,11 +126,26 @@ class VideoRecorder:
                     writer.append_data(frame)
             finally:
                 writer.close()
+            _check_frames(tmp, len(self.frames))
         return self.path
 
     def close(self) -> None:
         """Free the renderer."""
         self._renderer.close()
+
+
+def _check_frames(path: Path, expected: int) -> None:
+    """``OSError`` unless the MP4 at ``path`` reads back with ``expected`` frames (ffmpeg copies
+    its stream to nowhere: no decoding)."""
+    try:
+        frames, _ = imageio_ffmpeg.count_frames_and_secs(str(path))
+    except RuntimeError:
+        frames = 0
+    if frames != expected:
+        raise OSError(
+            errno.EIO,
+            f"the video encoder wrote {frames} of {expected} frames readably (is the disk full?)",
+        )
 
 
 __all__ = ["FPS", "VideoRecorder"]
