@@ -3,6 +3,7 @@ and TD3 baselines, each from a typed config whose defaults are SB3's own."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -42,6 +43,20 @@ class PPOConfig:
     """Initial log standard deviation of the Gaussian policy (SB3's default 0: σ = 1, half the
     action range, so most early samples are clipped at the bounds)."""
 
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        _positive("ppo.learning_rate", self.learning_rate)
+        _positive("ppo.clip_range", self.clip_range)
+        _integer("ppo.n_steps", self.n_steps, 2)  # SB3 needs two steps to normalize advantages
+        _integer("ppo.batch_size", self.batch_size, 2)
+        _integer("ppo.n_epochs", self.n_epochs, 1)
+        _unit("ppo.gamma", self.gamma)
+        _unit("ppo.gae_lambda", self.gae_lambda)
+        _finite("ppo.ent_coef", self.ent_coef, 0.0)
+        _net_arch("ppo.net_arch", self.net_arch)
+        if not (_is_number(self.log_std_init) and -5 <= self.log_std_init <= 1):
+            raise ValueError(f"ppo.log_std_init must be in [-5, 1], got {self.log_std_init!r}")
+
 
 @dataclass(frozen=True)
 class OffPolicyConfig:
@@ -67,6 +82,58 @@ class OffPolicyConfig:
     """Std of the Gaussian exploration noise of DDPG and TD3 (RL Zoo's choice; SB3 has none)."""
     net_arch: tuple[int, ...] = (256, 256)
     """Hidden layers of the actor and of the critic."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        _positive("off_policy.learning_rate", self.learning_rate)
+        _integer("off_policy.buffer_size", self.buffer_size, 1)
+        _integer("off_policy.learning_starts", self.learning_starts, 0)
+        _integer("off_policy.batch_size", self.batch_size, 1)
+        _integer("off_policy.train_freq", self.train_freq, 1)
+        _integer("off_policy.gradient_steps", self.gradient_steps, 1)
+        _unit("off_policy.gamma", self.gamma)
+        if not (_is_number(self.tau) and 0 < self.tau <= 1):
+            raise ValueError(f"off_policy.tau must be in (0, 1], got {self.tau!r}")
+        _finite("off_policy.action_noise_std", self.action_noise_std, 0.0)
+        _net_arch("off_policy.net_arch", self.net_arch)
+        if self.batch_size > self.buffer_size:
+            raise ValueError(
+                f"off_policy.batch_size ({self.batch_size}) must not exceed "
+                f"off_policy.buffer_size ({self.buffer_size})"
+            )
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _positive(name: str, value: object) -> None:
+    if not (_is_number(value) and value > 0):  # type: ignore[operator]
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _finite(name: str, value: object, least: float) -> None:
+    if not (_is_number(value) and value >= least):  # type: ignore[operator]
+        raise ValueError(f"{name} must be a finite number >= {least:g}, got {value!r}")
+
+
+def _unit(name: str, value: object) -> None:
+    if not (_is_number(value) and 0 <= value <= 1):  # type: ignore[operator]
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+
+
+def _integer(name: str, value: object, least: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < least:
+        raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
+
+
+def _net_arch(name: str, layers: tuple[int, ...]) -> None:
+    if not layers or not all(
+        isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 4096 for n in layers
+    ):
+        raise ValueError(
+            f"{name} must be a list of layer widths, integers in [1, 4096], got {list(layers)!r}"
+        )
 
 
 def make_model(

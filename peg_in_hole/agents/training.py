@@ -136,8 +136,19 @@ class TrainConfig:
             raise ValueError(f"time_limit must be one of {TIME_LIMITS}, got {self.time_limit!r}")
         if not isinstance(self.torch_threads, int) or self.torch_threads < 0:
             raise ValueError(f"torch_threads must be an integer >= 0, got {self.torch_threads!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        for name in ("seed", "eval_seed"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        self.ppo.validate()
+        self.off_policy.validate()
+        if self.algo == "ppo" and self.ppo.batch_size > self.ppo.n_steps * self.n_envs:
+            raise ValueError(
+                f"ppo.batch_size ({self.ppo.batch_size}) must not exceed a rollout, ppo.n_steps "
+                f"x n_envs ({self.ppo.n_steps} x {self.n_envs})"
+            )
+        task_of(self.env)  # a config of no task is refused by name
+        self.env.validate()  # its keys are named as in the env config (env.KEY here)
         if self.init_log_std is not None:
             if not self.init_from or self.algo != "ppo":
                 raise ValueError("init_log_std needs init_from and algo ppo (or leave it null)")
@@ -216,28 +227,64 @@ def train(
             if not (out / "last" / "model.zip").is_file():  # killed before its first checkpoint
                 for partial in ("monitor", "tb", "best", "final"):
                     shutil.rmtree(out / partial, ignore_errors=True)
+            record = None
         else:
-            write_json(
-                out / "config.json",
-                {
-                    "task": task_of(cfg.env).name,
-                    "config": as_dict(cfg),
-                    "command": command,
-                    # The training envs' steps: the C loop where built (the search halts per
-                    # tick and runs its steps in Python either way).
-                    "tick_loop": "compiled"
-                    if requested_loop() == "compiled" and available()
-                    else "python",
-                    **provenance(),
-                },
-            )
-        return _run(cfg, out, resume and (out / "last" / "model.zip").is_file(), progress)
+            record = {
+                "task": task_of(cfg.env).name,
+                "config": as_dict(cfg),
+                "command": command,
+                # The training envs' steps: the C loop where built (the search halts per
+                # tick and runs its steps in Python either way).
+                "tick_loop": "compiled"
+                if requested_loop() == "compiled" and available()
+                else "python",
+                **provenance(),
+            }
+        return _run(cfg, out, resume and (out / "last" / "model.zip").is_file(), progress, record)
+
+
+def checkpoint_state(out: Path) -> dict[str, Any]:
+    """The run's last checkpoint's ``state.json`` (steps trained, training time); one clear
+    ``ValueError`` naming the file when it is missing or not what a checkpoint writes."""
+    path = out / "last" / "state.json"
+    if not path.is_file():
+        raise ValueError(f"{path} is missing: the checkpoint beside it is incomplete")
+    state = read_json(path, "checkpoint state")
+    steps = state.get("num_timesteps") if isinstance(state, dict) else None
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        raise ValueError(
+            f"checkpoint state {path} holds no step count (num_timesteps); the checkpoint "
+            "cannot be resumed: restore the file or start a new run with --out"
+        )
+    return dict(state)
 
 
 def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
-    """Refuse a resume that changes the run's configuration (but for ``timesteps``); record
-    the resume in ``config.json``."""
-    record = json.loads((out / "config.json").read_text())
+    """Refuse a resume that changes the run's task or configuration (but for ``timesteps``),
+    that asks for fewer steps than the run has trained, or whose checkpoint is unreadable;
+    record the resume, or the refusal, in ``config.json``."""
+    record = read_json(out / "config.json", "run record")
+    entry: dict[str, Any] = {"timesteps": cfg.timesteps, "command": command}
+    try:
+        _check_resume(cfg, out, record)
+    except ValueError as err:
+        entry["refused"] = str(err)
+        raise
+    finally:
+        if isinstance(record, dict):
+            resumes = [*record.get("resumes", []), entry]
+            write_json(out / "config.json", {**record, "resumes": resumes})
+
+
+def _check_resume(cfg: TrainConfig, out: Path, record: Any) -> None:
+    if not isinstance(record, dict):
+        raise ValueError(f"run record {out / 'config.json'} must hold a JSON object")
+    mine, theirs = task_of(cfg.env).name, record.get("task", DEFAULT_TASK)
+    if mine != theirs:
+        raise ValueError(
+            f"--resume {out}: the run trains the {theirs} task, not the {mine} task; "
+            f"resume it with: train {theirs} --resume {out}"
+        )
     stored = flatten(as_dict(load_train_config(out / "config.json", {})))
     asked = flatten(as_dict(cfg))
     changed = [k for k, v in asked.items() if k != "timesteps" and stored.get(k, v) != v]
@@ -247,8 +294,13 @@ def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
             "a resumed run keeps its configuration (only --timesteps may change): start a new "
             "run with --out for another configuration"
         )
-    resumes = [*record.get("resumes", []), {"timesteps": cfg.timesteps, "command": command}]
-    write_json(out / "config.json", {**record, "resumes": resumes})
+    if (out / "last" / "model.zip").is_file():
+        done = checkpoint_state(out)["num_timesteps"]
+        if cfg.timesteps < done:
+            raise ValueError(
+                f"--resume {out}: --timesteps {cfg.timesteps} is below the {done} steps the run "
+                f"has trained; give at least {done}"
+            )
 
 
 def _wall_so_far(out: Path, resume: bool) -> float:
@@ -264,27 +316,22 @@ def _wall_so_far(out: Path, resume: bool) -> float:
     return 0.0
 
 
-def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str, Any]:
+def _run(
+    cfg: TrainConfig, out: Path, resume: bool, progress: bool, record: dict[str, Any] | None
+) -> dict[str, Any]:
+    """Build the envs and the model, write ``record`` as the run's ``config.json`` (a new
+    run: only once both are built, so a setting they refuse leaves no run behind), train."""
     last = out / "last"
     if cfg.torch_threads > 0:
         torch.set_num_threads(cfg.torch_threads)
     venv = make_vec_env(cfg, out / "monitor")
-    if resume:
-        stats = load_normalizer(last / "model.zip")
-        if stats is None:
-            raise ValueError(f"--resume {out}: {last}/vecnormalize.pkl is missing")
-        venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
-        model = model_class(cfg.algo).load(
-            last / "model.zip", env=venv, device="cpu", tensorboard_log=str(out / "tb")
-        )
-        load_replay(model, last, json.loads((last / "state.json").read_text()))
-    else:
-        model = make_model(
-            cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"), cfg.extractor
-        )
-        if cfg.init_from:
-            source = init_source(cfg.init_from, task_of(cfg.env).name)
-            initialize_from(model, venv, source, log_std=cfg.init_log_std)
+    try:
+        model = _model(cfg, out, resume, venv)
+    except BaseException:
+        venv.close()  # its subprocesses too
+        raise
+    if record is not None:
+        write_json(out / "config.json", record)
     prior = _wall_so_far(out, resume)
     start = time.perf_counter()
 
@@ -318,6 +365,28 @@ def _run(cfg: TrainConfig, out: Path, resume: bool, progress: bool) -> dict[str,
     }
     write_json(out / "result.json", result)
     return result
+
+
+def _model(cfg: TrainConfig, out: Path, resume: bool, venv: Any) -> Any:
+    """The run's model on ``venv``: its last checkpoint's (``resume``), else a new one."""
+    last = out / "last"
+    if resume:
+        stats = load_normalizer(last / "model.zip")
+        if stats is None:
+            raise ValueError(f"--resume {out}: {last}/vecnormalize.pkl is missing")
+        venv.obs_rms, venv.ret_rms = stats.obs_rms, stats.ret_rms
+        model = model_class(cfg.algo).load(
+            last / "model.zip", env=venv, device="cpu", tensorboard_log=str(out / "tb")
+        )
+        load_replay(model, last, checkpoint_state(out))
+        return model
+    model = make_model(
+        cfg.algo, venv, cfg.ppo, cfg.off_policy, cfg.seed, str(out / "tb"), cfg.extractor
+    )
+    if cfg.init_from:
+        source = init_source(cfg.init_from, task_of(cfg.env).name)
+        initialize_from(model, venv, source, log_std=cfg.init_log_std)
+    return model
 
 
 def init_source(name: str, task_name: str) -> Path:
@@ -368,22 +437,31 @@ def default_train_config(name: str) -> TrainConfig:
 
 
 def load_train_config(
-    path: str | Path | None, changes: dict[str, Any], task_name: str = DEFAULT_TASK
+    path: str | Path | None, changes: dict[str, Any], task_name: str | None = None
 ) -> TrainConfig:
     """A TrainConfig from an optional JSON file, then ``changes`` (dotted keys) on top.
 
     The file holds dotted keys or nested objects, or is a run's ``config.json`` (whose
-    ``task`` entry then decides the task). Keys of an older layout are read into today's
-    (:func:`peg_in_hole.config.upgrade_keys`).
+    ``task`` entry names its task: a ``task_name`` given as well must be the same one, else
+    one clear error). Without either the task is :data:`DEFAULT_TASK`. Keys of an older
+    layout are read into today's (:func:`peg_in_hole.config.upgrade_keys`).
     """
     data: dict[str, Any] = {}
     if path is not None:
         data = read_json(path, "config file")
         if not isinstance(data, dict):
             raise ValueError(f"config file {path} must hold a JSON object of config keys")
-        task_name = str(data.get("task", task_name))
+        if "task" in data:
+            recorded = str(data["task"])
+            if task_name is not None and recorded != task_name:
+                raise ValueError(
+                    f"config file {path} is a {recorded} config (its task entry), not a "
+                    f"{task_name} one: train {recorded} with it, or drop its task entry"
+                )
+            task_name = recorded
         if "config" in data and isinstance(data["config"], dict):
             data = data["config"]
+    task_name = DEFAULT_TASK if task_name is None else task_name
     if task_name not in TASKS:
         raise ValueError(f"task must be one of {tuple(TASKS)}, got {task_name!r}")
     cfg = default_train_config(task_name)

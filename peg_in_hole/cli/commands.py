@@ -28,7 +28,7 @@ from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
-from peg_in_hole.io import check_writable, write_text
+from peg_in_hole.io import check_writable, read_json, write_text
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
@@ -114,7 +114,16 @@ def train_command(args: argparse.Namespace) -> int:
             )
         if not (run / "config.json").is_file():
             raise ValueError(f"--resume {run}: no training run there (config.json is missing)")
-        cfg = load_train_config(run / "config.json", parse_assignments(args.set or []))
+        record = read_json(run / "config.json", "run record")
+        trained = record.get("task", "insertion") if isinstance(record, dict) else None
+        if trained != spec.name:
+            raise ValueError(
+                f"--resume {run}: the run trains the {trained} task, not the {spec.name} task; "
+                f"resume it with: peg-in-hole train {trained} --resume {run}"
+            )
+        cfg = load_train_config(
+            run / "config.json", parse_assignments(args.set or []), task_name=spec.name
+        )
         if args.timesteps is not None:
             cfg = override(cfg, {"timesteps": args.timesteps})
         out = run
@@ -134,6 +143,7 @@ def train_command(args: argparse.Namespace) -> int:
         name = f"{spec.run_prefix}{cfg.algo}_seed{cfg.seed}"
         out = Path(args.out) if args.out else Path("runs") / "train" / name
     command = "peg-in-hole " + " ".join(sys.argv[1:]) if sys.argv else None
+    cfg.validate()  # before the run folder is made
     check_writable(out)
     result = train(cfg, out, resume=bool(args.resume), command=command)
     best = result["best_selection"]

@@ -82,6 +82,24 @@ class AssemblyEnvConfig:
     """Per-episode physics and sensing of the one scene, drawn at the search's reset (domain
     randomization; all off by default)."""
 
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range (each stage's
+        fields under its own prefix)."""
+        search, insertion = self.stage_configs()
+        for prefix, stage in (("search", search), ("insertion", insertion)):
+            try:
+                stage.validate()
+            except ValueError as err:
+                text = str(err)
+                for part in ("task.", "reward.", "control.", "detector."):
+                    text = text.replace(part, f"{prefix}.{part}")
+                raise ValueError(text) from None
+        if search.task.observation != "tri-modal":
+            raise ValueError(
+                "search.task.observation must be 'tri-modal' for the assembly (its observation "
+                f"carries the cameras' masks), got {search.task.observation!r}"
+            )
+
     def stage_configs(self) -> tuple[SearchEnvConfig, InsertionEnvConfig]:
         """The two stage envs' configs on the shared scene."""
         s, i = self.search, self.insertion
@@ -145,12 +163,8 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         config = AssemblyEnvConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
+        config.validate()
         search_cfg, insertion_cfg = config.stage_configs()
-        if search_cfg.task.observation != "tri-modal":
-            raise ValueError(
-                "search.task.observation must be 'tri-modal' for the assembly (its observation "
-                f"carries the cameras' masks), got {search_cfg.task.observation!r}"
-            )
         self.search = SearchEnv(search_cfg, render_mode)
         self.insertion = InsertionEnv(insertion_cfg, share=self.search)
         self.config = replace(

@@ -36,6 +36,14 @@ class HandoffInsertionConfig(AssemblyEnvConfig):
     search_retries: int = 20
     """Searches drawn per reset before giving up (a search that never hands over)."""
 
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        if not isinstance(self.search_retries, int) or self.search_retries < 1:
+            raise ValueError(f"search_retries must be an integer >= 1, got {self.search_retries!r}")
+        if not self.search_policy:
+            raise ValueError("search_policy must name a search policy (bundled, spiral or a .zip)")
+        self.assembly().validate()
+
     def assembly(self) -> AssemblyEnvConfig:
         """The assembly env's part of this config."""
         names = [f.name for f in dataclasses.fields(AssemblyEnvConfig)]
@@ -74,10 +82,7 @@ class HandoffInsertionEnv(gym.Env[np.ndarray, np.ndarray]):
         config = HandoffInsertionConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
-        if not isinstance(config.search_retries, int) or config.search_retries < 1:
-            raise ValueError(
-                f"search_retries must be an integer >= 1, got {config.search_retries!r}"
-            )
+        config.validate()
         self.assembly = AssemblyEnv(config.assembly(), render_mode)
         self.assembly.render_masks = False
         done = self.assembly.config  # the stages' rewards with their limits filled in
@@ -141,6 +146,10 @@ class HandoffInsertionEnv(gym.Env[np.ndarray, np.ndarray]):
         steps = int(info["insertion_steps"])
         info = {**info, "steps": steps, "time_s": steps * self._step_s}
         return obs["features"][:12].copy(), reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame from the front camera when ``render_mode == "rgb_array"``."""
+        return self.assembly.render()
 
     def close(self) -> None:
         self.assembly.close()

@@ -16,6 +16,7 @@ from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
+from peg_in_hole.rewards.terms import check_step_limit
 from peg_in_hole.sim import SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
@@ -148,6 +149,30 @@ class InsertionEnvConfig:
     """Per-episode physics and sensing ranges (domain randomization; all off by default,
     ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
 
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range (before any
+        model is built: a training run checks its env here before it writes anything)."""
+        self.scene.validate()
+        self.control.validate()
+        self.task.validate()
+        _refuse_search_only_safety(self.control)
+        if self.scene.hole.depth_mm < self.task.success_depth_mm:
+            raise ValueError(
+                f"scene.hole.depth_mm ({self.scene.hole.depth_mm}) must be at least "
+                f"task.success_depth_mm ({self.task.success_depth_mm})"
+            )
+        check_step_limit(
+            self.reward.max_steps, self.task.max_steps, InsertionRewardConfig().max_steps
+        )
+        InsertionReward(self.task_reward())
+        self.randomize.validate()
+
+    def task_reward(self) -> InsertionRewardConfig:
+        """The reward as the env runs it: the task's step limit and success depth."""
+        return replace(self.reward, max_steps=self.task.max_steps).with_success_depth(
+            self.task.success_depth_mm
+        )
+
 
 def _refuse_search_only_safety(control: ControlConfig) -> None:
     """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
@@ -209,17 +234,9 @@ class InsertionEnv(MujocoTaskEnv):
         config = InsertionEnvConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
-        config.task.validate()
-        _refuse_search_only_safety(config.control)
+        config.validate()
         task = config.task
-        if config.scene.hole.depth_mm < task.success_depth_mm:
-            raise ValueError(
-                f"scene.hole.depth_mm ({config.scene.hole.depth_mm}) must be at least "
-                f"task.success_depth_mm ({task.success_depth_mm})"
-            )
-        reward = replace(config.reward, max_steps=task.max_steps).with_success_depth(
-            task.success_depth_mm
-        )
+        reward = config.task_reward()
         self.config = replace(config, reward=reward)
         super().__init__(
             config.scene, config.control, render_mode, share, None if share else config.randomize

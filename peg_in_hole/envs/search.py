@@ -102,9 +102,9 @@ class SearchEnv(MujocoTaskEnv):
         config = SearchEnvConfig() if config is None else config
         if overrides:
             config = override(config, {k.replace("__", "."): v for k, v in overrides.items()})
+        config.validate()
         task = config.task
-        task.validate()
-        reward = replace(config.reward, max_steps=task.max_steps)
+        reward = config.task_reward()
         self.config = replace(config, reward=reward)
         super().__init__(config.scene, config.control, render_mode, randomize=config.randomize)
         self.task = task

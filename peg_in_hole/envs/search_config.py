@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
 from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.control.safety import SafetyConfig
 from peg_in_hole.envs.features import FeatureMap
-from peg_in_hole.rewards import SearchRewardConfig
+from peg_in_hole.rewards import SearchReward, SearchRewardConfig
+from peg_in_hole.rewards.terms import check_step_limit
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 from peg_in_hole.sim.scene import ToolConfig
@@ -227,3 +228,18 @@ class SearchEnvConfig:
     """The drop detector that decides success."""
     randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
     """Per-episode physics and sensing ranges (domain randomization; all off by default)."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range (before any
+        model is built: a training run checks its env here before it writes anything)."""
+        self.scene.validate()
+        self.control.validate()
+        self.task.validate()
+        self.detector.validate()
+        check_step_limit(self.reward.max_steps, self.task.max_steps, SearchRewardConfig().max_steps)
+        SearchReward(self.task_reward())
+        self.randomize.validate()
+
+    def task_reward(self) -> SearchRewardConfig:
+        """The reward as the env runs it: the task's step limit."""
+        return replace(self.reward, max_steps=self.task.max_steps)

@@ -19,6 +19,10 @@ from peg_in_hole.rewards import (
     SearchRewardConfig,
 )
 
+MAX_POINTS = 1000
+"""Most grid points per axis of a surface: a million values, about 0.3 GB at the peak; the
+memory grows with points² (100,000 points asked for 75 GiB)."""
+
 
 @dataclass(frozen=True)
 class Surface:
@@ -59,7 +63,10 @@ def reward_surfaces(
     insertion: InsertionRewardConfig | None = None,
     points: int = 9,
 ) -> list[Surface]:
-    """Sample every fuzzy system of both rewards on a ``points × points`` grid of its domain."""
+    """Sample every fuzzy system of both rewards on a ``points × points`` grid of its domain
+    (``points`` in [2, :data:`MAX_POINTS`])."""
+    if not isinstance(points, int) or isinstance(points, bool) or not 2 <= points <= MAX_POINTS:
+        raise ValueError(f"--points must be an integer in [2, {MAX_POINTS}], got {points!r}")
     s_cfg = SearchRewardConfig() if search is None else search
     i_cfg = InsertionRewardConfig() if insertion is None else insertion
     s_reward, i_reward = SearchReward(s_cfg), InsertionReward(i_cfg)

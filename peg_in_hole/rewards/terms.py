@@ -106,3 +106,14 @@ def completion(
         np.asarray(success, dtype=bool), w_quality * left - w_time * sum_k / max_steps, 0.0
     )
     return float(value) if value.ndim == 0 else value
+
+
+def check_step_limit(reward_steps: object, task_steps: int, default: int) -> None:
+    """A reward's ``max_steps`` is its task's step limit, filled in by the env from
+    ``task.max_steps``: a value other than the field's ``default`` or the task's would never
+    take effect, so it is refused with the key that does."""
+    if reward_steps not in (default, task_steps):
+        raise ValueError(
+            f"reward.max_steps is the task's step limit and cannot be set (got {reward_steps!r}): "
+            f"set task.max_steps instead (now {task_steps})"
+        )

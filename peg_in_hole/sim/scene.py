@@ -24,6 +24,18 @@ from peg_in_hole.sim.materials import MATERIALS, material
 from peg_in_hole.sim.rounding import written, written_all
 from peg_in_hole.sim.shapes import SHAPES, HoleConfig, hole_pieces, shape
 
+MAX_ITERATIONS = 1000
+"""Most constraint solver iterations (the default 50 converges; more only costs time)."""
+MAX_TIMESTEP_S = 0.01
+"""Longest physics time step, s (the control tick is 5 ms; the arm's servos go unstable well
+before 10 ms)."""
+MIN_PIXELS, MAX_PIXELS = 8, 4096
+"""Bounds of a camera image's width and height, pixels (the offscreen buffer matches it)."""
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
 
 @dataclass(frozen=True)
 class PegConfig:
@@ -50,6 +62,21 @@ class RobotConfig:
     """Servo damping as a ratio of critical damping at the joint's armature."""
     armature: tuple[float, ...] = (2.0, 2.0, 1.0, 0.2, 0.2, 0.1)
     """Reflected rotor inertia of each joint, kg·m²."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("kp", "armature"):
+            values = getattr(self, name)
+            if len(values) != 6 or not all(math.isfinite(v) and v > 0 for v in values):
+                raise ValueError(
+                    f"scene.robot.{name} must be 6 finite numbers > 0 (one per joint), "
+                    f"got {values!r}"
+                )
+        if not (math.isfinite(self.damping_ratio) and 0 < self.damping_ratio <= 10):
+            raise ValueError(
+                "scene.robot.damping_ratio must be a number in (0, 10] (1: critical damping), "
+                f"got {self.damping_ratio!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -85,6 +112,28 @@ class CameraConfig:
     """Image width, pixels (the offscreen buffer matches it)."""
     height: int = 128
     """Image height, pixels."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not _is_int(value) or not MIN_PIXELS <= value <= MAX_PIXELS:
+                raise ValueError(
+                    f"scene.camera.{name} must be an integer in [{MIN_PIXELS}, {MAX_PIXELS}] "
+                    f"pixels, got {value!r}"
+                )
+        if not (math.isfinite(self.distance_m) and 0 < self.distance_m <= 5):
+            raise ValueError(
+                f"scene.camera.distance_m must be in (0, 5] m, got {self.distance_m!r}"
+            )
+        if not (math.isfinite(self.elevation_deg) and 0 < self.elevation_deg < 90):
+            raise ValueError(
+                f"scene.camera.elevation_deg must be in (0, 90) degrees, got {self.elevation_deg!r}"
+            )
+        if not (math.isfinite(self.fovy_deg) and 0 < self.fovy_deg < 180):
+            raise ValueError(
+                f"scene.camera.fovy_deg must be in (0, 180) degrees, got {self.fovy_deg!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -127,26 +176,37 @@ class SceneConfig:
         p, h, c, t = self.peg, self.hole, self.contact, self.tool
         h.validate()
         if p.shape not in SHAPES:
-            raise ValueError(f"peg.shape must be one of {SHAPES}, got {p.shape!r}")
+            raise ValueError(f"scene.peg.shape must be one of {SHAPES}, got {p.shape!r}")
         for name, value in (
-            ("peg.size_mm", p.size_mm),
-            ("peg.length_mm", p.length_mm),
-            ("peg.mass_kg", p.mass_kg),
-            ("contact.timestep_s", c.timestep_s),
-            ("contact.ccd_tolerance", c.ccd_tolerance),
+            ("scene.peg.size_mm", p.size_mm),
+            ("scene.peg.length_mm", p.length_mm),
+            ("scene.peg.mass_kg", p.mass_kg),
+            ("scene.contact.timestep_s", c.timestep_s),
+            ("scene.contact.ccd_tolerance", c.ccd_tolerance),
         ):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if c.material not in MATERIALS:
             raise ValueError(
-                f"contact.material must be one of {tuple(MATERIALS)}, got {c.material!r}"
+                f"scene.contact.material must be one of {tuple(MATERIALS)}, got {c.material!r}"
             )
         if c.cone not in ("pyramidal", "elliptic"):
             raise ValueError(
-                f"contact.cone must be one of ('pyramidal', 'elliptic'), got {c.cone!r}"
+                f"scene.contact.cone must be one of ('pyramidal', 'elliptic'), got {c.cone!r}"
             )
+        if c.timestep_s > MAX_TIMESTEP_S:
+            raise ValueError(
+                f"scene.contact.timestep_s must be in (0, {MAX_TIMESTEP_S:g}] s, got {c.timestep_s!r}"
+            )
+        if not _is_int(c.iterations) or not 1 <= c.iterations <= MAX_ITERATIONS:
+            raise ValueError(
+                f"scene.contact.iterations must be an integer in [1, {MAX_ITERATIONS}], "
+                f"got {c.iterations!r}"
+            )
+        self.robot.validate()
+        self.camera.validate()
         if p.length_mm <= h.depth_mm * 0.5:
-            raise ValueError("peg.length_mm must exceed half the hole depth")
+            raise ValueError("scene.peg.length_mm must exceed half the hole depth")
         if not (math.isfinite(t.stiffness_n_per_m) and t.stiffness_n_per_m >= 0):
             raise ValueError(
                 "scene.tool.stiffness_n_per_m must be a finite number >= 0 (0: a rigid tool), "

@@ -156,6 +156,13 @@ def peg_prism_vertices(
     return shape(name).prism_vertices(size, length)
 
 
+MAX_PIECES = 64
+"""Most wall pieces of a cylindrical hole (each adds collision pairs; 64 leaves corner gaps of
+0.01 mm on a 20 mm peg)."""
+MAX_TILT_DEG = 45.0
+"""Largest tilt of the hole's axis about each world axis, degrees (``--tilt-range``'s bound)."""
+
+
 @dataclass(frozen=True)
 class HoleConfig:
     """The hole block fixed on the table."""
@@ -186,20 +193,33 @@ class HoleConfig:
         for name in ("depth_mm", "wall_mm", "clearance_mm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"hole.{name} must be a finite number > 0, got {value!r}")
+                raise ValueError(f"scene.hole.{name} must be a finite number > 0, got {value!r}")
         if not (0 <= self.chamfer_mm < min(self.depth_mm, self.wall_mm)):
             raise ValueError(
-                f"hole.chamfer_mm must be in [0, {min(self.depth_mm, self.wall_mm):g}), "
+                f"scene.hole.chamfer_mm must be in [0, {min(self.depth_mm, self.wall_mm):g}), "
                 f"got {self.chamfer_mm!r}"
             )
         most = self.chamfer_mm * math.sqrt(2) / _ROUND_TANGENT  # the round's ends on the chamfer
         if not (math.isfinite(self.edge_radius_mm) and 0 <= self.edge_radius_mm <= most):
             raise ValueError(
-                f"hole.edge_radius_mm must be in [0, {most:.3g}] (the chamfer's length over "
+                f"scene.hole.edge_radius_mm must be in [0, {most:.3g}] (the chamfer's length over "
                 f"tan 22.5°; 0 without a chamfer), got {self.edge_radius_mm!r}"
             )
-        if not isinstance(self.pieces, int) or self.pieces < 4:
-            raise ValueError(f"hole.pieces must be an integer >= 4, got {self.pieces!r}")
+        if not isinstance(self.pieces, int) or not 4 <= self.pieces <= MAX_PIECES:
+            raise ValueError(
+                f"scene.hole.pieces must be an integer in [4, {MAX_PIECES}], got {self.pieces!r}"
+            )
+        if len(self.position) != 3 or not all(math.isfinite(v) for v in self.position):
+            raise ValueError(
+                f"scene.hole.position must be 3 finite numbers (m), got {self.position!r}"
+            )
+        if len(self.tilt_deg) != 2 or not all(
+            math.isfinite(v) and abs(v) <= MAX_TILT_DEG for v in self.tilt_deg
+        ):
+            raise ValueError(
+                f"scene.hole.tilt_deg must be 2 angles in [-{MAX_TILT_DEG:g}, {MAX_TILT_DEG:g}] degrees, "
+                f"got {self.tilt_deg!r}"
+            )
 
 
 @dataclass(frozen=True)
