@@ -239,7 +239,7 @@ def test_a_corrupt_cell_result_names_the_cell(tmp_path: Path) -> None:
     (tmp_path / "cells" / cell.key).mkdir(parents=True)
     (tmp_path / "cells" / cell.key / "result.json").write_text('{"label": "B", "summ')
     with pytest.raises(
-        ValueError, match=r"the result of cell 'B' .*result\.json is not valid JSON"
+        ValueError, match=rf"cell record .*{cell.key}/result\.json is not valid JSON"
     ):
         run_cell(cell, tmp_path, progress=False)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import re
 import socket
 import time
 from pathlib import Path
@@ -14,7 +15,12 @@ from typing import Any
 import pytest
 
 from peg_in_hole import locks
+from peg_in_hole.experiments.cells import Cell
+from peg_in_hole.experiments.records import read_record
+from peg_in_hole.experiments.runner import run_cell
 from peg_in_hole.locks import LockBusyError, process_start
+
+ROOT = Path(__file__).resolve().parent.parent
 
 ROUNDS, RACERS = 30, 4
 
@@ -68,3 +74,82 @@ def test_of_several_processes_taking_one_stale_lock_at_once_exactly_one_wins(
                 racer.kill()
     per_round = [sum(wins[r * RACERS : (r + 1) * RACERS]) for r in range(ROUNDS)]
     assert per_round == [1] * ROUNDS
+
+
+def _record(key: str, **summary: Any) -> dict[str, Any]:
+    base = {
+        "n_trials": 10,
+        "success_rate": 0.7,
+        "groups": [0.6, 0.8],
+        "steps": {"mean": 8.0, "median": 8.0, "p95": 12.0},
+        "time_s": {"mean": 1.0, "median": 1.0},
+        "max_force_n": {"median": 40.0, "p95": 60.0, "max": 70.0},
+        "force_limit_trials": 0,
+        "sim_unstable_trials": 0,
+    }
+    return {"label": "B", "key": key, "summary": {**base, **summary}}
+
+
+BAD_RECORDS = [
+    ({"success_rate": 7.5}, r"summary\.success_rate must be a number in \[0, 1\], got 7\.5"),
+    ({"n_trials": 0, "success_rate": 1.0}, r"summary\.n_trials must be a whole number >= 1"),
+    ({"success_rate": 0.75}, r"summary\.success_rate must be a whole number of the 10 trials"),
+    ({"success_rate": 0.6}, r"summary\.success_rate must be the mean of groups"),
+    ({"groups": [0.7, 0.7, 0.7]}, r"summary\.groups must be a list .* dividing the 10 trials"),
+    ({"groups": [1.4, 0.0]}, r"summary\.groups\[0\] must be a number in \[0, 1\]"),
+    ({"max_force_n": {"p95": float("nan")}}, r"summary\.max_force_n\.p95 must be a finite number"),
+    ({"steps": {"median": -1.0}}, r"summary\.steps\.median must be a number >= 0 or null"),
+    ({"time_s": 3.0}, r"summary\.time_s must be an object of statistics"),
+    ({"sim_unstable_trials": 11}, r"summary\.sim_unstable_trials must be a whole number of trials"),
+    ({"search_success_rate": -0.1}, r"summary\.search_success_rate must be a number in \[0, 1\]"),
+    ({"table6": {"search_success": [1.0, 2.0]}}, r"summary\.table6\.search_success\[1\] must be"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), BAD_RECORDS)
+def test_a_cell_record_that_does_not_hold_up_is_refused_naming_the_file_and_the_field(
+    tmp_path: Path, change: dict[str, Any], message: str
+) -> None:
+    cell = Cell("B", None, policy="zero", groups=2, trials=5)
+    done = tmp_path / "cells" / cell.key / "result.json"
+    done.parent.mkdir(parents=True)
+    done.write_text(json.dumps(_record(cell.key)))
+    assert run_cell(cell, tmp_path, progress=False)["summary"]["success_rate"] == 0.7
+    done.write_text(json.dumps(_record(cell.key, **change)))
+    with pytest.raises(ValueError, match=f"cell record {re.escape(str(done))}: {message}"):
+        run_cell(cell, tmp_path, progress=False)
+
+
+def test_a_cell_record_without_its_summary_or_of_another_cell_is_refused(tmp_path: Path) -> None:
+    cell = Cell("B", None, policy="zero", groups=2, trials=5)
+    done = tmp_path / "cells" / cell.key / "result.json"
+    done.parent.mkdir(parents=True)
+    done.write_text(json.dumps({"label": "B", "key": cell.key}))
+    with pytest.raises(ValueError, match=r"result\.json: its 'summary' entry is missing"):
+        run_cell(cell, tmp_path, progress=False)
+    done.write_text(json.dumps(_record("0123456789abcdef")))
+    with pytest.raises(ValueError, match=f"key must be its cell's '{cell.key}'.*another cell"):
+        run_cell(cell, tmp_path, progress=False)
+    done.write_text("[1, 2")
+    with pytest.raises(ValueError, match=r"cell record .*result\.json is not valid JSON"):
+        run_cell(cell, tmp_path, progress=False)
+
+
+def test_an_archived_record_that_does_not_hold_up_is_refused_before_it_is_restored(
+    tmp_path: Path,
+) -> None:
+    cell = Cell("B", None, policy="zero", groups=2, trials=5)
+    archived = tmp_path / "archive" / cell.key / "result.json"
+    archived.parent.mkdir(parents=True)
+    archived.write_text(json.dumps(_record(cell.key, n_trials=0)))
+    with pytest.raises(ValueError, match=f"{re.escape(str(archived))}: summary\\.n_trials"):
+        run_cell(cell, tmp_path / "run", progress=False, archive=tmp_path / "archive")
+    assert not (tmp_path / "run" / "cells" / cell.key / "result.json").exists()
+    assert not (tmp_path / "run" / "cells" / cell.key / "lock").exists()
+
+
+def test_every_committed_cell_record_holds_up() -> None:
+    records = sorted((ROOT / "results" / "cells").glob("*/result.json"))
+    assert records
+    for path in records:
+        read_record(path, path.parent.name)

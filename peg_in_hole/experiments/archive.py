@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from peg_in_hole.experiments.records import read_record
 from peg_in_hole.io import atomic_path
 
 ARCHIVE = Path("results") / "cells"
@@ -93,10 +94,13 @@ def restore(key: str, archive: Path, cells: Path) -> bool:
     """Copy ``archive/<key>`` into ``cells/<key>`` when that cell is not finished there; whether
     it was restored. Each file is copied whole (temporary file, then rename) and ``result.json``
     last, so an interrupted restore leaves an unfinished cell, never a half-read result; the
-    copy is marked :data:`MARK` (no models). Call it holding the cell's lock."""
+    copy is marked :data:`MARK` (no models). An archived record that does not hold up
+    (:func:`~peg_in_hole.experiments.records.read_record`) is refused, naming its file. Call it
+    holding the cell's lock."""
     source, target = archive / key, cells / key
     if not (source / "result.json").is_file() or (target / "result.json").is_file():
         return False
+    read_record(source / "result.json", key)
     files = sorted(p for p in source.rglob("*") if p.is_file() and p.name != "result.json")
     files += [source / "train" / "result.json", source / "result.json"]
     target.mkdir(parents=True, exist_ok=True)

@@ -43,6 +43,7 @@ from peg_in_hole.experiments.cells import (
 )
 from peg_in_hole.experiments.comparison import normalized_curves, write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
+from peg_in_hole.experiments.records import read_record
 from peg_in_hole.experiments.statistics import (
     REPS,
     SEED,
@@ -52,7 +53,7 @@ from peg_in_hole.experiments.statistics import (
     plot_performance_profiles,
 )
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
-from peg_in_hole.io import read_json, write_json, write_text
+from peg_in_hole.io import write_json, write_text
 from peg_in_hole.locks import LockBusyError, acquire
 from peg_in_hole.provenance import provenance
 
@@ -95,8 +96,7 @@ def run_cell(
             lock.unlink(missing_ok=True)
     if archive is not None:
         store(folder, archive)
-    cached: dict[str, Any] = read_json(done, f"the result of cell {cell.label!r}")
-    return cached
+    return read_record(done, cell.key)
 
 
 def _compute(cell: Cell, folder: Path, progress: bool) -> None:
