@@ -9,12 +9,14 @@ import os
 import re
 import socket
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from peg_in_hole import locks
+from peg_in_hole.agents.tuning import STUDY_FILE, TuneConfig, check_study
 from peg_in_hole.experiments.cells import Cell
 from peg_in_hole.experiments.records import read_record
 from peg_in_hole.experiments.runner import run_cell
@@ -23,6 +25,7 @@ from peg_in_hole.locks import LockBusyError, process_start
 ROOT = Path(__file__).resolve().parent.parent
 
 ROUNDS, RACERS = 30, 4
+TINY_TUNE = {"n_envs": 1, "torch_threads": 1, "ppo.n_steps": 64, "ppo.batch_size": 32}
 
 
 def _race(lock: Path, start: Any, done: Any, wins: Any, slot: int, rounds: int) -> None:
@@ -153,3 +156,65 @@ def test_every_committed_cell_record_holds_up() -> None:
     assert records
     for path in records:
         read_record(path, path.parent.name)
+
+
+def test_a_study_resumes_only_under_its_own_settings(tmp_path: Path) -> None:
+    cfg = TuneConfig(trials=1, timesteps=64, eval_episodes=2, base=TINY_TUNE, library_trial=False)
+    check_study(cfg, tmp_path)
+    assert json.loads((tmp_path / STUDY_FILE).read_text())["timesteps"] == 64
+    check_study(replace(cfg, trials=5), tmp_path)  # a larger count of the same trials resumes
+    for change, named in (
+        ({"timesteps": 128}, "timesteps 64 (now 128)"),
+        ({"base": {**TINY_TUNE, "env.scene.hole.clearance_mm": 0.5}}, "base {"),
+        ({"eval_episodes": 4}, "eval_episodes 2 (now 4)"),
+        ({"algo": "sac"}, 'algo "ppo" (now "sac")'),
+    ):
+        with pytest.raises(ValueError, match=re.escape(named)):
+            check_study(replace(cfg, **change), tmp_path)
+    # a study made before the record was kept: its tuning.json says how it was made
+    older = tmp_path / "older"
+    older.mkdir()
+    (older / "tuning.json").write_text(
+        json.dumps({"task": "insertion", "algo": "ppo", "timesteps": 64, "base": TINY_TUNE})
+    )
+    with pytest.raises(ValueError, match=re.escape("timesteps 64 (now 128)")):
+        check_study(replace(cfg, timesteps=128), older)
+    check_study(cfg, older)
+    assert (older / STUDY_FILE).is_file()
+
+
+def test_tune_into_a_study_of_another_budget_is_refused_in_one_line_before_any_trial(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from peg_in_hole.cli import main
+
+    out = tmp_path / "study"
+    sets = [a for k, v in TINY_TUNE.items() for a in ("--set", f"{k}={v}")]
+    check_study(TuneConfig(trials=1, timesteps=64, base=TINY_TUNE), out)
+    assert (
+        main(["tune", "insertion", "--trials", "1", "--timesteps", "96", *sets, "--out", str(out)])
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "timesteps 64 (now 96)" in err[0]
+    assert not (out / "study.db").exists()
+
+
+@pytest.mark.parametrize(
+    ("sets", "named"),
+    [
+        (["foo=1"], "--set: unknown config key 'foo'; valid keys: algo, seed, timesteps"),
+        (["ppo.n_steps=-1"], "--set: ppo.n_steps must be an integer >= 2"),
+        (["seed=3"], "--set seed: the study sets algo, seed, timesteps"),
+    ],
+)
+def test_tune_with_an_unknown_or_overridden_set_key_gets_one_line_and_no_study(
+    sets: list[str], named: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from peg_in_hole.cli import main
+
+    args = ["tune", "insertion", *(a for s in sets for a in ("--set", s))]
+    assert main([*args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and named in err[0]
+    assert not (tmp_path / "o" / "study.db").exists()

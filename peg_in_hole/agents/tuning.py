@@ -14,8 +14,11 @@ seeds never meet the tables' (a table trains on seeds 1–5, selects its models 
 900,000 and evaluates on 2024): trial ``k`` trains on seed ``100 + k`` and is scored on 40
 episodes from 800,000.
 
-A study lives in ``<out>/study.db`` (SQLite), so a killed tuning resumes where it stopped: the
-trials it finished are kept, and the budget counts finished trials only. A trial it was
+A study lives in ``<out>/study.db`` (SQLite), its defining settings (budget, base keys,
+scoring, sampler seed) in ``<out>/study.json``: a rerun into the same folder with other settings
+is refused, naming what differs, since its trials would not be comparable. The database lets
+a killed tuning resume where it stopped: the trials it finished are kept, and the budget
+counts finished trials only (``trials`` may grow on a resume). A trial it was
 running is marked failed once its heartbeat is three minutes old, and it is tried again with
 the same configuration. Each trial's
 training run is ``<out>/trial_<k>/``; ``<out>/tuning.json`` records every trial and the best
@@ -29,6 +32,7 @@ stay those of the run folders (an unfinished trial is carried as failed).
 
 from __future__ import annotations
 
+import json
 import math
 import time
 import warnings
@@ -49,7 +53,7 @@ from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.agents.training import TrainConfig, default_train_config, train
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import task
-from peg_in_hole.io import write_json
+from peg_in_hole.io import read_json, write_json
 
 TUNING_SEED_BASE = 100
 """Trial ``k`` trains on seed ``TUNING_SEED_BASE + k`` (the tables train on seeds 1–5)."""
@@ -89,6 +93,71 @@ class TuneConfig:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if fixed := sorted(set(self.base) & set(STUDY_SETS)):
+            raise ValueError(
+                f"--set {fixed[0]}: the study sets {', '.join(STUDY_SETS)} itself in every trial "
+                "(choose the budget with --timesteps and the sampler with --seed)"
+            )
+        try:
+            trial_config(self, 0, {}).validate()  # an unknown or bad key, before any trial runs
+        except ValueError as why:
+            raise ValueError(f"--set: {why}") from None
+
+    def settings(self) -> dict[str, Any]:
+        """What makes the trials of one study comparable (:data:`STUDY_SETTINGS`), as JSON
+        reads it back: a study resumes only under the same settings."""
+        values = {name: getattr(self, name) for name in STUDY_SETTINGS}
+        values["base"] = dict(self.base)
+        plain: dict[str, Any] = json.loads(json.dumps(values, default=str))
+        return plain
+
+
+STUDY_SETTINGS = ("task", "algo", "timesteps", "eval_episodes", "seed", "base")
+"""The fields of :class:`TuneConfig` that define a study: its trials are comparable only if
+they trained on the same task, algorithm, budget and base keys and were scored alike
+(``trials``, the budget's count, may grow on a resume)."""
+STUDY_FILE = "study.json"
+"""The file in a study's folder that records its :meth:`TuneConfig.settings`."""
+STUDY_SETS = (
+    "algo",
+    "seed",
+    "timesteps",
+    "eval_every",
+    "eval_episodes",
+    "eval_seed",
+    "checkpoint_every",
+)
+"""``TrainConfig`` keys every trial's run gets from the study (:func:`trial_config`), which a
+``base`` key would be silently overridden on."""
+
+
+def check_study(cfg: TuneConfig, out: Path) -> None:
+    """Record ``cfg``'s settings in ``out/study.json``, or, where the folder holds a study
+    already, refuse other settings with one line naming what differs. A study made before
+    the record was kept is read from its ``tuning.json`` where it has one."""
+    now = cfg.settings()
+    record = out / STUDY_FILE
+    if record.is_file():
+        was = read_json(record, "the study's settings")
+    elif (out / "tuning.json").is_file():
+        old = read_json(out / "tuning.json", "the study's report")
+        was = {k: old[k] for k in ("task", "algo", "timesteps", "base") if k in old}
+        if "sampler_seed" in old:
+            was["seed"] = old["sampler_seed"]
+    else:
+        write_json(record, now)
+        return
+    if not isinstance(was, dict):
+        raise ValueError(f"{record} must hold the study's settings as a JSON object")
+    differ = [k for k in STUDY_SETTINGS if k in was and was[k] != now[k]]
+    if differ:
+        what = "; ".join(f"{k} {json.dumps(was[k])} (now {json.dumps(now[k])})" for k in differ)
+        raise ValueError(
+            f"the study in {out} was made with other settings: {what}; its trials would not be "
+            "comparable: rerun with its settings to resume it, or give another --out"
+        )
+    if not record.is_file():
+        write_json(record, now)
 
 
 def trial_config(cfg: TuneConfig, number: int, changes: Mapping[str, Any]) -> TrainConfig:
@@ -174,6 +243,7 @@ def tune(cfg: TuneConfig, out: str | Path, progress: bool = False) -> dict[str, 
     cfg.validate()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    check_study(cfg, out)
     with warnings.catch_warnings():  # the heartbeat is an experimental feature of Optuna
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         storage = RDBStorage(
@@ -372,9 +442,12 @@ __all__ = [
     "LIBRARY_DEFAULTS",
     "OBJECTIVE",
     "SPACES",
+    "STUDY_FILE",
+    "STUDY_SETTINGS",
     "TUNING_EVAL_SEED",
     "TUNING_SEED_BASE",
     "TuneConfig",
+    "check_study",
     "format_study",
     "rank",
     "run_scores",
