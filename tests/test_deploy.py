@@ -106,7 +106,7 @@ def test_a_bound_port_and_a_tokenless_remote_bind_are_one_line_errors() -> None:
     with pytest.raises(ValueError, match=f"port {port} on 127.0.0.1 is in use"):
         Link(LinkConfig(port=port))
     taken.close()
-    with pytest.raises(ValueError, match="non-local bind needs a shared --token"):
+    with pytest.raises(ValueError, match="non-local bind needs a shared token"):
         Link(LinkConfig(host="0.0.0.0", port=0))
 
 

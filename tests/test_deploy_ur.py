@@ -58,9 +58,9 @@ def test_the_dry_run_logs_movej_zeroing_and_one_servol_a_tick(tmp_path: Path) ->
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["run", "--host", "0.0.0.0"], "non-local bind needs a shared --token"),
-        (["run", "--drop", "1.5"], "drop must be in [0, 1)"),
-        (["run", "--trials", "0"], "trials must be an integer >= 1"),
+        (["run", "--host", "0.0.0.0"], "non-local bind needs a shared token"),
+        (["run", "--drop", "1.5"], "--drop must be in [0, 1), got 1.5"),
+        (["run", "--trials", "0"], "--trials must be an integer in [1, 1000000], got 0"),
         (["run", "--backend", "ur"], "backend 'ur' needs ur_rtde"),
     ],
 )

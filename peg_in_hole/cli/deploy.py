@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import os
+import stat
 import sys
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from peg_in_hole.deploy.control import ControlProcessConfig
@@ -11,6 +15,17 @@ from peg_in_hole.deploy.link import LinkConfig
 from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
 from peg_in_hole.deploy.run import BACKENDS, RunConfig, run
 from peg_in_hole.deploy.ur import URConfig
+
+TOKEN_ENV = "PEG_IN_HOLE_TOKEN"
+"""The environment variable a shared token may come from (or ``--token-file``)."""
+FLAGS = {
+    name: "--" + name.replace("_", "-")
+    for name in (
+        *("backend", "trials", "seed", "latency_ms", "jitter_ms", "drop", "host", "port"),
+        *("spin_ms", "decision_spin_ms"),
+    )
+}
+"""The ``run`` flag of each config field it sets (an error names the flag)."""
 
 
 def add_parsers(sub: Any) -> None:
@@ -43,7 +58,12 @@ def add_parsers(sub: Any) -> None:
     r.add_argument("--drop", type=float, default=0.0, help="probability an action is dropped")
     r.add_argument("--host", default="127.0.0.1", help="address the control process binds")
     r.add_argument("--port", type=int, default=LinkConfig.port, help="its port (0: any)")
-    r.add_argument("--token", default="", help="shared token (needed off 127.0.0.1)")
+    r.add_argument(
+        "--token-file",
+        help="file holding the shared token a non-local bind needs (readable by you alone; "
+        f"or set {TOKEN_ENV}). The run's own decision process needs none",
+    )
+    r.add_argument("--token", help=argparse.SUPPRESS)  # refused: it would show in ps
     r.add_argument("--onnx", default="runs/deploy/onnx", help="exported policies' folder")
     r.add_argument(
         "--spin-ms", type=float, help="busy-wait this long before each tick (default: always)"
@@ -69,11 +89,40 @@ def export_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def shared_token(token_file: str | None, environ: Mapping[str, str]) -> str:
+    """The shared token from ``token_file`` (its first line, readable by its owner alone) or
+    the :data:`TOKEN_ENV` variable; "" when neither is given."""
+    if token_file is None:
+        return environ.get(TOKEN_ENV, "").strip()
+    path = Path(token_file)
+    try:
+        mode = path.stat().st_mode
+        text = path.read_text(encoding="utf-8")
+    except OSError as err:
+        raise ValueError(f"--token-file {token_file} cannot be read ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"--token-file {token_file} is not UTF-8 text") from None
+    if os.name == "posix" and mode & (stat.S_IRWXG | stat.S_IRWXO):
+        raise ValueError(
+            f"--token-file {token_file} is open to other users (mode {stat.S_IMODE(mode):04o}): "
+            f"chmod 600 {token_file}"
+        )
+    token = text.strip()
+    if not token or "\n" in token:
+        raise ValueError(f"--token-file {token_file} must hold the token on one line")
+    return token
+
+
 def run_command(args: argparse.Namespace) -> int:
+    if args.token is not None:
+        raise ValueError(
+            "--token VALUE would show in ps and the shell's history: put the token in a file "
+            f"(--token-file FILE, chmod 600) or in the {TOKEN_ENV} environment variable"
+        )
     link = LinkConfig(
         host=args.host,
         port=args.port,
-        token=args.token,
+        token=shared_token(args.token_file, os.environ),
         latency_ms=args.latency_ms,
         jitter_ms=args.jitter_ms,
         drop=args.drop,
@@ -90,10 +139,18 @@ def run_command(args: argparse.Namespace) -> int:
         decision_spin_ms=args.decision_spin_ms,
     )
     try:
+        config.validate()
+    except ValueError as err:  # "latency_ms must be ..." -> "--latency-ms must be ..."
+        name, _, rest = str(err).partition(" ")
+        raise ValueError(f"{FLAGS[name]} {rest}" if name in FLAGS else str(err)) from None
+    try:
         report = run(config, args.json)
-    except RuntimeError as err:  # a process died: its own message is printed above
+    except RuntimeError as err:  # a process failed: the first line of why
         print(f"error: {err}".splitlines()[0], file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # a second Ctrl-C while the run was stopping
+        print("interrupted twice: both processes were killed; no report", file=sys.stderr)
+        return 130
     print(format_report(report))
     return 0 if report.get("aborted") is None else 3
 
@@ -109,6 +166,8 @@ def format_report(report: dict[str, Any]) -> str:
         f"stale actions {report['stale_actions']}, resends {report['resends']}, "
         f"dropped (injected) {report['dropped_injected']}, protocol errors "
         f"{report['protocol_errors']}",
+        f"decision connections {report['connections']}, refused "
+        f"{report.get('refused_connections', 0)} (bad token {report.get('bad_tokens', 0)})",
     ]
     if late.get("ticks"):
         lines.append(

@@ -14,6 +14,9 @@ observation is sent again (a dropped message).
 If the decision link is lost, the arm freezes at its last joint targets within the tick; a
 decision process that reconnects within ``reconnect_s`` resumes the assembly from where the arm
 holds. Otherwise the peg is lifted clear and :class:`DecisionLostError` says what happened.
+Asked to stop (the run's parent, on Ctrl-C or a decision process that never came), it lifts
+the peg clear at the next step and :class:`RunStoppedError` says where; the trials finished
+stay in :meth:`ControlLoop.report`.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import contextlib
 import gc
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,13 +34,21 @@ import numpy as np
 from peg_in_hole.control import ComplianceController
 from peg_in_hole.deploy.cameras import Cameras, ModelCameras
 from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report, realtime_priority, stats
-from peg_in_hole.deploy.link import LEGS, Link, LinkConfig, trip_legs
+from peg_in_hole.deploy.link import KEPT_REASONS, LEGS, MAX_SEED, Link, LinkConfig, trip_legs
 from peg_in_hole.deploy.messages import ConnectionClosedError
 from peg_in_hole.envs.features import maps_to_dict
 
 
 class DecisionLostError(RuntimeError):
     """The decision process went away and did not come back in time."""
+
+
+class RunStoppedError(RuntimeError):
+    """The run was asked to stop before its last trial."""
+
+
+MAX_TRIALS = 1_000_000
+"""Most trials one run may ask for."""
 
 
 @dataclass(frozen=True)
@@ -78,19 +90,37 @@ class ControlProcessConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         self.link.validate()
-        if self.spin_ms is not None and not (math.isfinite(self.spin_ms) and self.spin_ms >= 0):
-            raise ValueError(f"spin_ms must be None or a number >= 0, got {self.spin_ms!r}")
-        if not (isinstance(self.trials, int) and self.trials >= 1):
-            raise ValueError(f"trials must be an integer >= 1, got {self.trials!r}")
+        if self.spin_ms is not None and not (_number(self.spin_ms) and 0 <= self.spin_ms <= 100):
+            raise ValueError(
+                f"spin_ms must be None or a number in [0, 100] ms, got {self.spin_ms!r}"
+            )
+        if not (_integer(self.trials) and 1 <= self.trials <= MAX_TRIALS):
+            raise ValueError(f"trials must be an integer in [1, {MAX_TRIALS}], got {self.trials!r}")
+        if not (_integer(self.seed) and 0 <= self.seed <= MAX_SEED):
+            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
         for name in ("resend_ticks", "allowance_ticks", "search_allowance_ticks"):
             value = getattr(self, name)
             least = 1 if name == "resend_ticks" else 0
-            if not (isinstance(value, int) and value >= least):
-                raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
-        for name in ("connect_s", "reconnect_s", "lift_mm", "lift_speed_mm_s"):
+            if not (_integer(value) and least <= value <= 1000):
+                raise ValueError(f"{name} must be an integer in [{least}, 1000], got {value!r}")
+        for name, most in (
+            ("connect_s", 3600.0),
+            ("reconnect_s", 60.0),
+            ("lift_mm", 100.0),
+            ("lift_speed_mm_s", 250.0),
+        ):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+            if not (_number(value) and 0 < value <= most):
+                raise ValueError(f"{name} must be a number in (0, {most:g}], got {value!r}")
+
+
+def _integer(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(value: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass
@@ -114,11 +144,19 @@ class ControlLoop:
         clock: TickClock,
         link: Link,
         cameras: Cameras | None = None,
+        stop: Callable[[], bool] | None = None,
+        notify: Callable[[str, Any], None] | None = None,
     ) -> None:
         config.validate()
         self.config, self.env, self.arm, self.clock, self.link = config, env, arm, clock, link
         self.cameras: Cameras = ModelCameras(env) if cameras is None else cameras
         """Where the search's frames come from (default: the model's rendering)."""
+        self.stop_requested: Callable[[], bool] = stop or (lambda: False)
+        """Asked between steps, at each resend and while reconnecting: True stops the run
+        (the peg lifted clear, :class:`RunStoppedError`)."""
+        self.notify: Callable[[str, Any], None] = notify or (lambda kind, value: None)
+        """Told ``("connected", count)`` at each welcome and ``("record", record)`` at each
+        finished trial (the run's parent keeps them)."""
         control = env.search.controller.config
         self.tick_s, self.ticks_per_step = control.tick_s, control.ticks_per_step
         arm.watch = self._watch
@@ -208,6 +246,7 @@ class ControlLoop:
                 elif time.perf_counter() >= clock.due_s(clock.tick):
                     self.controller().hold()
                     if clock.tick - tick >= self.config.resend_ticks:
+                        self._stop_if_asked()
                         counts.resends += 1
                         seq, tick, sent = self._send_observation()
                 continue
@@ -241,6 +280,7 @@ class ControlLoop:
         arm.frozen = True
         end = time.perf_counter() + self.config.reconnect_s
         while not self.link.connected and time.perf_counter() < end:
+            self._stop_if_asked()
             wait = max(0.0, clock.due_s(clock.tick) - time.perf_counter())
             if not self.link.accept(wait, self._welcome()):
                 self.controller().hold()
@@ -254,8 +294,21 @@ class ControlLoop:
                 "clear; stopping"
             )
         self._counts.resumed += 1
+        self.notify("connected", self.link.counts.connections)
         self.controller().anchor(np.asarray(arm.commanded))
         arm.frozen = False
+
+    def _stop_if_asked(self) -> None:
+        """Lift the peg clear and raise :class:`RunStoppedError` if the run is to stop."""
+        if not self.stop_requested():
+            return
+        tick = self.clock.tick
+        self.lift()
+        raise RunStoppedError(
+            f"stopped on request at tick {tick} of episode {self._obs.get('episode')} after "
+            f"{len(self.records)} finished trials: the peg was lifted "
+            f"{self.config.lift_mm:g} mm clear"
+        )
 
     def lift(self) -> None:
         """Lift the peg straight up by ``lift_mm`` from where the arm holds (position only)."""
@@ -296,6 +349,7 @@ class ControlLoop:
                 self._recover()
             if terminated or truncated:
                 break
+            self._stop_if_asked()
         now = vars(self._counts)
         late_ms = clock.lateness_s[first:] * 1e3
         record = {
@@ -315,18 +369,26 @@ class ControlLoop:
             **{name: now[name] - getattr(before, name) for name in now},
         }
         self.records.append(record)
+        self.notify("record", record)
         return record
 
     def run(self) -> dict[str, Any]:
         """Wait for the decision process, run the trials, say bye; the report."""
         gc.collect()
         gc.freeze()  # what exists now is never scanned again: collections stay short
-        if not self.link.accept(self.config.connect_s, self._welcome()):
-            raise DecisionLostError(
-                f"no decision process connected within {self.config.connect_s:g} s"
-            )
+        end = time.perf_counter() + self.config.connect_s
+        while not self.link.accept(min(0.25, end - time.perf_counter()), self._welcome()):
+            if self.stop_requested():
+                raise RunStoppedError("stopped on request before a decision process connected")
+            if time.perf_counter() >= end:
+                raise DecisionLostError(
+                    f"no decision process connected within {self.config.connect_s:g} s"
+                )
+        self.notify("connected", self.link.counts.connections)
         rng = np.random.default_rng(self.config.seed)
         for number, seed in enumerate(rng.integers(2**31, size=self.config.trials)):
+            if number:
+                self._stop_if_asked()
             self.episode(number, int(seed))
         self.link.close()
         return self.report()
@@ -347,8 +409,10 @@ class ControlLoop:
             "resumed": self._counts.resumed,
             "dropped_injected": counts.dropped,
             "protocol_errors": len(counts.protocol_errors),
-            "protocol_error_reasons": counts.protocol_errors[:20],
+            "protocol_error_reasons": counts.protocol_errors[:KEPT_REASONS],
             "connections": counts.connections,
+            "refused_connections": counts.refused,
+            "refused_reasons": counts.refused_reasons[:KEPT_REASONS],
             "bad_tokens": counts.bad_tokens,
             "tick_lateness": lateness_report(self.clock.lateness_s, self.tick_s),
             "round_trip_ms": stats(ms),
@@ -383,4 +447,10 @@ class ControlLoop:
         }
 
 
-__all__ = ["ControlLoop", "ControlProcessConfig", "DecisionLostError"]
+__all__ = [
+    "MAX_TRIALS",
+    "ControlLoop",
+    "ControlProcessConfig",
+    "DecisionLostError",
+    "RunStoppedError",
+]

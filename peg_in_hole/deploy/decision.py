@@ -16,6 +16,7 @@ from __future__ import annotations
 import gc
 import json
 import select
+import signal
 import socket
 import sys
 import time
@@ -42,7 +43,8 @@ class DecisionConfig:
     port: int = 47650
     """Its port."""
     token: str = ""
-    """The shared token (a non-local control process requires one)."""
+    """The secret its hello carries: the run's own (handed to this process in its spawn
+    arguments), or the shared token of a control process elsewhere."""
     onnx: str = "runs/deploy/onnx"
     """Folder of the exported policies (``peg-in-hole export onnx``)."""
     connect_s: float = 30.0
@@ -198,7 +200,9 @@ def warm_up(policy: BasePolicy, segmenter: Any) -> None:
 
 
 def decision_process(config: DecisionConfig) -> None:
-    """A process target: :func:`decision_main`, its status the process's exit status."""
+    """A process target: :func:`decision_main`, its status the process's exit status. Ctrl-C
+    is ignored: the run's parent handles it, and the control process's bye ends this one."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.exit(decision_main(config))
 
 

@@ -2,9 +2,14 @@
 liveness check, and the action path with injectable latency, jitter and drops (the ``sim``
 backend's test of what a real network and a busy decision process do).
 
-The listener binds ``127.0.0.1`` by default; any other address needs a shared token, which the
-decision process's ``hello`` must carry. A frame that breaks the protocol is counted and the
-connection reset; the decision process may then connect again.
+Only a decision process that knows a secret is served: the ``secret`` the run hands its own
+decision process out of band, or the shared ``token`` (a non-local bind needs one, for a
+decision process elsewhere). The listener binds ``127.0.0.1`` by default. Handshakes are served
+side by side, at most :data:`MAX_PENDING` at once, each with :data:`HANDSHAKE_S` for its whole
+hello; a connection that sends anything else, too slowly, or the wrong secret is refused and
+counted, and so is one that comes while a decision process is connected. A frame that breaks
+the protocol after the handshake is counted and the connection reset; the decision process may
+then connect again.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import hmac
+import math
 import select
 import socket
 import time
@@ -21,15 +27,30 @@ from typing import Any
 import numpy as np
 
 from peg_in_hole.deploy.messages import (
+    HEADER,
     MAX_BYTES,
     Channel,
     ConnectionClosedError,
     Message,
     ProtocolError,
+    decode_header,
+    decode_payload,
+    encode,
 )
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 """Addresses a listener may bind without a token."""
+HANDSHAKE_S = 1.0
+"""How long a connection has, from its accept, for its whole hello, s."""
+MAX_PENDING = 8
+"""Handshakes served at once (and the listen backlog): a ninth connection refuses the oldest."""
+HELLO_BYTES = 4096
+"""Largest hello payload accepted (a hello is some 100 bytes)."""
+MAX_DELAY_MS = 1000.0
+"""Largest injected latency or jitter, ms (the sim backend's test of a network, not a stall:
+longer than the reconnect window is a lost decision process)."""
+MAX_SEED = 2**32 - 1
+"""Largest seed accepted."""
 
 
 @dataclass(frozen=True)
@@ -41,7 +62,8 @@ class LinkConfig:
     port: int = 47650
     """TCP port (0: any free one)."""
     token: str = ""
-    """Shared secret the decision process's hello must carry ("" on a local bind: none)."""
+    """Shared secret a decision process elsewhere may carry in its hello (a non-local bind
+    needs one). Never written out: a run's report shows it redacted."""
     max_bytes: int = MAX_BYTES
     """Largest frame payload accepted."""
     latency_ms: float = 0.0
@@ -57,15 +79,36 @@ class LinkConfig:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if self.host not in LOCAL_HOSTS and not self.token:
             raise ValueError(
-                f"host {self.host!r} is not local: a non-local bind needs a shared --token"
+                f"host {self.host!r} is not local: a non-local bind needs a shared token "
+                "(--token-file FILE or the PEG_IN_HOLE_TOKEN environment variable)"
             )
-        if not (isinstance(self.port, int) and 0 <= self.port < 65536):
+        if not isinstance(self.token, str):
+            raise ValueError("token must be a string")
+        if not (_is_int(self.port) and 0 <= self.port < 65536):
             raise ValueError(f"port must be an integer in [0, 65535], got {self.port!r}")
         for name in ("latency_ms", "jitter_ms"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not 0.0 <= self.drop < 1.0:
+            value = getattr(self, name)
+            if not (_is_number(value) and 0 <= value <= MAX_DELAY_MS):
+                raise ValueError(
+                    f"{name} must be a number in [0, {MAX_DELAY_MS:g}] ms, got {value!r}"
+                )
+        if not (_is_number(self.drop) and 0.0 <= self.drop < 1.0):
             raise ValueError(f"drop must be in [0, 1), got {self.drop!r}")
+        if not (_is_int(self.seed) and 0 <= self.seed <= MAX_SEED):
+            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
+        if not (_is_int(self.max_bytes) and HELLO_BYTES <= self.max_bytes <= 1 << 30):
+            raise ValueError(
+                f"max_bytes must be an integer in [{HELLO_BYTES}, {1 << 30}], got {self.max_bytes!r}"
+            )
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: object) -> bool:
+    """A finite int or float (not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass
@@ -77,15 +120,66 @@ class LinkCounts:
     losses: int = 0
     dropped: int = 0
     bad_tokens: int = 0
+    refused: int = 0
+    """Connections refused: a wrong secret, a bad or slow hello, too many at once, or one
+    while a decision process is connected."""
+    refused_reasons: list[str] = field(default_factory=list)
+    """Why, the first :data:`KEPT_REASONS` of them (never what the peer sent)."""
+
+
+KEPT_REASONS = 20
+"""Reasons kept of the protocol errors and of the refused connections."""
+
+
+class _Pending:
+    """An accepted connection whose hello is not whole yet: read without blocking, by its
+    deadline."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        sock.setblocking(False)
+        self.sock = sock
+        self.deadline = time.perf_counter() + HANDSHAKE_S
+        self._buffer = b""
+
+    def read(self) -> Message | None:
+        """What has come: the hello once it is whole, else None; :class:`ProtocolError` or
+        :class:`ConnectionClosedError` for a connection to refuse."""
+        try:
+            chunk = self.sock.recv(HEADER.size + HELLO_BYTES + 1)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError as err:
+            raise ConnectionClosedError(f"receive failed: {err.strerror}") from None
+        if not chunk:
+            raise ConnectionClosedError("closed before its hello was whole")
+        self._buffer += chunk
+        if len(self._buffer) < HEADER.size:
+            return None
+        kind, length = decode_header(self._buffer[: HEADER.size], HELLO_BYTES)
+        if kind != "hello":
+            raise ProtocolError(f"expected hello, got {kind}")
+        if len(self._buffer) < HEADER.size + length:
+            return None
+        if len(self._buffer) > HEADER.size + length:
+            raise ProtocolError("bytes after the hello before the welcome")
+        return decode_payload(kind, self._buffer[HEADER.size :])
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.close()
 
 
 class Link:
-    """The listener and the one decision connection it serves at a time."""
+    """The listener and the one decision connection it serves at a time: a hello must carry
+    ``secret`` (the run's own decision process) or the shared ``config.token``; with neither,
+    an empty token (a local bind in a test)."""
 
-    def __init__(self, config: LinkConfig) -> None:
+    def __init__(self, config: LinkConfig, secret: str = "") -> None:
         config.validate()
         self.config = config
         self.counts = LinkCounts()
+        self._secrets = tuple(_utf8(t) for t in (secret, config.token) if t) or (b"",)
+        self._pending: list[_Pending] = []
         self._rng = np.random.default_rng(config.seed)
         self._queue: list[tuple[float, Message]] = []  # (usable at, action), injected delay
         self.channel: Channel | None = None
@@ -102,7 +196,7 @@ class Link:
                     "choose another with --port"
                 ) from None
             raise ValueError(f"cannot bind {config.host}:{config.port}: {err.strerror}") from None
-        self.server.listen(1)
+        self.server.listen(MAX_PENDING)
         self.port = int(self.server.getsockname()[1])
         """The port bound (the chosen one when ``port`` was 0)."""
 
@@ -110,35 +204,77 @@ class Link:
     def connected(self) -> bool:
         return self.channel is not None
 
+    def refuse(self, reason: str) -> None:
+        """Count a refused connection and why."""
+        self.counts.refused += 1
+        if len(self.counts.refused_reasons) < KEPT_REASONS:
+            self.counts.refused_reasons.append(reason)
+
     def accept(self, timeout_s: float, welcome: dict[str, Any]) -> bool:
-        """Wait up to ``timeout_s`` for a decision process and its hello; True once one is
-        connected (a bad token or a bad hello is refused and counted)."""
+        """Serve handshakes for up to ``timeout_s``; True once a decision process with a right
+        secret is welcomed. The others are refused and counted; handshakes still going on at
+        the end go on at the next call."""
         end = time.perf_counter() + timeout_s
-        while (left := end - time.perf_counter()) > 0:
-            ready, _, _ = select.select([self.server], [], [], left)
-            if not ready:
-                break
+        while True:
+            now = time.perf_counter()
+            for pending in [p for p in self._pending if p.deadline <= now]:
+                self._drop_pending(pending, f"no whole hello within {HANDSHAKE_S:g} s")
+            if now >= end:
+                return False
+            wake = min([end] + [p.deadline for p in self._pending])
+            socks = [self.server] + [p.sock for p in self._pending]
+            ready, _, _ = select.select(socks, [], [], max(0.0, wake - now))
+            for pending in [p for p in self._pending if p.sock in ready]:
+                if self._handshake(pending, welcome):
+                    return True
+            if self.server in ready:
+                self._take()
+
+    def _take(self) -> None:
+        """Accept a waiting connection into the handshakes (the oldest refused when full)."""
+        try:
             sock, _ = self.server.accept()
-            channel = Channel(sock, self.config.max_bytes)
-            try:
-                hello = channel.receive(timeout_s=max(0.1, min(left, 2.0)))
-                if hello.kind != "hello":
-                    raise ProtocolError(f"expected hello, got {hello.kind}")
-                if not hmac.compare_digest(str(hello["token"]), self.config.token):
-                    self.counts.bad_tokens += 1
-                    channel.send("bye", {"reason": "bad token"})
-                    channel.close()
-                    continue
-                channel.send("welcome", dict(welcome))
-            except (ProtocolError, ConnectionClosedError, TimeoutError) as err:
-                self.counts.protocol_errors.append(f"handshake: {err}")
-                channel.close()
-                continue
-            self.channel = channel
-            self.counts.connections += 1
-            self._queue.clear()
-            return True
-        return False
+        except OSError:
+            return  # gone before it was taken
+        if len(self._pending) >= MAX_PENDING:
+            self._drop_pending(self._pending[0], f"more than {MAX_PENDING} handshakes at once")
+        self._pending.append(_Pending(sock))
+
+    def _drop_pending(self, pending: _Pending, reason: str) -> None:
+        self._pending.remove(pending)
+        pending.close()
+        self.refuse(reason)
+
+    def _handshake(self, pending: _Pending, welcome: dict[str, Any]) -> bool:
+        """Read what ``pending`` sent; True once it is welcomed."""
+        try:
+            hello = pending.read()
+        except (ProtocolError, ConnectionClosedError) as err:
+            self._drop_pending(pending, f"handshake: {err}")
+            return False
+        if hello is None:
+            return False
+        if not any(hmac.compare_digest(_utf8(hello["token"]), s) for s in self._secrets):
+            self.counts.bad_tokens += 1
+            with contextlib.suppress(OSError, ProtocolError):
+                pending.sock.send(_bye("bad token"))
+            self._drop_pending(pending, "handshake: bad token")
+            return False
+        self._pending.remove(pending)
+        pending.sock.setblocking(True)
+        channel = Channel(pending.sock, self.config.max_bytes)
+        try:
+            channel.send("welcome", dict(welcome))
+        except ConnectionClosedError:
+            channel.close()
+            self.refuse("handshake: closed before the welcome")
+            return False
+        for other in list(self._pending):
+            self._drop_pending(other, "another decision process was welcomed")
+        self.channel = channel
+        self.counts.connections += 1
+        self._queue.clear()
+        return True
 
     def drop_connection(self, reason: str | None = None) -> None:
         """Close the decision connection (a protocol error names ``reason``)."""
@@ -156,18 +292,24 @@ class Link:
         channel = self.channel
         if channel is None:
             return False
-        ready, _, _ = select.select([channel.sock], [], [], 0)
+        ready, _, _ = select.select([channel.sock, self.server], [], [], 0)
         if not ready:
             return True
-        try:
-            data = channel.sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT)
-        except BlockingIOError:
-            return True
-        except OSError:
-            data = b""
-        if not data:
-            self.drop_connection()
-            return False
+        if channel.sock in ready:
+            try:
+                data = channel.sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                data = b"?"
+            except OSError:
+                data = b""
+            if not data:
+                self.drop_connection()
+                return False
+        if self.server in ready:  # one served already: refuse it now, the backlog stays free
+            with contextlib.suppress(OSError):
+                sock, _ = self.server.accept()
+                sock.close()
+                self.refuse("a decision process is connected already")
         return True
 
     def send(self, kind: str, fields: dict[str, object], blob: bytes = b"") -> int:
@@ -228,7 +370,19 @@ class Link:
                 self.channel.send("bye", {"reason": "done"})
             self.channel.close()
             self.channel = None
+        for pending in self._pending:
+            pending.close()
+        self._pending.clear()
         self.server.close()
+
+
+def _utf8(token: str) -> bytes:
+    """A token's bytes, for a constant-time comparison of any string a hello may carry."""
+    return token.encode("utf-8", "surrogatepass")
+
+
+def _bye(reason: str) -> bytes:
+    return encode("bye", {"seq": 0, "t_sent": time.time(), "reason": reason})
 
 
 LEGS = ("to_decision", "decide", "to_control", "held")
@@ -251,4 +405,13 @@ def trip_legs(fields: dict[str, Any], sent: float, usable: float) -> dict[str, f
     }
 
 
-__all__ = ["LEGS", "LOCAL_HOSTS", "Link", "LinkConfig", "LinkCounts", "trip_legs"]
+__all__ = [
+    "HANDSHAKE_S",
+    "LEGS",
+    "LOCAL_HOSTS",
+    "MAX_PENDING",
+    "Link",
+    "LinkConfig",
+    "LinkCounts",
+    "trip_legs",
+]

@@ -42,6 +42,9 @@ BLOBS = ("frames", "masks")
 KINDS = {"hello": 1, "welcome": 2, "observation": 3, "action": 4, "bye": 5}
 """Message kinds and their codes."""
 _NAMES = {code: name for name, code in KINDS.items()}
+FRAME_S = 1.0
+"""How long a frame has, from its first byte, to arrive whole (s): the deadline is the frame's,
+not each read's."""
 
 REQUIRED: dict[str, dict[str, type | tuple[type, ...]]] = {
     "hello": {"seq": int, "t_sent": float, "token": str, "role": str},
@@ -139,7 +142,9 @@ def decode_payload(kind: str, payload: bytes) -> Message:
         raise ProtocolError(f"JSON length {n} runs past the payload ({len(payload) - 4} bytes)")
     try:
         fields = json.loads(payload[4 : 4 + n].decode())
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    except RecursionError:
+        raise ProtocolError("payload is not JSON: nested too deeply") from None
+    except ValueError as err:  # bad UTF-8, bad JSON, an integer of too many digits
         raise ProtocolError(f"payload is not JSON: {err}") from None
     if not isinstance(fields, dict):
         raise ProtocolError(f"payload must be a JSON object, got {type(fields).__name__}")
@@ -192,9 +197,13 @@ class Channel:
     stream at an unknown place, so the caller closes the channel after a :class:`ProtocolError`.
     """
 
-    def __init__(self, sock: socket.socket, max_bytes: int = MAX_BYTES) -> None:
+    def __init__(
+        self, sock: socket.socket, max_bytes: int = MAX_BYTES, frame_s: float = FRAME_S
+    ) -> None:
         self.sock = sock
         self.max_bytes = max_bytes
+        self.frame_s = frame_s
+        """How long a started frame has to arrive whole, s."""
         self.seq = 0
         """The next ``seq`` this side sends."""
         self.sent = 0
@@ -214,32 +223,57 @@ class Channel:
         self.sent += 1
         return seq
 
-    def _exactly(self, n: int) -> bytes:
+    def _recv(self, n: int, by: float | None, started: bool) -> bytes:
+        """One ``recv`` of up to ``n`` bytes, waiting until ``perf_counter`` time ``by`` (None:
+        for ever); ``started``: bytes of this frame have come (a timeout is then a
+        :class:`ProtocolError`, else ``TimeoutError``)."""
+        left = None if by is None else by - time.perf_counter()
+        if left is not None and left <= 0:
+            if started:
+                raise ProtocolError(f"frame not whole within {self.frame_s:g} s")
+            raise TimeoutError("no frame came in time")
+        self.sock.settimeout(left)
+        try:
+            chunk = self.sock.recv(n)
+        except TimeoutError:
+            if started:
+                raise ProtocolError(f"frame not whole within {self.frame_s:g} s") from None
+            raise
+        except OSError as err:
+            raise ConnectionClosedError(f"receive failed: {err}") from None
+        if not chunk:
+            if started:
+                raise ProtocolError("EOF inside it")
+            raise ConnectionClosedError("the peer closed the connection")
+        return chunk
+
+    def _exactly(self, n: int, by: float) -> bytes:
+        """The rest of a started frame: ``n`` bytes by ``perf_counter`` time ``by``."""
         chunks, got = [], 0
         while got < n:
             try:
-                chunk = self.sock.recv(min(n - got, 1 << 16))
-            except TimeoutError:
-                if got:
-                    raise ProtocolError(f"truncated frame: {got} of {n} bytes") from None
-                raise
-            except OSError as err:
-                raise ConnectionClosedError(f"receive failed: {err}") from None
-            if not chunk:
-                if got:
-                    raise ProtocolError(f"truncated frame: {got} of {n} bytes, then EOF")
-                raise ConnectionClosedError("the peer closed the connection")
+                chunk = self._recv(min(n - got, 1 << 16), by, started=True)
+            except ProtocolError as err:
+                raise ProtocolError(f"truncated frame: {err}") from None
             chunks.append(chunk)
             got += len(chunk)
         return b"".join(chunks)
 
     def receive(self, timeout_s: float | None = None) -> Message:
-        """The next whole message; ``TimeoutError`` if none starts within ``timeout_s``."""
-        self.sock.settimeout(timeout_s)
-        header = self._exactly(HEADER.size)
-        kind, length = decode_header(header, self.max_bytes)
-        self.sock.settimeout(max(timeout_s or 0.0, 1.0))  # a started frame gets 1 s to finish
-        message = decode_payload(kind, self._exactly(length))
+        """The next whole message: ``TimeoutError`` if none starts within ``timeout_s`` (None:
+        wait for ever); :class:`ProtocolError` if the frame, once its first byte is here, is
+        not whole within :attr:`frame_s` (a deadline for the frame, not for each read: a
+        peer trickling bytes cannot hold this side)."""
+        start_by = None if timeout_s is None else time.perf_counter() + timeout_s
+        try:
+            first = self._recv(HEADER.size, start_by, started=False)
+            by = time.perf_counter() + self.frame_s
+            header = first + self._exactly(HEADER.size - len(first), by)
+            kind, length = decode_header(header, self.max_bytes)
+            message = decode_payload(kind, self._exactly(length, by))
+        finally:
+            with contextlib.suppress(OSError):  # a closed socket has none
+                self.sock.settimeout(self.frame_s)  # what a send may take
         self.received += 1
         return message
 
@@ -251,6 +285,7 @@ class Channel:
 
 __all__ = [
     "BLOBS",
+    "FRAME_S",
     "KINDS",
     "MAGIC",
     "MAX_BYTES",

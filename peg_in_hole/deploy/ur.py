@@ -228,11 +228,19 @@ def connect_robot(config: URConfig) -> tuple[Any, Any]:
         raise ValueError(
             "backend 'ur' needs ur_rtde: pip install 'peg_in_hole[ur]' (or use --dry-run)"
         ) from None
+    receive = None
     try:
         receive = rtde_receive.RTDEReceiveInterface(config.robot_ip)
         control = rtde_control.RTDEControlInterface(config.robot_ip)
-    except RuntimeError as err:
-        raise ValueError(f"cannot reach the robot at {config.robot_ip}: {err}") from None
+    except (RuntimeError, OSError) as err:  # refused, unreachable, timed out, a bad address
+        if receive is not None:
+            with contextlib.suppress(Exception):
+                receive.disconnect()
+        why = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(
+            f"cannot reach the robot at {config.robot_ip} ({why}): check --robot-ip, the "
+            "network and that the controller is in remote control"
+        ) from None
     return control, receive
 
 
