@@ -24,7 +24,7 @@ from peg_in_hole.cli import main
 from peg_in_hole.config import as_dict, override
 from peg_in_hole.envs import InsertionEnv, SearchEnv
 from peg_in_hole.envs.registry import task
-from peg_in_hole.experiments.bundling import _check_not_worse, _keep_previous, bundle_run
+from peg_in_hole.experiments.bundling import _check_not_worse, bundle_run
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.runner import (
     NO_RECORD,
@@ -126,7 +126,9 @@ def test_a_resume_that_changes_the_config_is_refused_and_a_resume_is_recorded(
     train(override(cfg, {"timesteps": 384}), tmp_path, resume=True, progress=False, command="x")
     record = json.loads((tmp_path / "config.json").read_text())
     assert record["config"]["env"]["scene"]["hole"]["clearance_mm"] == 1.0
-    assert record["resumes"] == [{"timesteps": 384, "command": "x"}]
+    refused, resumed = record["resumes"]  # the refused resume is recorded too
+    assert "other values of seed" in refused["refused"]
+    assert resumed == {"timesteps": 384, "command": "x"}
     assert main(["train", "insertion", "--resume", str(tmp_path), "--seed", "9"]) == 2
     assert not (tmp_path / "lock").exists()
 
@@ -257,7 +259,7 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_work(
     assert not (tmp_path / "o" / "summary.json").exists()  # nothing ran
 
 
-def test_bundle_refuses_a_worse_model_unless_forced_and_keeps_the_one_it_replaces(
+def test_bundle_refuses_a_worse_model_unless_forced(
     tmp_path: Path,
 ) -> None:
     shipped = task("insertion").bundled_model.parent
@@ -269,8 +271,6 @@ def test_bundle_refuses_a_worse_model_unless_forced_and_keeps_the_one_it_replace
         _check_not_worse(dest, worse, force=False)
     _check_not_worse(dest, worse, force=True)
     _check_not_worse(dest, old, force=False)  # as good: fine
-    _keep_previous(dest)
-    assert (dest / "previous" / "model.zip").read_bytes() == (shipped / "model.zip").read_bytes()
 
 
 def test_bundle_refuses_a_run_of_the_time_feature_before_evaluating_it(tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ import json
 import multiprocessing
 import os
 import re
+import shutil
 import socket
 import time
 from dataclasses import replace
@@ -16,7 +17,12 @@ from typing import Any
 import pytest
 
 from peg_in_hole import locks
+from peg_in_hole.agents.bundle import bundle_policy
+from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.agents.tuning import STUDY_FILE, TuneConfig, check_study
+from peg_in_hole.config import as_dict
+from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.bundling import bundle_run
 from peg_in_hole.experiments.cells import Cell
 from peg_in_hole.experiments.records import read_record
 from peg_in_hole.experiments.runner import run_cell
@@ -218,3 +224,69 @@ def test_tune_with_an_unknown_or_overridden_set_key_gets_one_line_and_no_study(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and named in err[0]
     assert not (tmp_path / "o" / "study.db").exists()
+
+
+def _finished_run(tmp_path: Path, result: bool = True, best: bool = True) -> Path:
+    """A training run folder around the shipped insertion model (no training)."""
+    run = tmp_path / "run"
+    shipped = task("insertion").bundled_model.parent
+    if best:
+        (run / "best").mkdir(parents=True)
+        for name in ("model.zip", "vecnormalize.pkl"):
+            shutil.copyfile(shipped / name, run / "best" / name)
+    run.mkdir(exist_ok=True)
+    config = {"command": "t", "git": "g", "versions": {}, "config": as_dict(TrainConfig())}
+    (run / "config.json").write_text(json.dumps({"task": "insertion", **config}))
+    if result:
+        done = {"num_timesteps": 64, "wall_time_s": 1.0, "best_selection": {"success_rate": 1.0}}
+        (run / "result.json").write_text(json.dumps(done))
+    return run
+
+
+def _contents(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    ("result", "best", "named"),
+    [
+        (False, True, r"run/result\.json is missing: .* is not a finished training run"),
+        (True, False, r"has no selected model \(.*best/model\.zip is missing\)"),
+    ],
+)
+def test_bundle_of_an_unfinished_run_is_refused_before_the_shipped_folder_is_touched(
+    tmp_path: Path, result: bool, best: bool, named: str
+) -> None:
+    run = _finished_run(tmp_path, result=result, best=best)
+    dest = tmp_path / "ship"
+    shutil.copytree(task("insertion").bundled_model.parent, dest)
+    before = _contents(dest)
+    with pytest.raises(ValueError, match=named):
+        bundle_run(run, seed=0, command="t", groups=1, trials=1, dest=dest, force=True)
+    assert _contents(dest) == before
+    assert not list(run.glob("bundle_*"))  # refused before any evaluation ran
+    with pytest.raises(ValueError, match=named):
+        bundle_policy(run, dest, {"config": {"env": {}}, "success_rate": 0.2}, "t")
+    assert _contents(dest) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "ship"]  # no staging left
+
+
+def test_a_bundle_replaces_every_shipped_file_or_none(tmp_path: Path) -> None:
+    run = _finished_run(tmp_path)
+    dest = tmp_path / "ship"
+    shutil.copytree(task("insertion").bundled_model.parent, dest)
+    (dest / "notes.txt").write_text("kept")
+    before = _contents(dest)
+    evaluation = {"config": {"env": {}}, "success_rate": 0.2, "n_trials": 5}
+    (run / "best" / "model.zip").write_bytes(b"not a model")  # fails while it is being shipped
+    with pytest.raises(ValueError, match=r"best/model\.zip is not a readable ppo model"):
+        bundle_policy(run, dest, evaluation, "t")
+    assert _contents(dest) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "ship"]
+    shutil.copyfile(task("insertion").bundled_model, run / "best" / "model.zip")
+    manifest = bundle_policy(run, dest, evaluation, "t")
+    assert json.loads(manifest.read_text())["evaluation"]["success_rate"] == 0.2
+    for name in ("model.zip", "vecnormalize.pkl", "manifest.json"):
+        assert (dest / "previous" / name).read_bytes() == before[name]
+    assert (dest / "notes.txt").read_text() == "kept"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "ship"]

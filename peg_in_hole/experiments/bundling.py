@@ -3,12 +3,10 @@ evaluated it on a seed it never trained on."""
 
 from __future__ import annotations
 
-import json
-import shutil
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.agents.bundle import bundle_policy
+from peg_in_hole.agents.bundle import bundle_policy, check_run
 from peg_in_hole.agents.training import load_train_config
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import POLICY_DIR, default_rewards, task, task_of
@@ -34,14 +32,16 @@ def bundle_run(
     ask for more than one evaluation of the model (the search: with the U-Net's masks, how it
     ships, and with the simulator's). A model that evaluates worse than the one shipped now
     (lower success, or the same success at a higher p95 peak force) is refused unless
-    ``force``; the one it replaces is kept in ``dest/previous/``. Returns the manifest's path
-    and the table rows.
+    ``force``; the one it replaces is kept in ``dest/previous/``. Everything is checked before
+    ``dest`` is touched, and ``dest`` then changes all at once
+    (:func:`~peg_in_hole.agents.bundle.bundle_policy`). Returns the manifest's path and the
+    table rows.
     """
     run = Path(run)
     config_file = run / "config.json"
     if not config_file.is_file():
         raise ValueError(f"{config_file} is missing: is {run} a training run folder?")
-    name = json.loads(config_file.read_text()).get("task", "insertion")
+    name = read_json(config_file, "the run's config").get("task", "insertion")
     trained = load_train_config(config_file, {}, task_name=task(name).name).env
     spec = task_of(trained)
     if getattr(getattr(trained, "task", None), "time_feature", False):
@@ -55,6 +55,7 @@ def bundle_run(
             f"got {shipped_as!r}"
         )
     folder = spec.bundled if shipped_as is None else spec.shipped[shipped_as]
+    check_run(run)  # a selected model and finished records, before the evaluations' minutes
     env = default_rewards(trained)
     model = str(run / "best" / "model.zip")
     summaries: dict[str, dict[str, Any]] = {}
@@ -73,7 +74,6 @@ def bundle_run(
     target = Path(dest) if dest is not None else POLICY_DIR / folder
     extra = {label: summaries[label] for label in others}
     _check_not_worse(target, summaries[first], force)
-    _keep_previous(target)
     manifest = bundle_policy(run, target, summaries[first], command, extra=extra)
     return manifest, rows
 
@@ -94,15 +94,3 @@ def _check_not_worse(target: Path, new: dict[str, Any], force: bool) -> None:
             f"force {new['max_force_n']['p95']:.2f} N against {old['max_force_n']['p95']:.2f} N); "
             "pass --force to ship it anyway"
         )
-
-
-def _keep_previous(target: Path) -> None:
-    """Move the shipped files aside to ``target/previous/`` (one generation back)."""
-    if not (target / "model.zip").is_file():
-        return
-    previous = target / "previous"
-    shutil.rmtree(previous, ignore_errors=True)
-    previous.mkdir(parents=True)
-    for name in ("model.zip", "vecnormalize.pkl", "manifest.json"):
-        if (target / name).is_file():
-            shutil.copy2(target / name, previous / name)
