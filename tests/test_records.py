@@ -22,6 +22,7 @@ from peg_in_hole.agents.training import TrainConfig
 from peg_in_hole.agents.tuning import STUDY_FILE, TuneConfig, check_study
 from peg_in_hole.config import as_dict
 from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments import archive
 from peg_in_hole.experiments.bundling import bundle_run
 from peg_in_hole.experiments.cells import Cell
 from peg_in_hole.experiments.records import read_record
@@ -290,3 +291,33 @@ def test_a_bundle_replaces_every_shipped_file_or_none(tmp_path: Path) -> None:
         assert (dest / "previous" / name).read_bytes() == before[name]
     assert (dest / "notes.txt").read_text() == "kept"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "ship"]
+
+
+def test_reproduce_from_another_folder_uses_the_repository_s_record_or_refuses(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from peg_in_hole.cli import commands, main
+
+    seen: list[Path | None] = []
+
+    def recorded(spec: Any, out: Path, **kwargs: Any) -> dict[str, Any]:
+        seen.append(kwargs["archive"])
+        raise KeyboardInterrupt  # stop before any cell: only the archive it was given counts
+
+    monkeypatch.setattr(commands, "reproduce", recorded)
+    monkeypatch.chdir(tmp_path)  # not the repository root: results/cells is not here
+    assert main(["reproduce", "table4", "--cells", "c", "--out", "o"]) == 130
+    assert seen == [ROOT / "results" / "cells"]
+    capsys.readouterr()
+    for args, named in (
+        (["--archive", "results/cells"], "--archive results/cells: no such folder (from "),
+        ([], "no record of finished cells at "),
+    ):
+        if not args:  # an installed package: no results/ beside it
+            monkeypatch.setattr(archive, "REPOSITORY", tmp_path / "site-packages")
+        assert main(["reproduce", "table4", "--cells", "c", "--out", "o", *args]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and named in err[0] and "--archive none" in err[0]
+    assert len(seen) == 1  # refused before any cell
+    assert main(["reproduce", "table4", "--cells", "c", "--out", "o", "--archive", "none"]) == 130
+    assert seen[-1] is None

@@ -164,9 +164,9 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument(
         "--archive",
-        default=str(ARCHIVE),
         help=f"folder of the committed record of finished cells, restored from before training and "
-        f"added to after (default {ARCHIVE}; none: neither; a --quick run never adds)",
+        f"added to after (default: the repository's {ARCHIVE}, from any working folder; none: "
+        "neither; a --quick run never adds)",
     )
     rep.set_defaults(func=commands.reproduce_command)
 

@@ -22,6 +22,7 @@ from peg_in_hole.cli.flags import (
 )
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.registry import task
+from peg_in_hole.experiments.archive import resolve_archive
 from peg_in_hole.experiments.backends import check_backend
 from peg_in_hole.experiments.bundling import bundle_run
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
@@ -232,7 +233,7 @@ def reproduce_command(args: argparse.Namespace) -> int:
         )
     cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
     # A quick run's cells are not results: they are cached, never archived.
-    archive = None if args.quick or args.archive == "none" else Path(args.archive)
+    archive = None if args.quick else resolve_archive(args.archive)
     check_writable(out)
     check_writable(cells)
     check_writable(archive)

@@ -28,7 +28,38 @@ from peg_in_hole.experiments.records import read_record
 from peg_in_hole.io import atomic_path
 
 ARCHIVE = Path("results") / "cells"
-"""Where ``peg-in-hole reproduce`` keeps its finished cells (a full run's; never a quick one's)."""
+"""Where ``peg-in-hole reproduce`` keeps its finished cells (a full run's; never a quick one's),
+inside the repository (:data:`REPOSITORY`), wherever the command runs from."""
+REPOSITORY = Path(__file__).resolve().parents[2]
+"""The checkout the package runs from (or, installed, the folder above the package)."""
+
+
+def resolve_archive(given: str | Path | None, repository: Path | None = None) -> Path | None:
+    """The record of finished cells that ``reproduce --archive GIVEN`` uses: ``None`` for
+    ``none``; for no ``--archive``, the repository's :data:`ARCHIVE` (whatever the working
+    folder; ``repository``: default :data:`REPOSITORY`); a folder named explicitly must exist. Otherwise one ``ValueError``: a run that
+    silently found no record would spend hours training cells the record holds."""
+    if given is not None and str(given) == "none":
+        return None
+    repository = REPOSITORY if repository is None else repository
+    if given is None:
+        default = repository / ARCHIVE
+        if default.is_dir():
+            return default
+        raise ValueError(
+            f"no record of finished cells at {default} (the package is not in its repository "
+            "checkout): give --archive FOLDER, or --archive none to compute every cell here"
+        )
+    folder = Path(given)
+    if not folder.is_dir():
+        raise ValueError(
+            f"--archive {given}: no such folder (from {Path.cwd()}); the repository's record is "
+            f"{repository / ARCHIVE}; make the folder to start a new record, or give --archive "
+            "none to compute every cell here"
+        )
+    return folder
+
+
 TICK_STRIDE = 25
 """Tick records keep every this-many-th tick and each trial's last (25: one per insertion step)."""
 KEPT = (
