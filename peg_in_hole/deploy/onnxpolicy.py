@@ -143,8 +143,9 @@ results/deploy/int8/)."""
 def quantize_graph(path: str | Path, variant: str = INT8_VARIANT) -> Path:
     """Store the weights of ``path``'s matrix products as 8-bit integers, in place: ONNX
     Runtime's dynamic quantization (per output channel; each call quantizes the activations it
-    multiplies), the weights as :data:`INT8_VARIANTS` ``[variant]``. The search's first fully
-    connected layer gathers its weights (:class:`_GatherLinear`) and stays float. The actions
+    multiplies), the weights as :data:`INT8_VARIANTS` ``[variant]``. In the default search
+    graph the first fully connected layer gathers its weights at run time
+    (:class:`_GatherLinear`), so its product stays float; the dense graph's is int8. The actions
     move by up to a few hundredths (tested); the assembly measured with them is in
     docs/deploy.md."""
     import logging
