@@ -8,6 +8,9 @@ Importing the package registers the Gymnasium environment of every task of the r
 
 Each env truncates its episodes at its own ``task.max_steps``.
 
+MuJoCo's warnings go to the ``peg_in_hole.mujoco`` logger (:mod:`peg_in_hole.logs`), not to a
+``MUJOCO_LOG.TXT`` in the working folder.
+
 Offscreen rendering defaults to EGL (``MUJOCO_GL=egl``, headless); set ``MUJOCO_GL`` before
 the import to choose another backend.
 """
@@ -17,10 +20,12 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
 from peg_in_hole.envs.registry import ENV_IDS, TASKS, register_envs
+from peg_in_hole.logs import route_mujoco_warnings
 from peg_in_hole.rewards import insertion_fuzzy_reward, search_fuzzy_reward
 
 __version__ = "0.1.0"
 
+route_mujoco_warnings()  # MuJoCo's warnings to logging, not MUJOCO_LOG.TXT in the working folder
 register_envs()
 
 __all__ = ["ENV_IDS", "TASKS", "__version__", "insertion_fuzzy_reward", "search_fuzzy_reward"]

@@ -4,6 +4,7 @@ studies, bundles, ``reproduce`` outside the repository, the README's checks."""
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import os
 import re
@@ -14,6 +15,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import mujoco
+import numpy as np
 import pytest
 
 from peg_in_hole import locks
@@ -28,6 +31,7 @@ from peg_in_hole.experiments.cells import Cell
 from peg_in_hole.experiments.records import read_record
 from peg_in_hole.experiments.runner import run_cell
 from peg_in_hole.locks import LockBusyError, process_start
+from peg_in_hole.logs import route_mujoco_warnings
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -321,3 +325,31 @@ def test_reproduce_from_another_folder_uses_the_repository_s_record_or_refuses(
     assert len(seen) == 1  # refused before any cell
     assert main(["reproduce", "table4", "--cells", "c", "--out", "o", "--archive", "none"]) == 130
     assert seen[-1] is None
+
+
+UNSTABLE = """<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size="0.1"/></body>
+</worldbody><actuator><motor joint="j"/></actuator></mujoco>"""
+
+
+def _unstable_steps() -> None:
+    model = mujoco.MjModel.from_xml_string(UNSTABLE)
+    data = mujoco.MjData(model)
+    data.ctrl[0] = np.nan  # MuJoCo warns: "Nan, Inf or huge value in CTRL"
+    for _ in range(3):
+        mujoco.mj_step(model, data)
+
+
+def test_mujoco_s_warnings_go_to_logging_not_to_a_log_file_in_the_working_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with caplog.at_level(logging.WARNING, logger="peg_in_hole.mujoco"):
+        _unstable_steps()  # the package's import installed the route
+    assert list(tmp_path.iterdir()) == []
+    assert any("Nan, Inf or huge value in CTRL" in r.getMessage() for r in caplog.records)
+    try:  # without the route MuJoCo writes the file: the check above can fail
+        mujoco.set_mju_user_warning(None)
+        _unstable_steps()
+        assert (tmp_path / "MUJOCO_LOG.TXT").is_file()
+    finally:
+        route_mujoco_warnings()
