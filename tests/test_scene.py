@@ -253,9 +253,12 @@ def test_a_physics_sample_starts_from_nominal() -> None:
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"friction_scale": (1.5, 0.5)}, "physics.friction_scale must be finite with low <= high"),
-        ({"peg_mass_scale": (0.0, 1.0)}, "physics.peg_mass_scale must be > 0"),
-        ({"hole_shift_mm": (0.0, math.inf)}, "physics.hole_shift_mm must be finite"),
+        (
+            {"friction_scale": (1.5, 0.5)},
+            "randomize.friction_scale must be finite with low <= high",
+        ),
+        ({"peg_mass_scale": (0.0, 1.0)}, "randomize.peg_mass_scale must be > 0"),
+        ({"hole_shift_mm": (0.0, math.inf)}, "randomize.hole_shift_mm must be finite"),
     ],
 )
 def test_invalid_physics_ranges_are_refused(changes: dict[str, Any], message: str) -> None:

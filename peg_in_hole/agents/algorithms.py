@@ -96,11 +96,6 @@ class OffPolicyConfig:
             raise ValueError(f"off_policy.tau must be in (0, 1], got {self.tau!r}")
         _finite("off_policy.action_noise_std", self.action_noise_std, 0.0)
         _net_arch("off_policy.net_arch", self.net_arch)
-        if self.batch_size > self.buffer_size:
-            raise ValueError(
-                f"off_policy.batch_size ({self.batch_size}) must not exceed "
-                f"off_policy.buffer_size ({self.buffer_size})"
-            )
 
 
 def _is_number(value: object) -> bool:

@@ -54,9 +54,10 @@ class ControlConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        if not isinstance(self.ticks_per_step, int) or self.ticks_per_step < 1:
+        if not isinstance(self.ticks_per_step, int) or not 1 <= self.ticks_per_step <= 1000:
             raise ValueError(
-                f"control.ticks_per_step must be an integer >= 1, got {self.ticks_per_step!r}"
+                "control.ticks_per_step must be an integer in [1, 1000] (5 s a step at 200 Hz), "
+                f"got {self.ticks_per_step!r}"
             )
         if not (math.isfinite(self.tick_s) and self.tick_s > 0):
             raise ValueError(f"control.tick_s must be a finite number > 0, got {self.tick_s!r}")

@@ -86,22 +86,22 @@ class PhysicsRandomizationConfig:
             lo, hi = getattr(self, f.name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(
-                    f"physics.{f.name} must be finite with low <= high, got {(lo, hi)!r}"
+                    f"randomize.{f.name} must be finite with low <= high, got {(lo, hi)!r}"
                 )
             if f.name.endswith("_scale") and lo <= 0:
-                raise ValueError(f"physics.{f.name} must be > 0, got {(lo, hi)!r}")
+                raise ValueError(f"randomize.{f.name} must be > 0, got {(lo, hi)!r}")
             if f.name in _NON_NEGATIVE and lo < 0:
-                raise ValueError(f"physics.{f.name} must be >= 0, got {(lo, hi)!r}")
+                raise ValueError(f"randomize.{f.name} must be >= 0, got {(lo, hi)!r}")
         lo, hi = self.latency_ticks
         if not (isinstance(lo, int) and isinstance(hi, int)):
-            raise ValueError(f"physics.latency_ticks must be whole ticks, got {(lo, hi)!r}")
+            raise ValueError(f"randomize.latency_ticks must be whole ticks, got {(lo, hi)!r}")
         if self.clearance_mm != (0.0, 0.0) and self.clearance_mm[0] <= 0:
             raise ValueError(
-                f"physics.clearance_mm must be > 0 (or (0, 0): the scene's), got {self.clearance_mm!r}"
+                f"randomize.clearance_mm must be > 0 (or (0, 0): the scene's), got {self.clearance_mm!r}"
             )
         if abs(self.hole_tilt_deg[0]) > 45 or abs(self.hole_tilt_deg[1]) > 45:
             raise ValueError(
-                f"physics.hole_tilt_deg must lie within [-45, 45], got {self.hole_tilt_deg!r}"
+                f"randomize.hole_tilt_deg must lie within [-45, 45], got {self.hole_tilt_deg!r}"
             )
 
     def active(self) -> tuple[str, ...]:
