@@ -3,6 +3,7 @@ control loop against decision processes that behave, crash, reconnect or send ba
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import socket
 import threading
@@ -232,6 +233,34 @@ def test_a_decision_process_that_reconnects_in_time_resumes_the_assembly(
     report = loop.run()
     assert report["resumed"] == 1 and report["connections"] == 2
     assert report["protocol_errors"] == 0 and report["records"][0]["is_success"]
+
+
+def test_a_hostile_hello_during_a_reconnect_is_refused_and_the_assembly_resumes(
+    deployed: Any, onnx_dir: Path
+) -> None:
+    loop = _loop(deployed)
+    hostile: list[socket.socket] = []
+
+    def crash_with_a_neighbour(channel: Channel, count: int) -> bool:
+        if count != 4:
+            return True
+        channel.close()  # the decision process is gone...
+        # ...and while the arm holds for its reconnect, a neighbour's hello of a non-ASCII token
+        sock = socket.create_connection(("127.0.0.1", loop.link.port), timeout=5.0)
+        fields = {"seq": 0, "t_sent": 0.0, "token": "s3crét", "role": "decision"}
+        text = json.dumps(fields).encode()
+        payload = len(text).to_bytes(4, "big") + text
+        sock.sendall(HEADER.pack(MAGIC, VERSION, 1, 0, len(payload)) + payload)
+        hostile.append(sock)
+        return False  # the real one reconnects 50 ms later
+
+    _decision_thread(loop.link.port, onnx_dir, crash_with_a_neighbour)
+    report = loop.run()
+    assert report["resumed"] == 1 and report["connections"] == 2
+    assert report["refused_connections"] == 1 and report["bad_tokens"] == 1
+    assert report["aborted"] is None and report["records"][0]["steps"] >= 4
+    for sock in hostile:
+        sock.close()
 
 
 def test_a_killed_decision_process_stops_the_motion_lifts_the_peg_and_says_so(
