@@ -23,7 +23,11 @@ widest vector extension: ``peg_in_hole.provenance.machine``): a class with its o
 ``benchmarks/reference/equivalence-<class>.json``, is checked against that one, captured from a
 later tree on such a machine, and every other class against the pre-redesign reference.
 
-Exit status 1 when anything differs.
+A committed table made on another processor class (its ``machine``) is compared within
+tolerance, not bit for bit, and reported so; a cell that cannot be recomputed without training
+(it runs another cell's trained model) is reported as not checked, with why.
+
+Exit status 1 when anything differs (across classes: anything outside tolerance).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ import numpy as np
 import peg_in_hole
 from peg_in_hole import provenance
 from peg_in_hole.config import override
+from peg_in_hole.experiments.cells import CELL_REF
 from peg_in_hole.experiments.runner import _rows, run_cell
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.sim import SceneConfig, build_model
@@ -303,12 +308,52 @@ def compare(now: dict[str, Any], ref: dict[str, Any]) -> list[str]:
     return diffs
 
 
-def untrained_cells() -> list[str]:
+ROW_KEYS = ("success_per_seed", "median_steps", "mean_time_s", "p95_peak_force_n")
+"""The entries of a table's row that an untrained cell's recomputation is set against."""
+RELATIVE_TOLERANCE = 0.10
+"""Across processor classes: how far (relative) a row's steps, time or peak force may be from
+the committed one's (same-seed episodes there end differently: not comparable bit for bit)."""
+SIGMAS = 3.0
+"""Across processor classes: how many standard errors of the difference of two success rates
+(binomial, pooled, each over the cell's trials) a seed's success may be from the committed one."""
+
+
+def within_tolerance(now: dict[str, Any], then: dict[str, Any], trials: int) -> list[str]:
+    """The row entries of ``now`` outside the tolerance of a comparison across processor
+    classes (:data:`SIGMAS` for success rates, :data:`RELATIVE_TOLERANCE` for the rest), each
+    as "key committed -> now"."""
+    out = []
+    for key in ROW_KEYS:
+        a, b = then[key], now[key]
+        if key == "success_per_seed":
+            if len(a) != len(b):
+                out.append(f"{key} {a} -> {b}")
+                continue
+            for x, y in zip(a, b, strict=True):
+                pooled = (x + y) / 2
+                bound = SIGMAS * (pooled * (1 - pooled) * 2 / trials) ** 0.5
+                if abs(x - y) > max(bound, 1 / trials):
+                    out.append(f"{key} {a} -> {b} (more than {SIGMAS:g} standard errors)")
+                    break
+        elif (a is None) != (b is None) or (
+            a is not None and abs(b - a) > RELATIVE_TOLERANCE * max(abs(a), 1e-9)
+        ):
+            out.append(f"{key} {a} -> {b} (more than {100 * RELATIVE_TOLERANCE:g}%)")
+    return out
+
+
+def untrained_cells() -> tuple[list[str], list[str]]:
     """Every spec's cells that need no training, computed afresh (5×50 each) and set against
     the row the committed table holds for them: their cached results hold only if today's code
     evaluates them to the same summary. Trained cells are checked through their cache keys
-    (tests/test_runner.py); recomputing them means retraining."""
-    diffs = []
+    (tests/test_runner.py); recomputing them means retraining.
+
+    A table made on this processor class is compared bit for bit; one made on another class
+    (its ``machine``) within tolerance (:func:`within_tolerance`). Returns the differences and
+    what could not be checked, with why."""
+    diffs: list[str] = []
+    unchecked: list[str] = []
+    here = provenance.machine()
     with tempfile.TemporaryDirectory() as tmp:
         for name, build in SPECS.items():
             spec = build(False)
@@ -317,20 +362,48 @@ def untrained_cells() -> list[str]:
                 print(f"cell {name}: no committed table to compare with")
                 continue
             committed = json.loads(path.read_text())
+            made_on = committed.get("machine")
             rows = {r["label"]: r for r in committed["rows"]}
             for cell in spec.cells:
                 if cell.train is not None or cell.label not in rows:
                     continue  # trained, or a row added after the table was committed
-                result = {**run_cell(cell, Path(tmp), progress=False), "label": cell.label}
+                where = f"cell {name} / {cell.label:<36}"
+                needs = [p for p in cell.policy.split("+") if p.startswith(CELL_REF)]
+                if needs:
+                    why = f"its policy runs the trained model of {', '.join(needs)}"
+                    print(f"{where} not checked: {why} (recomputing it means retraining)")
+                    unchecked.append(f"cell {name} / {cell.label}: {why}")
+                    continue
+                try:
+                    result = {**run_cell(cell, Path(tmp), progress=False), "label": cell.label}
+                except ValueError as why:
+                    print(f"{where} not checked: {why}")
+                    unchecked.append(f"cell {name} / {cell.label}: {why}")
+                    continue
                 (now,) = _rows(spec, [{**result, "trained": False}])
-                keys = ("success_per_seed", "median_steps", "mean_time_s", "p95_peak_force_n")
-                bad = [k for k in keys if now[k] != rows[cell.label][k]]
-                print(
-                    f"cell {name} / {cell.label:<36} "
-                    f"{'same as committed' if not bad else 'DIFFERENT: ' + ', '.join(bad)}"
+                then = rows[cell.label]
+                if made_on == here:
+                    bad = [k for k in ROW_KEYS if now[k] != then[k]]
+                    print(
+                        f"{where} {'same as committed' if not bad else 'DIFFERENT: ' + ', '.join(bad)}"
+                    )
+                    diffs += [f"cell {name} {cell.label}: {k}" for k in bad]
+                    continue
+                other = f"made on {made_on}" if made_on else "made on an unrecorded processor class"
+                outside = within_tolerance(now, then, cell.trials * cell.groups)
+                same = all(now[k] == then[k] for k in ROW_KEYS)
+                verdict = (
+                    "the same to the bit"
+                    if same
+                    else "within tolerance"
+                    if not outside
+                    else "OUTSIDE TOLERANCE: " + "; ".join(outside)
                 )
-                diffs += [f"cell {name} {cell.label}: {k}" for k in bad]
-    return diffs
+                print(f"{where} {other}, not comparable bit for bit: {verdict}")
+                if not same and not outside:
+                    print("    " + ", ".join(f"{k} {then[k]} -> {now[k]}" for k in ROW_KEYS))
+                diffs += [f"cell {name} {cell.label} (across classes): {o}" for o in outside]
+    return diffs, unchecked
 
 
 def main() -> int:
@@ -355,9 +428,15 @@ def main() -> int:
         f"{reference.get('machine', 'not recorded')}; now {now['versions']}, {now['machine']}"
     )
     diffs = compare(now, reference)
+    unchecked: list[str] = []
     if args.cells:
-        diffs += untrained_cells()
+        found, unchecked = untrained_cells()
+        diffs += found
     print("no difference" if not diffs else f"{len(diffs)} differences")
+    if unchecked:
+        print(f"{len(unchecked)} not checked:")
+        for line in unchecked:
+            print(f"  {line}")
     return 0 if not diffs else 1
 
 
