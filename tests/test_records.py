@@ -353,3 +353,21 @@ def test_mujoco_s_warnings_go_to_logging_not_to_a_log_file_in_the_working_folder
         assert (tmp_path / "MUJOCO_LOG.TXT").is_file()
     finally:
         route_mujoco_warnings()
+
+
+@pytest.mark.parametrize(
+    ("text", "named"),
+    [
+        ('{"task": "insertion"}', "holds no 'keys' object"),
+        ('{"keys": ', "is not valid JSON"),
+    ],
+)
+def test_a_broken_tuned_configuration_is_refused_naming_the_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, text: str, named: str
+) -> None:
+    from peg_in_hole.experiments import specs
+
+    monkeypatch.setattr(specs, "TUNED_DIR", tmp_path)
+    (tmp_path / "insertion_sac.json").write_text(text)
+    with pytest.raises(ValueError, match=f"tuned configuration .*insertion_sac.json.* {named}"):
+        specs.tuned("insertion", "sac")

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
+from peg_in_hole.io import read_json
 
 SEEDS = (1, 2, 3, 4, 5)
 """Training seeds of every learned row of Tables 4 and 5 and Fig. 15."""
@@ -45,7 +45,10 @@ def tuned(task_name: str, algo: str) -> dict[str, Any]:
             f"no tuned configuration of {algo} on {task_name} ({path}); make it with "
             f"peg-in-hole tune {task_name} --algo {algo} --save-best {path}"
         )
-    keys: dict[str, Any] = json.loads(path.read_text())["keys"]
+    record = read_json(path, "tuned configuration")
+    keys = record.get("keys") if isinstance(record, dict) else None
+    if not isinstance(keys, dict):
+        raise ValueError(f"tuned configuration {path} holds no 'keys' object of TrainConfig keys")
     return keys
 
 
