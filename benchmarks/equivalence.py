@@ -269,11 +269,21 @@ def measure(evaluations: bool, reference: dict[str, Any] | None) -> dict[str, An
     return result
 
 
-def _manifest(task: str) -> dict[str, Any]:
+def _manifest(task: str) -> tuple[dict[str, Any], str | None]:
+    """The shipped policy's evaluation and the processor class it was bundled on (None where
+    the manifest records none)."""
     folder = "insertion_ppo" if task == "insertion" else "search_ppo"
     path = ROOT / "peg_in_hole" / "policies" / folder / "manifest.json"
-    evaluation: dict[str, Any] = json.loads(path.read_text())["evaluation"]
-    return evaluation
+    manifest = json.loads(path.read_text())
+    evaluation: dict[str, Any] = manifest["evaluation"]
+    return evaluation, manifest.get("bundle_machine")
+
+
+def _rates_apart(a: float, b: float, trials: int) -> bool:
+    """Whether two success rates over ``trials`` each are more than :data:`SIGMAS` standard
+    errors of their difference apart (binomial, pooled; at least one trial)."""
+    pooled = (a + b) / 2
+    return bool(abs(a - b) > max(SIGMAS * (pooled * (1 - pooled) * 2 / trials) ** 0.5, 1 / trials))
 
 
 def compare(now: dict[str, Any], ref: dict[str, Any]) -> list[str]:
@@ -292,19 +302,32 @@ def compare(now: dict[str, Any], ref: dict[str, Any]) -> list[str]:
                 if n["last_info"].get(k) != v:
                     print(f"    last info {k}: {v} -> {n['last_info'].get(k)}")
         diffs += [f"rollout {case}: {k}" for k in bad]
+    here = provenance.machine()
     for task, summary in now.get("evaluations", {}).items():
-        for label, other in (
-            ("reference", ref.get("evaluations", {}).get(task)),
-            ("manifest", _manifest(task)),
+        manifest, bundled_on = _manifest(task)
+        for label, other, made_on in (
+            ("reference", ref.get("evaluations", {}).get(task), ref.get("machine")),
+            ("manifest", manifest, bundled_on),
         ):
             if other is None:
                 continue
             bad = [k for k in SUMMARY_KEYS if k in other and summary.get(k) != other[k]]
+            where = f"evaluation {task:<10} vs {label:<9}"
+            if made_on == here or not bad:
+                print(
+                    f"{where} {'same, key by key' if not bad else 'DIFFERENT: ' + ', '.join(bad)}"
+                )
+                diffs += [f"evaluation {task} vs {label}: {k}" for k in bad]
+                continue
+            # another class (or one not recorded): same-seed trials may end otherwise there
+            apart = _rates_apart(summary["success_rate"], other["success_rate"], other["n_trials"])
+            success = f"success {other['success_rate']} -> {summary['success_rate']}"
             print(
-                f"evaluation {task:<10} vs {label:<9} "
-                f"{'same, key by key' if not bad else 'DIFFERENT: ' + ', '.join(bad)}"
+                f"{where} made on {made_on or 'an unrecorded processor class'}, not comparable "
+                f"bit for bit ({', '.join(bad)} differ): {success}, "
+                + ("OUTSIDE TOLERANCE" if apart else f"within {SIGMAS:g} standard errors")
             )
-            diffs += [f"evaluation {task} vs {label}: {k}" for k in bad]
+            diffs += [f"evaluation {task} vs {label} (across classes): success"] if apart else []
     return diffs
 
 
@@ -330,9 +353,7 @@ def within_tolerance(now: dict[str, Any], then: dict[str, Any], trials: int) -> 
                 out.append(f"{key} {a} -> {b}")
                 continue
             for x, y in zip(a, b, strict=True):
-                pooled = (x + y) / 2
-                bound = SIGMAS * (pooled * (1 - pooled) * 2 / trials) ** 0.5
-                if abs(x - y) > max(bound, 1 / trials):
+                if _rates_apart(x, y, trials):
                     out.append(f"{key} {a} -> {b} (more than {SIGMAS:g} standard errors)")
                     break
         elif (a is None) != (b is None) or (
