@@ -115,7 +115,8 @@ class InsertionRewardConfig:
     w_time: float = 8.0
     """ω⁻_in, weight of the speed term r⁻ = −k/k_max (Eq. 11–12)."""
     max_steps: int = 30
-    """k^m_in, the step limit of an insertion episode (Eq. 12)."""
+    """k^m_in, the step limit of an insertion episode (Eq. 12): the env fills in its
+    ``task.max_steps``, and refuses another value here (set ``task.max_steps``)."""
     quality: str = "fuzzy"
     """Which r⁺ to use: "fuzzy" (the paper's method) or "traditional" (the §5.2 ablation)."""
     position: FuzzySystemConfig = field(default_factory=_position_default)

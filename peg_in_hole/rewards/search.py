@@ -76,7 +76,8 @@ class SearchRewardConfig:
     w_outcome: float = 4.0
     """ω³_se, weight of the sparse outcome term r³ (Eq. 4)."""
     max_steps: int = 30
-    """k^m_se, the step limit of a search episode (Eq. 5)."""
+    """k^m_se, the step limit of a search episode (Eq. 5): the env fills in its
+    ``task.max_steps``, and refuses another value here (set ``task.max_steps``)."""
     failure_value: float = -2.0
     """r³ when the search fails (Eq. 10)."""
     success_value: float = 1.0
