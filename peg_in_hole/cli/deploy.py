@@ -148,8 +148,8 @@ def run_command(args: argparse.Namespace) -> int:
     except RuntimeError as err:  # a process failed: the first line of why
         print(f"error: {err}".splitlines()[0], file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # a second Ctrl-C while the run was stopping
-        print("interrupted twice: both processes were killed; no report", file=sys.stderr)
+    except KeyboardInterrupt:  # before the processes started, or a second Ctrl-C
+        print("interrupted before the run's report: nothing was written", file=sys.stderr)
         return 130
     print(format_report(report))
     return 0 if report.get("aborted") is None else 3

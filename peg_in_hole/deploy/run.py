@@ -290,6 +290,7 @@ def _supervise(
     control, decision = children[0], None
     why: str | None = None  # the parent's reason the run stopped early
     connected = False
+    finished = 0
     stop_by = kill_by = math.inf
     while True:
         now = time.monotonic()
@@ -316,6 +317,7 @@ def _supervise(
         elif kind == "connected":
             connected = True
         elif kind == "record":
+            finished += 1
             if progress is not None:
                 progress(dict(value))
         elif kind == "report":
@@ -332,7 +334,8 @@ def _supervise(
                 results.put(results.get(timeout=1.0))
                 continue
             raise RuntimeError(
-                f"the control process died (exit status {control.exitcode}) without a report"
+                f"the control process died (exit status {control.exitcode}) without a report, "
+                f"after {finished} finished trials"
             )
         elif why is None and decision is not None and decision.exitcode not in (None, 0):
             why = _exit_text(decision.exitcode)
