@@ -196,7 +196,7 @@ def test_the_flags_set_the_default_ranges_and_refuse_a_tilt_out_of_range() -> No
     assert cfg.randomize.hole_tilt_deg == (-10.0, 10.0)
     with pytest.raises(ValueError, match=r"--tilt-range must be degrees in \[0, 45\]"):
         randomize_changes(argparse.Namespace(randomize=False, tilt_range=60.0))
-    with pytest.raises(ValueError, match=r"physics\.latency_ticks must be whole ticks"):
+    with pytest.raises(ValueError, match=r"randomize\.latency_ticks must be whole ticks"):
         PhysicsRandomizer(build_model(), replace(DEFAULT_RANDOMIZATION, latency_ticks=(0.5, 1)))
 
 

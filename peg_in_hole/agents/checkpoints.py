@@ -7,13 +7,16 @@ evaluated without its normalizer sees different inputs than it was trained on).
 
 from __future__ import annotations
 
+import copy
 import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
-from peg_in_hole.io import atomic_path, write_json
+from peg_in_hole.envs.registry import task
+from peg_in_hole.io import atomic_path, read_json, write_json
 
 
 def save_policy(
@@ -91,3 +94,73 @@ def frozen_copy(venv: Any) -> Any:
     frozen.training = False
     frozen.norm_reward = False
     return frozen
+
+
+def checkpoint_state(out: Path) -> dict[str, Any]:
+    """The run's last checkpoint's ``state.json`` (steps trained, training time); one clear
+    ``ValueError`` naming the file when it is missing or not what a checkpoint writes."""
+    path = out / "last" / "state.json"
+    if not path.is_file():
+        raise ValueError(f"{path} is missing: the checkpoint beside it is incomplete")
+    state = read_json(path, "checkpoint state")
+    steps = state.get("num_timesteps") if isinstance(state, dict) else None
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        raise ValueError(
+            f"checkpoint state {path} holds no step count (num_timesteps); the checkpoint "
+            "cannot be resumed: restore the file or start a new run with --out"
+        )
+    return dict(state)
+
+
+def wall_so_far(out: Path, resume: bool) -> float:
+    """Training time of the run's earlier segments, s: from the last checkpoint (which a kill
+    after it keeps), else from the last finished segment's result."""
+    if not resume:
+        return 0.0
+    for path in (out / "last" / "state.json", out / "result.json"):
+        if path.is_file():
+            value = read_json(path).get("wall_time_s")
+            if isinstance(value, (int, float)):
+                return float(value)
+    return 0.0
+
+
+def init_source(name: str, task_name: str) -> Path:
+    """The model file ``init_from`` names: ``bundled`` (the task's shipped model), a run
+    folder (``best/`` else ``final/``) or a model .zip; one clear error if there is none."""
+    if name == "bundled":
+        spec = task(task_name)
+        if not spec.bundled:
+            raise ValueError(f"init_from: the {task_name} task ships no policy to start from")
+        return spec.bundled_model
+    path = Path(name)
+    if path.is_dir():
+        for sub in ("best", "final"):
+            if (path / sub / "model.zip").is_file():
+                return path / sub / "model.zip"
+    elif path.suffix == ".zip" and path.is_file():
+        return path
+    raise ValueError(
+        f"init_from must be bundled, a run folder (with best/ or final/model.zip) or a model "
+        f".zip, got {name!r}"
+    )
+
+
+def initialize_from(model: Any, venv: Any, source: Path, log_std: float | None = None) -> None:
+    """Copy a trained policy's weights and its normalizer into a new ``model`` and ``venv``
+    (the same algorithm and spaces; one clear error otherwise); ``log_std`` restarts the
+    Gaussian policy's exploration there (None keeps the source's)."""
+    trained = type(model).load(source, device="cpu")
+    for name in ("observation_space", "action_space"):
+        if getattr(trained, name) != getattr(model, name):
+            raise ValueError(
+                f"init_from {source}: its {name.replace('_', ' ')} differs from this task's"
+            )
+    model.policy.load_state_dict(trained.policy.state_dict())
+    stats = load_normalizer(source)
+    if stats is not None:
+        venv.obs_rms = copy.deepcopy(stats.obs_rms)
+        venv.ret_rms = copy.deepcopy(stats.ret_rms)
+    if log_std is not None:
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)

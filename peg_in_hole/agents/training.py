@@ -18,8 +18,6 @@ checkpoint whole; ``resume`` continues from it to the configured number of steps
 
 from __future__ import annotations
 
-import copy
-import json
 import shutil
 import sys
 import time
@@ -39,10 +37,14 @@ from peg_in_hole.agents.algorithms import (
     model_class,
 )
 from peg_in_hole.agents.checkpoints import (
+    checkpoint_state,
+    init_source,
+    initialize_from,
     load_normalizer,
     load_replay,
     save_checkpoint,
     save_policy,
+    wall_so_far,
 )
 from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
@@ -243,22 +245,6 @@ def train(
         return _run(cfg, out, resume and (out / "last" / "model.zip").is_file(), progress, record)
 
 
-def checkpoint_state(out: Path) -> dict[str, Any]:
-    """The run's last checkpoint's ``state.json`` (steps trained, training time); one clear
-    ``ValueError`` naming the file when it is missing or not what a checkpoint writes."""
-    path = out / "last" / "state.json"
-    if not path.is_file():
-        raise ValueError(f"{path} is missing: the checkpoint beside it is incomplete")
-    state = read_json(path, "checkpoint state")
-    steps = state.get("num_timesteps") if isinstance(state, dict) else None
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
-        raise ValueError(
-            f"checkpoint state {path} holds no step count (num_timesteps); the checkpoint "
-            "cannot be resumed: restore the file or start a new run with --out"
-        )
-    return dict(state)
-
-
 def _record_resume(cfg: TrainConfig, out: Path, command: str) -> None:
     """Refuse a resume that changes the run's task or configuration (but for ``timesteps``),
     that asks for fewer steps than the run has trained, or whose checkpoint is unreadable;
@@ -303,19 +289,6 @@ def _check_resume(cfg: TrainConfig, out: Path, record: Any) -> None:
             )
 
 
-def _wall_so_far(out: Path, resume: bool) -> float:
-    """Training time of the run's earlier segments, s: from the last checkpoint (which a kill
-    after it keeps), else from the last finished segment's result."""
-    if not resume:
-        return 0.0
-    for path in (out / "last" / "state.json", out / "result.json"):
-        if path.is_file():
-            value = read_json(path).get("wall_time_s")
-            if isinstance(value, (int, float)):
-                return float(value)
-    return 0.0
-
-
 def _run(
     cfg: TrainConfig, out: Path, resume: bool, progress: bool, record: dict[str, Any] | None
 ) -> dict[str, Any]:
@@ -332,7 +305,7 @@ def _run(
         raise
     if record is not None:
         write_json(out / "config.json", record)
-    prior = _wall_so_far(out, resume)
+    prior = wall_so_far(out, resume)
     start = time.perf_counter()
 
     def clock() -> float:  # the run's training time so far, all segments, s
@@ -353,11 +326,8 @@ def _run(
     )
     venv.close()
     write_curves(out, step_seconds(cfg.env))
-    best = (
-        json.loads((out / "best" / "eval.json").read_text())
-        if (out / "best" / "eval.json").is_file()
-        else None
-    )
+    best_file = out / "best" / "eval.json"
+    best = read_json(best_file, "selection record") if best_file.is_file() else None
     result = {
         "num_timesteps": int(model.num_timesteps),
         "wall_time_s": wall,
@@ -387,47 +357,6 @@ def _model(cfg: TrainConfig, out: Path, resume: bool, venv: Any) -> Any:
         source = init_source(cfg.init_from, task_of(cfg.env).name)
         initialize_from(model, venv, source, log_std=cfg.init_log_std)
     return model
-
-
-def init_source(name: str, task_name: str) -> Path:
-    """The model file ``init_from`` names: ``bundled`` (the task's shipped model), a run
-    folder (``best/`` else ``final/``) or a model .zip; one clear error if there is none."""
-    if name == "bundled":
-        spec = task(task_name)
-        if not spec.bundled:
-            raise ValueError(f"init_from: the {task_name} task ships no policy to start from")
-        return spec.bundled_model
-    path = Path(name)
-    if path.is_dir():
-        for sub in ("best", "final"):
-            if (path / sub / "model.zip").is_file():
-                return path / sub / "model.zip"
-    elif path.suffix == ".zip" and path.is_file():
-        return path
-    raise ValueError(
-        f"init_from must be bundled, a run folder (with best/ or final/model.zip) or a model "
-        f".zip, got {name!r}"
-    )
-
-
-def initialize_from(model: Any, venv: Any, source: Path, log_std: float | None = None) -> None:
-    """Copy a trained policy's weights and its normalizer into a new ``model`` and ``venv``
-    (the same algorithm and spaces; one clear error otherwise); ``log_std`` restarts the
-    Gaussian policy's exploration there (None keeps the source's)."""
-    trained = type(model).load(source, device="cpu")
-    for name in ("observation_space", "action_space"):
-        if getattr(trained, name) != getattr(model, name):
-            raise ValueError(
-                f"init_from {source}: its {name.replace('_', ' ')} differs from this task's"
-            )
-    model.policy.load_state_dict(trained.policy.state_dict())
-    stats = load_normalizer(source)
-    if stats is not None:
-        venv.obs_rms = copy.deepcopy(stats.obs_rms)
-        venv.ret_rms = copy.deepcopy(stats.ret_rms)
-    if log_std is not None:
-        with torch.no_grad():
-            model.policy.log_std.fill_(log_std)
 
 
 def default_train_config(name: str) -> TrainConfig:

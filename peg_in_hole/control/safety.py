@@ -159,3 +159,17 @@ class SafetyMonitor:
             ):
                 self.tripped = True
         return self.tripped or self._guarded or self._low >= self._need
+
+
+def refuse_search_only(safety: SafetyConfig) -> None:
+    """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
+    (:class:`~peg_in_hole.control.safety.SafetyMonitor`); the insertion's steps run without
+    them, so a setting of one here would change nothing: refuse it in one clear line."""
+    neutral = SafetyConfig()
+    for name in ("average_samples", "guard_lateral_n", "yield_at_halt"):
+        value, off = getattr(safety, name), getattr(neutral, name)
+        if value != off:
+            raise ValueError(
+                f"control.safety.{name} only acts on the search's moves; the insertion's must "
+                f"be {off!r}, got {value!r}"
+            )

@@ -10,8 +10,9 @@ import numpy as np
 from gymnasium import spaces
 
 from peg_in_hole.config import override
-from peg_in_hole.control import ControlConfig, SafetyConfig, StepLog
+from peg_in_hole.control import ControlConfig, StepLog
 from peg_in_hole.control.feel import FeelConfig, FeelSearch, axis_from_chamfer
+from peg_in_hole.control.safety import refuse_search_only
 from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.envs.features import FeatureMap
@@ -150,12 +151,11 @@ class InsertionEnvConfig:
     ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
 
     def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range (before any
-        model is built: a training run checks its env here before it writes anything)."""
+        """Raise one clear ``ValueError`` naming the first field out of range (no model built)."""
         self.scene.validate()
         self.control.validate()
         self.task.validate()
-        _refuse_search_only_safety(self.control)
+        refuse_search_only(self.control.safety)
         if self.scene.hole.depth_mm < self.task.success_depth_mm:
             raise ValueError(
                 f"scene.hole.depth_mm ({self.scene.hole.depth_mm}) must be at least "
@@ -172,20 +172,6 @@ class InsertionEnvConfig:
         return replace(self.reward, max_steps=self.task.max_steps).with_success_depth(
             self.task.success_depth_mm
         )
-
-
-def _refuse_search_only_safety(control: ControlConfig) -> None:
-    """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
-    (:class:`~peg_in_hole.control.safety.SafetyMonitor`); the insertion's steps run without
-    them, so a setting of one here would change nothing: refuse it in one clear line."""
-    safety, neutral = control.safety, SafetyConfig()
-    for name in ("average_samples", "guard_lateral_n", "yield_at_halt"):
-        value, off = getattr(safety, name), getattr(neutral, name)
-        if value != off:
-            raise ValueError(
-                f"control.safety.{name} only acts on the search's moves; the insertion's must "
-                f"be {off!r}, got {value!r}"
-            )
 
 
 class InsertionEnv(MujocoTaskEnv):
