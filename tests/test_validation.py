@@ -114,16 +114,7 @@ def test_physics_values_refused_on_the_command_line(
 
 def test_a_diverging_episode_is_flagged_and_left_out_of_the_forces() -> None:
     env = InsertionEnv()
-
-    class Diverge:  # breaks the physics on its first action
-        def reset(self) -> None:
-            pass
-
-        def act(self, obs: np.ndarray) -> np.ndarray:
-            env.model.actuator_gainprm[:, 0] = np.nan
-            return np.zeros(6, dtype=np.float32)
-
-    trial = run_episode(env, Diverge(), seed=0)
+    trial = run_episode(env, _Diverging(env), seed=0)
     env.close()
     assert trial.sim_unstable and not trial.success and trial.steps == 1
     stable = [
@@ -139,6 +130,56 @@ def test_a_diverging_episode_is_flagged_and_left_out_of_the_forces() -> None:
     everything_diverged = summarize([replace(trial, max_force_n=0.0)], replace(cfg, trials=1))
     row = format_table([("zero", everything_diverged)]).splitlines()[2]
     assert "0.00" not in row and "–*" in row
+
+
+def test_a_run_whose_every_trial_diverged_has_no_force_anywhere_it_is_reported(
+    tmp_path: Path,
+) -> None:
+    from peg_in_hole.agents.episodes import selection_score
+    from peg_in_hole.agents.selection import _score
+    from peg_in_hole.experiments.bundling import _check_not_worse
+    from peg_in_hole.experiments.runner import _rows, format_rows
+    from peg_in_hole.experiments.specs import table6
+
+    env = InsertionEnv()
+    trial = run_episode(env, _Diverging(env), seed=0)
+    env.close()
+    assert trial.sim_unstable
+    # model selection: a diverged episode is a failure whose 0 N is no force, and the worst
+    ok = replace(trial, sim_unstable=False, success=True, step_peak_force_n=40.0)
+    assert selection_score([ok, trial])["p95_peak_force_n"] == 40.0
+    diverged = selection_score([trial, trial])
+    assert diverged["p95_peak_force_n"] is None and diverged["sim_unstable"] == 2
+    assert _score(diverged) < _score(selection_score([ok, ok]))
+    # a table's row: no p95 to take the largest of, and none printed
+    cfg = EvalConfig(policy="zero", groups=1, trials=1)
+    summary = summarize([replace(trial, max_force_n=0.0)], cfg)
+    spec = table6()
+    rows = _rows(spec, [{"label": "zero", "summary": summary}])
+    assert rows[0]["p95_peak_force_n"] is None
+    assert "0.00" not in format_rows(spec, rows, quick=False).splitlines()[-1]
+    # bundling: a run with no measured force never passes for one at least as gentle
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    (shipped / "manifest.json").write_text(
+        json.dumps({"evaluation": summary | {"max_force_n": {"p95": 5.0}}})
+    )
+    with pytest.raises(ValueError, match="evaluates worse"):
+        _check_not_worse(shipped, summary, force=False)
+
+
+class _Diverging:
+    """A policy that breaks the physics on its first action."""
+
+    def __init__(self, env: InsertionEnv) -> None:
+        self.env = env
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        self.env.model.actuator_gainprm[:, 0] = np.nan
+        return np.zeros(6, dtype=np.float32)
 
 
 # ----------------------------------------------------------------- training hyperparameters

@@ -143,14 +143,18 @@ def _loop_used(before: dict[str, int], after: dict[str, int]) -> str:
     return "both" if len(ran) == 2 else (ran[0] if ran else "")
 
 
-def selection_score(trials: list[Trial]) -> dict[str, float]:
+def selection_score(trials: list[Trial]) -> dict[str, float | int | None]:
     """Model selection's figures of a set of episodes: success rate, mean steps, p95 of the
-    per-episode peak force, mean return."""
+    per-episode peak force, mean return, and the episodes whose simulation diverged. A diverged
+    episode's readings are not forces: it counts as a failure and is left out of the p95,
+    which is None when every episode diverged."""
+    stable = [t.step_peak_force_n for t in trials if not t.sim_unstable]
     return {
         "success_rate": float(np.mean([t.success for t in trials])),
         "mean_steps": float(np.mean([t.steps for t in trials])),
-        "p95_peak_force_n": float(np.percentile([t.step_peak_force_n for t in trials], 95)),
+        "p95_peak_force_n": float(np.percentile(stable, 95)) if stable else None,
         "mean_return": float(np.mean([t.episode_return for t in trials])),
+        "sim_unstable": len(trials) - len(stable),
     }
 
 

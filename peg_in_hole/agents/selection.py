@@ -6,6 +6,7 @@ and its normalizer go to ``last/`` with the steps and the training time so far."
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -23,7 +24,9 @@ from peg_in_hole.envs.registry import step_seconds
 from peg_in_hole.io import write_json
 
 
-def selection_episodes(model: Any, normalizer: Any, env: Any, seeds: list[int]) -> dict[str, float]:
+def selection_episodes(
+    model: Any, normalizer: Any, env: Any, seeds: list[int]
+) -> dict[str, float | int | None]:
     """Deterministic episodes from fixed seeds through the evaluation's episode loop: success
     rate, mean steps, p95 peak force, mean return."""
     policy = ModelPolicy(model, normalizer)
@@ -59,9 +62,12 @@ def steps_to_selection(run: Path, level: float) -> tuple[int, float] | None:
     return None
 
 
-def _score(result: dict[str, float]) -> tuple[float, float, float]:
-    """Higher is better: success first, then fewer steps, then lower peak force."""
-    return (result["success_rate"], -result["mean_steps"], -result["p95_peak_force_n"])
+def _score(result: dict[str, Any]) -> tuple[float, float, float]:
+    """Higher is better: success first, then fewer steps, then lower peak force (none measured,
+    every episode diverged: the worst)."""
+    force = result["p95_peak_force_n"]
+    peak = math.inf if force is None else float(force)
+    return (float(result["success_rate"]), -float(result["mean_steps"]), -peak)
 
 
 def callbacks(

@@ -3,6 +3,7 @@ evaluated it on a seed it never trained on."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -83,14 +84,19 @@ def _check_not_worse(target: Path, new: dict[str, Any], force: bool) -> None:
     if force or not manifest.is_file():
         return
     old = read_json(manifest, "the shipped policy's manifest")["evaluation"]
+    new_peak, old_peak = _peak(new), _peak(old)
     worse = new["success_rate"] < old["success_rate"] or (
-        new["success_rate"] == old["success_rate"]
-        and new["max_force_n"]["p95"] > old["max_force_n"]["p95"]
+        new["success_rate"] == old["success_rate"] and new_peak > old_peak
     )
     if worse:
         raise ValueError(
             f"the run evaluates worse than the policy shipped in {target} (success "
             f"{100 * new['success_rate']:.1f}% against {100 * old['success_rate']:.1f}%, p95 peak "
-            f"force {new['max_force_n']['p95']:.2f} N against {old['max_force_n']['p95']:.2f} N); "
-            "pass --force to ship it anyway"
+            f"force {new_peak:.2f} N against {old_peak:.2f} N); pass --force to ship it anyway"
         )
+
+
+def _peak(summary: dict[str, Any]) -> float:
+    """A summary's p95 peak force; infinite where none was measured (every trial diverged)."""
+    force = summary["max_force_n"]["p95"]
+    return math.inf if force is None else float(force)

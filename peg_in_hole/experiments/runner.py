@@ -166,13 +166,19 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "success": ours,
                 "median_steps": sum(steps) / len(steps) if steps else None,
                 "mean_time_s": sum(times) / len(times) if times else None,
-                "p95_peak_force_n": max(s["max_force_n"]["p95"] for s in runs),
+                "p95_peak_force_n": max(peaks) if (peaks := _peaks(runs)) else None,
                 "paper_success": paper,
                 "difference": None if paper is None else ours - paper,
                 "steps_to_90_per_seed": learned.get(label, []),
             }
         )
     return out
+
+
+def _peaks(runs: list[dict[str, Any]]) -> list[float]:
+    """The runs' p95 peak forces, where one was measured (a run whose every trial diverged has
+    none)."""
+    return [float(p) for s in runs if (p := s["max_force_n"]["p95"]) is not None]
 
 
 NO_RECORD = "no record"
@@ -268,9 +274,10 @@ def format_rows(spec: Spec, rows: list[dict[str, Any]], quick: bool) -> str:
         time_s = "–" if r["mean_time_s"] is None else f"{r['mean_time_s']:.3f}"
         reach = r.get("steps_to_90_per_seed") or []
         learn = ", ".join(_reach(v) for v in reach) or "–"
+        force = "–" if r["p95_peak_force_n"] is None else f"{r['p95_peak_force_n']:.2f}"
         lines.append(
             f"| {r['label']} | {r['seeds']} | {each} | {100 * r['success']:.1f}% | {paper} | {diff} "
-            f"| {steps} | {time_s} | {r['p95_peak_force_n']:.2f} | {learn} |"
+            f"| {steps} | {time_s} | {force} | {learn} |"
         )
     return head + "\n".join(lines) + "\n"
 
