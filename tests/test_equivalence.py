@@ -17,6 +17,8 @@ from typing import Any
 import mujoco
 import pytest
 
+from peg_in_hole.experiments import equivalence
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -83,9 +85,9 @@ def test_the_cells_check_finishes_and_says_what_it_compared_across_classes_or_co
         committed = {**row, "p95_peak_force_n": row["p95_peak_force_n"] * (1 + shift) + shift}
         chain_row = {**row, "label": "chained"}
         table.write_text(json.dumps({"machine": machine, "rows": [committed, chain_row]}))
-        monkeypatch.setattr(EQ, "ROOT", tmp_path)
-        monkeypatch.setattr(EQ, "SPECS", {"tiny": lambda quick: spec})
-        diffs, unchecked = EQ.untrained_cells()
+        monkeypatch.setattr(equivalence, "REPOSITORY", tmp_path)
+        monkeypatch.setattr(equivalence, "SPECS", {"tiny": lambda quick: spec})
+        diffs, unchecked = equivalence.untrained_cells()
         out = capsys.readouterr().out
         assert verdict in out
         assert len(diffs) == (0 if shift == 0.0 else 1)
@@ -108,11 +110,11 @@ def test_success_across_classes_is_compared_within_its_standard_errors(
     then: list[float], now: list[float], outside: list[str]
 ) -> None:
     row = {"median_steps": 8.0, "mean_time_s": 1.4, "p95_peak_force_n": 100.0}
-    found = EQ.within_tolerance(
+    found = equivalence.within_tolerance(
         {**row, "success_per_seed": now}, {**row, "success_per_seed": then}, 250
     )
     assert [f.split()[0] for f in found] == outside
-    steps = EQ.within_tolerance(
+    steps = equivalence.within_tolerance(
         {**row, "success_per_seed": now, "median_steps": 9.0}, {**row, "success_per_seed": now}, 250
     )
     assert [f.split()[0] for f in steps] == ["median_steps"]  # 12.5% > 10%

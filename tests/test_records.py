@@ -21,8 +21,8 @@ import pytest
 
 from peg_in_hole import locks
 from peg_in_hole.agents.bundle import bundle_policy
+from peg_in_hole.agents.study import STUDY_FILE, TuneConfig, check_study
 from peg_in_hole.agents.training import TrainConfig
-from peg_in_hole.agents.tuning import STUDY_FILE, TuneConfig, check_study
 from peg_in_hole.config import as_dict
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments import archive

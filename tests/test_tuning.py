@@ -10,18 +10,15 @@ import optuna
 import pytest
 
 from peg_in_hole.agents.amend import amend
+from peg_in_hole.agents.study import TUNING_EVAL_SEED, TUNING_SEED_BASE, TuneConfig, trial_config
 from peg_in_hole.agents.tuning import (
     LIBRARY_DEFAULTS,
     OBJECTIVE,
     SPACES,
-    TUNING_EVAL_SEED,
-    TUNING_SEED_BASE,
-    TuneConfig,
     format_study,
     rank,
     run_scores,
     training_peak,
-    trial_config,
     tune,
 )
 from peg_in_hole.experiments.specs import SEEDS, TIMESTEPS, table4

@@ -14,8 +14,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from peg_in_hole.agents.study import TuneConfig, trial_config
 from peg_in_hole.agents.training import train
-from peg_in_hole.agents.tuning import TuneConfig, rank, run_scores, training_peak, trial_config
+from peg_in_hole.agents.tuning import rank, run_scores, training_peak
 from peg_in_hole.io import read_json
 
 
