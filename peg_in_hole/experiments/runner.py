@@ -155,6 +155,7 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         success = [s["success_rate"] for s in runs]
         steps = [s["steps"]["median"] for s in runs if s["steps"]["median"] is not None]
         times = [s["time_s"]["mean"] for s in runs if s["time_s"]["mean"] is not None]
+        peaks = [p for s in runs if (p := s["max_force_n"]["p95"]) is not None]  # none: diverged
         ours = sum(success) / len(success)
         paper = spec.paper.get(label)
         out.append(
@@ -166,19 +167,13 @@ def _rows(spec: Spec, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "success": ours,
                 "median_steps": sum(steps) / len(steps) if steps else None,
                 "mean_time_s": sum(times) / len(times) if times else None,
-                "p95_peak_force_n": max(peaks) if (peaks := _peaks(runs)) else None,
+                "p95_peak_force_n": max(peaks) if peaks else None,
                 "paper_success": paper,
                 "difference": None if paper is None else ours - paper,
                 "steps_to_90_per_seed": learned.get(label, []),
             }
         )
     return out
-
-
-def _peaks(runs: list[dict[str, Any]]) -> list[float]:
-    """The runs' p95 peak forces, where one was measured (a run whose every trial diverged has
-    none)."""
-    return [float(p) for s in runs if (p := s["max_force_n"]["p95"]) is not None]
 
 
 NO_RECORD = "no record"
