@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from peg_in_hole.deploy.artifacts import ensure_onnx
+from peg_in_hole.deploy.artifacts import ensure_onnx, load_assembly
+from peg_in_hole.deploy.backends import scene_observations
 from peg_in_hole.deploy.clock import PacedArm, TickClock
-from peg_in_hole.deploy.control import ControlProcessConfig
+from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
 from peg_in_hole.deploy.decision import ObservationBuilder
-from peg_in_hole.deploy.link import LinkConfig
 from peg_in_hole.deploy.messages import Channel
-from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter, load_assembly
-from peg_in_hole.deploy.run import RunConfig, run, scene_observations
+from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter
+from peg_in_hole.deploy.run import RunConfig, run
 from peg_in_hole.envs.insertion import InsertionEnv
 
 

@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from peg_in_hole.deploy.artifacts import ensure_onnx
-from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter, load_assembly
-from peg_in_hole.deploy.run import deployed_env
+from peg_in_hole.deploy.artifacts import ensure_onnx, load_assembly
+from peg_in_hole.deploy.backends import deployed_env
+from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
 
 
 def main() -> None:

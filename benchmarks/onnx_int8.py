@@ -24,6 +24,7 @@ import numpy as np
 
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.artifacts import ensure_onnx
+from peg_in_hole.deploy.backends import scene_observations
 from peg_in_hole.deploy.onnxpolicy import (
     INT8_VARIANT,
     INT8_VARIANTS,
@@ -31,7 +32,6 @@ from peg_in_hole.deploy.onnxpolicy import (
     export_policy,
     quantize_graph,
 )
-from peg_in_hole.deploy.run import scene_observations
 from peg_in_hole.envs.registry import task
 from peg_in_hole.provenance import git_revision, machine
 

@@ -21,8 +21,8 @@ import onnxruntime as ort
 
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.artifacts import ensure_onnx
+from peg_in_hole.deploy.backends import scene_observations
 from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, export_policy, quantize_graph
-from peg_in_hole.deploy.run import scene_observations
 from peg_in_hole.envs.registry import task
 
 

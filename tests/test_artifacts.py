@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 
 from peg_in_hole import io as io_module
-from peg_in_hole.deploy import onnxpolicy
-from peg_in_hole.deploy.artifacts import ensure_onnx
-from peg_in_hole.deploy.onnxpolicy import (
-    OnnxPolicy,
+from peg_in_hole.deploy import artifacts
+from peg_in_hole.deploy.artifacts import (
+    ensure_onnx,
     export_assembly,
     load_assembly,
     verified_folder,
 )
+from peg_in_hole.deploy.onnxpolicy import OnnxPolicy
 from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments import video as video_module
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
@@ -147,7 +147,7 @@ def test_an_export_is_all_or_nothing_and_a_mixed_folder_is_refused_at_load(
     def full(path: Any, weights: Any = None) -> Path:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(onnxpolicy, "export_segmenter", full)  # after both stages' graphs
+    monkeypatch.setattr(artifacts, "export_segmenter", full)  # after both stages' graphs
     with pytest.raises(OSError, match="No space"):
         export_assembly(out)  # the shipped search over the custom one
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # as it was, no temporary

@@ -14,10 +14,10 @@ import numpy as np
 import torch
 
 from peg_in_hole.agents.policies import ModelPolicy
-from peg_in_hole.deploy.artifacts import ensure_onnx
+from peg_in_hole.deploy.artifacts import ensure_onnx, export_assembly
 from peg_in_hole.deploy.decision import _await
-from peg_in_hole.deploy.link import LEGS, trip_legs
-from peg_in_hole.deploy.onnxpolicy import GRAPH_FORMAT, OnnxPolicy, export_assembly, export_policy
+from peg_in_hole.deploy.onnxpolicy import GRAPH_FORMAT, OnnxPolicy, export_policy
+from peg_in_hole.deploy.report import LEGS, trip_legs
 from peg_in_hole.envs.registry import task
 
 
@@ -143,8 +143,8 @@ def test_the_deployed_scene_solves_its_contacts_to_1e10_and_changes_nothing_else
     from dataclasses import replace
 
     from peg_in_hole.config import override
-    from peg_in_hole.deploy.onnxpolicy import DEPLOYED_SCENE, deployed_config
-    from peg_in_hole.deploy.run import deployed_env
+    from peg_in_hole.deploy.artifacts import DEPLOYED_SCENE, deployed_config
+    from peg_in_hole.deploy.backends import deployed_env
     from peg_in_hole.envs.assembly import AssemblyEnvConfig
 
     assert DEPLOYED_SCENE == {"scene.contact.ccd_tolerance": 1e-10}

@@ -11,7 +11,8 @@ import pytest
 
 from peg_in_hole.cli import main
 from peg_in_hole.control.ik import quat_from_rotvec
-from peg_in_hole.deploy.run import RunConfig, ur_env
+from peg_in_hole.deploy.backends import ur_env
+from peg_in_hole.deploy.run import RunConfig
 from peg_in_hole.deploy.ur import _base_pose, _world_pose
 
 

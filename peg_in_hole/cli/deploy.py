@@ -10,9 +10,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.deploy.control import ControlProcessConfig
-from peg_in_hole.deploy.link import LinkConfig
-from peg_in_hole.deploy.onnxpolicy import STAGE_TASKS, export_assembly
+from peg_in_hole.deploy.artifacts import STAGE_TASKS, export_assembly
+from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
 from peg_in_hole.deploy.run import BACKENDS, RunConfig, run
 from peg_in_hole.deploy.ur import URConfig
 

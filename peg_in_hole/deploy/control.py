@@ -26,16 +26,18 @@ import gc
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from peg_in_hole.control import ComplianceController
 from peg_in_hole.deploy.cameras import Cameras, ModelCameras
-from peg_in_hole.deploy.clock import PacedArm, TickClock, lateness_report, realtime_priority, stats
-from peg_in_hole.deploy.link import KEPT_REASONS, LEGS, MAX_SEED, Link, LinkConfig, trip_legs
+from peg_in_hole.deploy.clock import PacedArm, TickClock, realtime_priority
+from peg_in_hole.deploy.control_config import ControlProcessConfig
+from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.messages import ConnectionClosedError
+from peg_in_hole.deploy.report import run_report, trip_legs
 from peg_in_hole.envs.features import maps_to_dict
 
 
@@ -45,82 +47,6 @@ class DecisionLostError(RuntimeError):
 
 class RunStoppedError(RuntimeError):
     """The run was asked to stop before its last trial."""
-
-
-MAX_TRIALS = 1_000_000
-"""Most trials one run may ask for."""
-
-
-@dataclass(frozen=True)
-class ControlProcessConfig:
-    """The control process's run: its link, the trials, and what it does when things fail."""
-
-    link: LinkConfig = field(default_factory=LinkConfig)
-    """Where it listens; the sim backend's injected latency, jitter and drops."""
-    trials: int = 10
-    """Whole assemblies to run."""
-    seed: int = 2024
-    """Seed of the trials' start states."""
-    connect_s: float = 120.0
-    """How long to wait for the first decision process."""
-    reconnect_s: float = 2.0
-    """How long a lost decision process may take to come back, holding the arm meanwhile."""
-    resend_ticks: int = 25
-    """Ticks past its due tick without an answer after which the observation is sent again."""
-    allowance_ticks: int = 1
-    """Ticks the decision process has for an insertion action: it applies from the tick
-    after the observation plus these (0: the very next tick, due 5 ms after the last one
-    began at 200 Hz, which the step's own reward and observation work already eats into)."""
-    search_allowance_ticks: int = 5
-    """The same for a search action, which waits for the U-Net on two camera frames."""
-    lift_mm: float = 30.0
-    """How far the peg is lifted when the run stops on a lost decision process."""
-    lift_speed_mm_s: float = 50.0
-    """The lift's speed."""
-
-    spin_ms: float | None = None
-    """How long before each tick the loop stops sleeping and busy-waits, ms (None: the whole
-    period, a core to itself; here a sleep wakes more than 1 ms late on a few ticks in a
-    hundred, docs/deploy.md)."""
-    realtime: bool = False
-    """Ask for real-time (SCHED_FIFO) scheduling of the control process where the OS allows it
-    (the report says whether it did). Give it a ``spin_ms`` shorter than the period: a FIFO
-    process that never sleeps is throttled by the kernel for 50 ms of every second."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        self.link.validate()
-        if self.spin_ms is not None and not (_number(self.spin_ms) and 0 <= self.spin_ms <= 100):
-            raise ValueError(
-                f"spin_ms must be None or a number in [0, 100] ms, got {self.spin_ms!r}"
-            )
-        if not (_integer(self.trials) and 1 <= self.trials <= MAX_TRIALS):
-            raise ValueError(f"trials must be an integer in [1, {MAX_TRIALS}], got {self.trials!r}")
-        if not (_integer(self.seed) and 0 <= self.seed <= MAX_SEED):
-            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
-        for name in ("resend_ticks", "allowance_ticks", "search_allowance_ticks"):
-            value = getattr(self, name)
-            least = 1 if name == "resend_ticks" else 0
-            if not (_integer(value) and least <= value <= 1000):
-                raise ValueError(f"{name} must be an integer in [{least}, 1000], got {value!r}")
-        for name, most in (
-            ("connect_s", 3600.0),
-            ("reconnect_s", 60.0),
-            ("lift_mm", 100.0),
-            ("lift_speed_mm_s", 250.0),
-        ):
-            value = getattr(self, name)
-            if not (_number(value) and 0 < value <= most):
-                raise ValueError(f"{name} must be a number in (0, {most:g}], got {value!r}")
-
-
-def _integer(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _number(value: object) -> bool:
-    """A finite int or float (not a bool)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass
@@ -394,63 +320,9 @@ class ControlLoop:
         return self.report()
 
     def report(self, aborted: str | None = None) -> dict[str, Any]:
-        """Success, times, deadline misses and the timing statistics of the run so far."""
-        records = self.records
-        counts = self.link.counts
-        ms = [1e3 * v for v in self.round_trip_s]
-        return {
-            "trials": len(records),
-            "success_rate": float(np.mean([r["is_success"] for r in records])) if records else 0.0,
-            "median_time_s": float(np.median([r["time_s"] for r in records])) if records else 0.0,
-            "deadline_misses": self._counts.misses,
-            "late_ticks": self._counts.late_ticks,
-            "stale_actions": self._counts.stale,
-            "resends": self._counts.resends,
-            "resumed": self._counts.resumed,
-            "dropped_injected": counts.dropped,
-            "protocol_errors": len(counts.protocol_errors),
-            "protocol_error_reasons": counts.protocol_errors[:KEPT_REASONS],
-            "connections": counts.connections,
-            "refused_connections": counts.refused,
-            "refused_reasons": counts.refused_reasons[:KEPT_REASONS],
-            "bad_tokens": counts.bad_tokens,
-            "tick_lateness": lateness_report(self.clock.lateness_s, self.tick_s),
-            "round_trip_ms": stats(ms),
-            "decide_ms": stats([1e3 * v for v in self.decide_s]),
-            **{
-                f"{stage}_{name}_ms": stats(
-                    [1e3 * v for v, s in zip(values, self.stages, strict=True) if s == stage]
-                )
-                for stage in ("search", "insertion")
-                for name, values in (("round_trip", self.round_trip_s), ("decide", self.decide_s))
-            },
-            **{
-                f"{stage}_legs_ms": {
-                    leg: stats(
-                        [
-                            1e3 * t[leg]
-                            for t, s in zip(self.legs_s, self.stages, strict=True)
-                            if s == stage and leg in t
-                        ]
-                    )
-                    for leg in LEGS
-                }
-                for stage in ("search", "insertion")
-            },
-            "tick_s": self.tick_s,
-            "spin_ms": 1e3 * self.clock.spin_s,
-            "realtime_scheduling": self.realtime,
-            "latency_ms": self.link.config.latency_ms,
-            "jitter_ms": self.link.config.jitter_ms,
-            "aborted": aborted,
-            "records": records,
-        }
+        """Success, times, deadline misses and the timing statistics of the run so far
+        (:func:`~peg_in_hole.deploy.report.run_report`)."""
+        return run_report(self, aborted)
 
 
-__all__ = [
-    "MAX_TRIALS",
-    "ControlLoop",
-    "ControlProcessConfig",
-    "DecisionLostError",
-    "RunStoppedError",
-]
+__all__ = ["ControlLoop", "DecisionLostError", "RunStoppedError"]

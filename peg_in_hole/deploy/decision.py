@@ -28,8 +28,9 @@ from typing import Any
 import numpy as np
 
 from peg_in_hole.agents.policies import BasePolicy
+from peg_in_hole.deploy.artifacts import load_assembly
 from peg_in_hole.deploy.messages import MAX_BYTES, Channel, ConnectionClosedError, ProtocolError
-from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter, load_assembly
+from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
 from peg_in_hole.envs.assembly import STAGE_FLAGS, STAGES
 from peg_in_hole.envs.features import FeatureMap, maps_to_dict
 

@@ -9,7 +9,7 @@ side by side, at most :data:`MAX_PENDING` at once, each with :data:`HANDSHAKE_S`
 hello; a connection that sends anything else, too slowly, or the wrong secret is refused and
 counted, and so is one that comes while a decision process is connected. A frame that breaks
 the protocol after the handshake is counted and the connection reset; the decision process may
-then connect again.
+then connect again. Its settings are :class:`~peg_in_hole.deploy.control_config.LinkConfig`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import hmac
-import math
 import select
 import socket
 import time
@@ -26,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from peg_in_hole.deploy.control_config import HELLO_BYTES, LinkConfig
 from peg_in_hole.deploy.messages import (
     HEADER,
-    MAX_BYTES,
     Channel,
     ConnectionClosedError,
     Message,
@@ -38,77 +37,10 @@ from peg_in_hole.deploy.messages import (
     encode,
 )
 
-LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
-"""Addresses a listener may bind without a token."""
 HANDSHAKE_S = 1.0
 """How long a connection has, from its accept, for its whole hello, s."""
 MAX_PENDING = 8
 """Handshakes served at once (and the listen backlog): a ninth connection refuses the oldest."""
-HELLO_BYTES = 4096
-"""Largest hello payload accepted (a hello is some 100 bytes)."""
-MAX_DELAY_MS = 1000.0
-"""Largest injected latency or jitter, ms (the sim backend's test of a network, not a stall:
-longer than the reconnect window is a lost decision process)."""
-MAX_SEED = 2**32 - 1
-"""Largest seed accepted."""
-
-
-@dataclass(frozen=True)
-class LinkConfig:
-    """Where the control process listens, and what the sim backend does to the actions."""
-
-    host: str = "127.0.0.1"
-    """Address to bind (a non-local one needs ``token``)."""
-    port: int = 47650
-    """TCP port (0: any free one)."""
-    token: str = ""
-    """Shared secret a decision process elsewhere may carry in its hello (a non-local bind
-    needs one). Never written out: a run's report shows it redacted."""
-    max_bytes: int = MAX_BYTES
-    """Largest frame payload accepted."""
-    latency_ms: float = 0.0
-    """Injected delay of every action, ms (sim backend)."""
-    jitter_ms: float = 0.0
-    """Injected uniform jitter of the delay, ± ms (sim backend)."""
-    drop: float = 0.0
-    """Probability an action is dropped (sim backend)."""
-    seed: int = 0
-    """Seed of the injected jitter and drops."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        if self.host not in LOCAL_HOSTS and not self.token:
-            raise ValueError(
-                f"host {self.host!r} is not local: a non-local bind needs a shared token "
-                "(--token-file FILE or the PEG_IN_HOLE_TOKEN environment variable)"
-            )
-        if not isinstance(self.token, str):
-            raise ValueError("token must be a string")
-        if not (_is_int(self.port) and 0 <= self.port < 65536):
-            raise ValueError(f"port must be an integer in [0, 65535], got {self.port!r}")
-        for name in ("latency_ms", "jitter_ms"):
-            value = getattr(self, name)
-            if not (_is_number(value) and 0 <= value <= MAX_DELAY_MS):
-                raise ValueError(
-                    f"{name} must be a number in [0, {MAX_DELAY_MS:g}] ms, got {value!r}"
-                )
-        if not (_is_number(self.drop) and 0.0 <= self.drop < 1.0):
-            raise ValueError(f"drop must be in [0, 1), got {self.drop!r}")
-        if not (_is_int(self.seed) and 0 <= self.seed <= MAX_SEED):
-            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
-        if not (_is_int(self.max_bytes) and HELLO_BYTES <= self.max_bytes <= 1 << 30):
-            raise ValueError(
-                f"max_bytes must be an integer in [{HELLO_BYTES}, {1 << 30}], got {self.max_bytes!r}"
-            )
-
-
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _is_number(value: object) -> bool:
-    """A finite int or float (not a bool)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass
@@ -385,33 +317,10 @@ def _bye(reason: str) -> bytes:
     return encode("bye", {"seq": 0, "t_sent": time.time(), "reason": reason})
 
 
-LEGS = ("to_decision", "decide", "to_control", "held")
-"""The legs of a round trip: the observation from its send until the decision process has it
-whole; the decision; the answer from the decision process's send until this process has read
-it whole; from then until it is usable (the injected delay, and a hold tick that was running
-when it came)."""
-
-
-def trip_legs(fields: dict[str, Any], sent: float, usable: float) -> dict[str, float]:
-    """One round trip's legs from the answer's stamps (none where the answer has none)."""
-    if not all(k in fields for k in ("t_received", "t_replied", "t_arrived")):
-        return {}
-    received, replied, arrived = fields["t_received"], fields["t_replied"], fields["t_arrived"]
-    return {
-        "to_decision": received - sent,
-        "decide": float(fields["decide_s"]),
-        "to_control": arrived - replied,
-        "held": usable - arrived,
-    }
-
-
 __all__ = [
     "HANDSHAKE_S",
-    "LEGS",
-    "LOCAL_HOSTS",
+    "KEPT_REASONS",
     "MAX_PENDING",
     "Link",
-    "LinkConfig",
     "LinkCounts",
-    "trip_legs",
 ]

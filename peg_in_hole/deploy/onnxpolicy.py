@@ -5,18 +5,14 @@
 the frozen ``VecNormalize`` statistics to the features (``clip((x - mean) / sqrt(var + eps))``),
 runs the deterministic actor and clips the action to the action space: what
 :meth:`~peg_in_hole.agents.policies.ModelPolicy.act` returns. :class:`OnnxPolicy` runs it on one
-thread; :func:`export_assembly` writes both stages' graphs and a manifest naming their sources
-and sha256, all or nothing; :func:`verified_folder` checks a folder against it before it is
-loaded.
+thread; :func:`export_segmenter` and :class:`OnnxSegmenter` do the same for the U-Net. The
+folder of all three graphs and its manifest: :mod:`peg_in_hole.deploy.artifacts`.
 """
 
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
 import warnings
-from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -27,16 +23,9 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 from torch import nn
 
-from peg_in_hole.agents.policies import BasePolicy, ModelPolicy, StagedPolicy
-from peg_in_hole.config import override
-from peg_in_hole.envs.assembly import AssemblyEnvConfig
-from peg_in_hole.envs.features import maps_to_dict
-from peg_in_hole.envs.registry import task
-from peg_in_hole.io import atomic_path, read_json
-from peg_in_hole.vision.unet import SHIPPED, load_weights
-
-STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
-"""The task whose shipped policy each stage of the assembly runs (phased learning)."""
+from peg_in_hole.agents.policies import BasePolicy, ModelPolicy
+from peg_in_hole.io import atomic_path
+from peg_in_hole.vision.unet import load_weights
 
 GRAPH_FORMAT = 2
 """How :func:`export_policy` builds a graph, as the manifest records it; a folder written in
@@ -284,232 +273,13 @@ def _session(path: str | Path) -> ort.InferenceSession:
         ) from None
 
 
-DEPLOYED_SCENE = {"scene.contact.ccd_tolerance": 1e-10}
-"""What the deployed scene sets beyond the shipped assembly's config: its contacts solved to
-1e-10 m (``robustness.ACCURATE``'s tolerance). At MuJoCo's 1e-6 the convex collision search
-can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis
-(docs/robustness.md, "Contacts from the wrong side"), which a real arm's contacts do not have.
-Chosen on 300 trials of development seed 77 (docs/deploy.md)."""
-
-
-def deployed_config(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnvConfig:
-    """The assembly's config as the deployment runs the shipped policies (with ``changes``):
-    the shipped assembly's and :data:`DEPLOYED_SCENE`."""
-    keys = {**dict(task("assembly").bundled_env), **DEPLOYED_SCENE, **dict(changes)}
-    return override(AssemblyEnvConfig(), keys)
-
-
-MANIFEST = "manifest.json"
-"""The file of an exported folder that names its graphs, their sources and their sha256."""
-
-
-def export_assembly(
-    out: str | Path,
-    sources: dict[str, str] | None = None,
-    config: AssemblyEnvConfig | None = None,
-    int8: tuple[str, ...] = (),
-    kept: dict[str, dict[str, Any]] | None = None,
-) -> dict[str, Any]:
-    """Write ``search.onnx`` and ``insertion.onnx`` (each stage's shipped policy, or the model
-    files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
-    ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
-    bounds, from ``config``, default :func:`deployed_config`), with which the decision process
-    builds the observations from the control process's measurements. The stages named in
-    ``int8`` have their matrix products' weights stored as int8 (:func:`quantize_graph`); the
-    manifest says which. The stages in ``kept`` (stage → its old manifest entry) keep the
-    graph ``out`` holds, intact, as it is (:func:`~peg_in_hole.deploy.artifacts.ensure_onnx`:
-    its source is gone).
-
-    All or nothing: every model is loaded and checked against its stage's task first; every
-    graph is written under a temporary name, and only when all are written are they renamed
-    onto their names, the manifest last. The manifest records each graph's sha256, so a folder
-    whose renames were cut short is told apart at load (:func:`verified_folder`)."""
-    unknown = [s for s in int8 if s not in STAGE_TASKS]
-    if unknown:
-        raise ValueError(f"int8 stages must be among {list(STAGE_TASKS)}, got {unknown}")
-    unknown = [s for s in (*(sources or {}), *(kept or {})) if s not in STAGE_TASKS]
-    if unknown:
-        raise ValueError(f"model stages must be among {list(STAGE_TASKS)}, got {unknown}")
-    out = Path(out)
-    kept = kept or {}
-    for stage, info in kept.items():
-        problem = graph_problem(out / f"{stage}.onnx", info)
-        if problem:
-            raise ValueError(f"{out / f'{stage}.onnx'} cannot be kept: it {problem}")
-    policies = {
-        stage: _stage_policy(stage, (sources or {}).get(stage))
-        for stage in STAGE_TASKS
-        if stage not in kept
-    }
-    maps = (config or deployed_config()).feature_maps()
-    manifest: dict[str, Any] = {
-        "format": GRAPH_FORMAT,
-        "stages": {},
-        "features": maps_to_dict(maps),
-    }
-    with ExitStack() as renames:  # each renamed when the stack closes, in reverse order
-        written = renames.enter_context(atomic_path(out / MANIFEST))  # so: renamed last
-        for stage in STAGE_TASKS:
-            if stage in kept:
-                manifest["stages"][stage] = dict(kept[stage])
-                continue
-            source, policy = policies[stage]
-            graph = renames.enter_context(atomic_path(out / f"{stage}.onnx"))
-            export_policy(policy, graph)
-            if stage in int8:
-                quantize_graph(graph)
-            manifest["stages"][stage] = {
-                "source": str(source),
-                "source_sha256": _sha(source),
-                "onnx": f"{stage}.onnx",
-                "onnx_sha256": _sha(graph),
-                "int8": stage in int8,
-            }
-        unet = renames.enter_context(atomic_path(out / "unet.onnx"))
-        export_segmenter(unet)
-        manifest["segmenter"] = {
-            "source": str(SHIPPED),
-            "source_sha256": _sha(SHIPPED),
-            "onnx": "unet.onnx",
-            "onnx_sha256": _sha(unet),
-        }
-        written.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-    return manifest
-
-
-def _stage_policy(stage: str, source: str | None) -> tuple[Path, ModelPolicy]:
-    """The model file a stage runs (default: its task's shipped one) and the loaded model; a
-    ``ValueError`` naming ``--stage`` for a file that is not a model, or a model of another
-    stage (its observation or action space is not the stage task's)."""
-    spec = task(STAGE_TASKS[stage])
-    path = Path(source or spec.bundled_model)
-    try:
-        policy = ModelPolicy.load(path)
-    except ValueError as err:
-        raise ValueError(f"--{stage}: {err}") from None
-    if source is not None and path.resolve() != spec.bundled_model.resolve():
-        reference = ModelPolicy.load(spec.bundled_model).model  # its spaces: the task env's
-        for name in ("observation_space", "action_space"):
-            mine, theirs = getattr(policy.model, name), getattr(reference, name)
-            if mine != theirs:
-                other = " or ".join(s for s in STAGE_TASKS if s != stage)
-                article = "an" if stage[0] in "aeiou" else "a"
-                raise ValueError(
-                    f"--{stage} {path} is not {article} {stage} model: its "
-                    f"{name.replace('_', ' ')} {mine} is not the {STAGE_TASKS[stage]} task's "
-                    f"{theirs} (a {other} model, or one of another observation mode?)"
-                )
-    return path, policy
-
-
-def _sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def read_manifest(folder: str | Path) -> dict[str, Any]:
-    """``folder``'s export manifest, its shape checked (a JSON object whose ``stages`` and
-    ``segmenter`` are objects); one ``ValueError`` naming the file otherwise."""
-    path = Path(folder) / MANIFEST
-    again = f"export the folder again (`peg-in-hole export onnx --out {folder}`)"
-    if not path.is_file():
-        raise ValueError(f"{folder} has no {MANIFEST}: {again}")
-    data = read_json(path, "export manifest")
-    stages = data.get("stages") if isinstance(data, dict) else None
-    if (
-        not isinstance(data, dict)
-        or not isinstance(stages, dict)
-        or not all(isinstance(v, dict) for v in stages.values())
-        or not isinstance(data.get("segmenter", {}), dict)
-    ):
-        raise ValueError(
-            f"{path} is not an export manifest (a JSON object whose 'stages' and "
-            f"'segmenter' are objects, got {type(data).__name__}): {again}"
-        )
-    return data
-
-
-def graph_entries(manifest: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Each graph file of an exported folder → its manifest entry (empty where it has none)."""
-    entries = {f"{s}.onnx": manifest["stages"].get(s, {}) for s in STAGE_TASKS}
-    entries["unet.onnx"] = manifest.get("segmenter", {})
-    return entries
-
-
-def graph_problem(graph: Path, entry: dict[str, Any]) -> str | None:
-    """Why ``graph`` is not the one its manifest ``entry`` names (missing, no sha256 recorded,
-    another sha256), or ``None``."""
-    if not graph.is_file():
-        return "is missing"
-    want = entry.get("onnx_sha256")
-    if not isinstance(want, str):
-        return "has no sha256 in the manifest (an older export)"
-    if _sha(graph) != want:
-        return (
-            "is not the graph its manifest names (another sha256): changed, cut short, or "
-            "left by an export that did not finish"
-        )
-    return None
-
-
-def export_command_line(
-    folder: str | Path, manifest: dict[str, Any], models: dict[str, str] | None = None
-) -> str:
-    """The ``export onnx`` command that writes ``folder`` again from the model files (and
-    int8 stages) ``manifest`` names, or those in ``models`` (stage → file)."""
-    words = ["peg-in-hole export onnx", f"--out {folder}"]
-    for stage, info in manifest.get("stages", {}).items():
-        source = (models or {}).get(stage) or str(info.get("source", ""))
-        if stage in STAGE_TASKS and source:
-            if Path(source).resolve() != task(STAGE_TASKS[stage]).bundled_model.resolve():
-                words.append(f"--{stage} {source}")
-            if info.get("int8"):
-                words.append(f"--int8 {stage}")
-    return " ".join(words)
-
-
-def verified_folder(folder: str | Path) -> dict[str, Any]:
-    """``folder``'s manifest, once every graph it names is there with the sha256 it records:
-    what the decision process may load. One ``ValueError`` naming the file otherwise (a
-    missing or unreadable manifest, a graph missing, changed or cut short), with the command
-    that exports the folder again."""
-    folder = Path(folder)
-    manifest = read_manifest(folder)
-    for name, entry in graph_entries(manifest).items():
-        problem = graph_problem(folder / name, entry)
-        if problem:
-            raise ValueError(
-                f"{folder / name} {problem}; export the folder again: "
-                f"`{export_command_line(folder, manifest)}`"
-            )
-    return manifest
-
-
-def load_assembly(folder: str | Path) -> StagedPolicy:
-    """Both stages' exported policies as one staged policy (the assembly's observation), from
-    a folder :func:`verified_folder` passes."""
-    folder = Path(folder)
-    verified_folder(folder)
-    return StagedPolicy(OnnxPolicy(folder / "search.onnx"), OnnxPolicy(folder / "insertion.onnx"))
-
-
 __all__ = [
-    "DEPLOYED_SCENE",
     "GRAPH_FORMAT",
     "INT8_VARIANT",
     "INT8_VARIANTS",
-    "MANIFEST",
-    "STAGE_TASKS",
     "OnnxPolicy",
     "OnnxSegmenter",
-    "deployed_config",
-    "export_assembly",
-    "export_command_line",
     "export_policy",
     "export_segmenter",
-    "graph_entries",
-    "graph_problem",
-    "load_assembly",
     "quantize_graph",
-    "read_manifest",
-    "verified_folder",
 ]

@@ -1,10 +1,10 @@
 """``peg-in-hole run``: whole assemblies through the decision and the control process.
 
 :func:`run` exports the shipped policies to ONNX where the folder lacks them (or they are of
-other models), starts the control process (it binds its port and builds the arm's backend), then
-the decision process, and waits for the control process's report: success, times, deadline
-misses and the timing statistics (tick lateness, observation → action round trip, decision
-time). Both are separate OS processes (``multiprocessing``'s spawn) talking over TCP.
+other models), starts the control process (it binds its port and builds the arm's backend,
+:mod:`peg_in_hole.deploy.backends`), then the decision process, and waits for the control
+process's report: success, times, deadline misses and the timing statistics (tick lateness,
+observation → action round trip, decision time). Both are separate OS processes (``multiprocessing``'s spawn) talking over TCP.
 
 The control process serves only the decision process this run started: each run makes a fresh
 secret and hands it to both children in their spawn arguments (a pipe, not the command line or
@@ -34,28 +34,15 @@ from importlib.util import find_spec
 from pathlib import Path
 from typing import Any
 
-import mujoco
-import numpy as np
-from numpy.typing import NDArray
-
-from peg_in_hole.control import ComplianceController
-from peg_in_hole.control.ik import ArmKinematics
 from peg_in_hole.deploy.artifacts import ensure_onnx
-from peg_in_hole.deploy.clock import PacedArm, TickClock
-from peg_in_hole.deploy.control import (
-    ControlLoop,
-    ControlProcessConfig,
-    DecisionLostError,
-    RunStoppedError,
-)
+from peg_in_hole.deploy.backends import sim_env, ur_env
+from peg_in_hole.deploy.control import ControlLoop, DecisionLostError, RunStoppedError
+from peg_in_hole.deploy.control_config import ControlProcessConfig
 from peg_in_hole.deploy.decision import DecisionConfig, decision_process
 from peg_in_hole.deploy.link import Link
-from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter, deployed_config
-from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
-from peg_in_hole.envs.assembly import AssemblyEnv
+from peg_in_hole.deploy.ur import URArm, URConfig
 from peg_in_hole.io import check_writable, write_json
 from peg_in_hole.provenance import provenance
-from peg_in_hole.sim import names
 
 BACKENDS = ("sim", "ur")
 """The arms behind the control process."""
@@ -98,84 +85,6 @@ class RunConfig:
             raise ValueError(
                 f"decision_spin_ms must be in [0, 50] ms, got {self.decision_spin_ms!r}"
             )
-
-
-def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
-    """The assembly scene as the shipped policies run it, the masks left to the decision
-    process."""
-    config = deployed_config(changes)
-    search = config.search.task
-    if search.camera_realism or search.camera_registration:
-        raise ValueError(
-            "search.task.camera_realism and camera_registration must be off: the deployed "
-            "cameras send their frames as they are"
-        )
-    env = AssemblyEnv(config)
-    env.render_masks = False  # the phased insertion skill sees only the features
-    env.search.observe_masks = False  # the decision process segments the frames
-    return env
-
-
-def scene_observations(
-    folder: str | Path, count: int = 20, seed: int = 78
-) -> list[dict[str, NDArray[Any]]]:
-    """The search policy's first observation in ``count`` searches of the deployed scene, as the
-    decision process builds it: the masks the exported U-Net in ``folder`` segments from both
-    cameras' frames, and the 12 features (``seed``: the resets', a development seed). What the
-    search graph is timed on: about 180 of its first layer's 8,160 inputs are nonzero here,
-    against two thirds of them with random masks."""
-    segmenter = OnnxSegmenter(Path(folder) / "unet.onnx")
-    env = deployed_env()
-    out: list[dict[str, NDArray[Any]]] = []
-    for s in np.random.default_rng(seed).integers(2**31, size=count):
-        obs, _ = env.reset(seed=int(s))
-        masks: NDArray[Any] = segmenter.predict(env.search.cameras.rgb(env.data))
-        features: NDArray[Any] = np.asarray(obs["features"][:12], np.float32)
-        out.append({"masks": masks, "features": features})
-    env.close()
-    return out
-
-
-def sim_env(changes: tuple[tuple[str, Any], ...] = ()) -> tuple[AssemblyEnv, PacedArm]:
-    """The ``sim`` backend: the deployed scene, its MuJoCo arm on a wall clock."""
-    env = deployed_env(changes)
-    return env, _pace(env, env.search.controller.arm)
-
-
-def _pace(env: AssemblyEnv, arm: Any) -> PacedArm:
-    """Put ``arm`` on a wall clock of the control period behind every controller of the
-    assembly (the C tick loop is turned off: it would bypass the clock)."""
-    inner = env.search.controller.arm
-    paced = PacedArm(arm, TickClock(env.search.controller.config.tick_s))
-    for controller in _controllers(env):
-        if controller.arm is inner:
-            controller.arm = paced
-            controller.use_compiled = False
-    return paced
-
-
-def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
-    """The assembly's control side on a UR arm (ur_rtde, or the dry run's logging stand-in):
-    the model is the arm's kinematic twin, mirrored from the measured joints."""
-    env = deployed_env(config.env)
-    model, data = env.model, env.data
-    mujoco.mj_kinematics(model, data)
-    base_body = model.body(names.LINK_BODIES[0]).parentid[0]
-    base = (data.xpos[base_body].copy(), data.xmat[base_body].reshape(3, 3).copy())
-    ur = replace(config.ur, tick_s=env.search.controller.config.tick_s)
-    if config.dry_run:
-        robot = DryRunRobot(ArmKinematics(model), base, Path(config.dry_run_log))
-        control, receive = robot, robot
-    else:
-        control, receive = connect_robot(ur)
-    return env, _pace(env, URArm(model, data, control, receive, ur, base))
-
-
-def _controllers(env: AssemblyEnv) -> list[ComplianceController]:
-    """Every controller on the assembly's arm: each stage's, and its touch-off probe's."""
-    stages = (env.search, env.insertion)
-    probes = [stage.probe.probe for stage in stages if stage.probe is not None]
-    return [stage.controller for stage in stages] + probes
 
 
 def control_main(config: RunConfig, secret: str, out: Any, stop: Any) -> None:
@@ -420,11 +329,7 @@ __all__ = [
     "REDACTED",
     "RunConfig",
     "control_main",
-    "deployed_env",
     "redacted",
     "run",
-    "scene_observations",
-    "sim_env",
-    "ur_env",
     "with_link",
 ]
