@@ -154,7 +154,8 @@ def test_model_selection_runs_the_evaluation_loop_without_tick_records() -> None
         assert (a.success, a.steps, a.episode_return) == (b.success, b.steps, b.episode_return)
         assert b.wrench.shape == (0, 6) and a.wrench.shape[0] > 0
     score = selection_score(light)
-    assert set(score) == {"success_rate", "mean_steps", "p95_peak_force_n", "mean_return"}
+    keys = {"success_rate", "mean_steps", "p95_peak_force_n", "mean_return", "sim_unstable"}
+    assert set(score) == keys and score["sim_unstable"] == 0
     env.close()
 
 
