@@ -15,6 +15,7 @@ from peg_in_hole.experiments.archive import ARCHIVE
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.locks import LockBusyError
 from peg_in_hole.rewards import T_NORMS, TABLE_1_DY_WIDTH_MM
+from peg_in_hole.systems import DEFAULT_SYSTEM, SYSTEMS
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -40,11 +41,18 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--out", default="runs/demo", help="folder for figures and summaries")
     demo.add_argument("--seed", type=int, default=2024, help="seed of the trials' starts")
+    demo.add_argument(
+        "--system",
+        action="append",
+        choices=tuple(SYSTEMS),
+        help="a system to run (repeatable; default: robust and paper side by side)",
+    )
     demo.set_defaults(func=commands.demo_command)
 
     view = sub.add_parser("view", help="MuJoCo's viewer on live assemblies (needs a display)")
     view.add_argument("--policy", default="bundled", help="an assembly policy (A+B: per stage)")
     view.add_argument("--seed", type=int, default=0, help="seed of the first assembly's start")
+    view.add_argument("--system", default=DEFAULT_SYSTEM, choices=tuple(SYSTEMS))
     view.set_defaults(func=commands.view_command)
 
     evaluate = sub.add_parser("evaluate", help="the 5x50 evaluation protocol")
@@ -63,6 +71,13 @@ def _build_parser() -> argparse.ArgumentParser:
             "--unnormalized",
             action="store_true",
             help="run a model whose vecnormalize.pkl is missing on raw observations, on purpose",
+        )
+        ev.add_argument(
+            "--system",
+            default=DEFAULT_SYSTEM,
+            choices=tuple(SYSTEMS),
+            help="the method: robust (touch-off, sensor zero, walk by feel, hand-off origin; "
+            "the default) or paper (the paper's nominal method); docs/systems.md",
         )
         ev.add_argument("--groups", type=int, default=5)
         ev.add_argument("--trials", type=int, default=50)

@@ -21,7 +21,7 @@ from peg_in_hole.cli.flags import (
     randomize_changes,
 )
 from peg_in_hole.config import override, parse_assignments
-from peg_in_hole.envs.registry import task
+from peg_in_hole.envs.registry import system_config, task
 from peg_in_hole.experiments.archive import resolve_archive
 from peg_in_hole.experiments.backends import check_backend
 from peg_in_hole.experiments.bundling import bundle_run
@@ -30,16 +30,15 @@ from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
 from peg_in_hole.io import check_writable, read_json, write_text
+from peg_in_hole.systems import DEFAULT_SYSTEM
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
     spec = task(args.task)
     changes = {**env_changes(spec, args, TASK_FLAGS[spec.name]), **randomize_changes(args)}
-    sets = parse_assignments(args.set or [])
-    if args.policy in ("bundled", *spec.shipped) or args.policy.startswith("bundled+"):
-        # what the shipped (search) policies run with, unless the user says
-        changes = {**{k: v for k, v in spec.bundled_env.items() if k not in sets}, **changes}
-    changes.update(sets)
+    changes.update(parse_assignments(args.set or []))
+    # the system's skills, then what the shipped (search) policies run with, then the user's
+    bundled = args.policy in ("bundled", *spec.shipped) or args.policy.startswith("bundled+")
     cfg = EvalConfig(
         task=spec.name,
         policy=args.policy,
@@ -47,7 +46,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
         groups=args.groups,
         trials=args.trials,
         seed=args.seed,
-        env=override(spec.config_class(), changes),
+        env=system_config(spec.name, args.system, changes, bundled),
         unnormalized=args.unnormalized,
     )
     cfg.validate()
@@ -87,19 +86,23 @@ def _trial_list(text: str) -> tuple[int, ...]:
 
 
 def demo_command(args: argparse.Namespace) -> int:
-    spec = task("assembly")
-    env = override(spec.config_class(), dict(spec.bundled_env))
-    cfg = EvalConfig(task="assembly", policy="bundled", seed=args.seed, env=env)
+    systems = tuple(dict.fromkeys(args.system or (DEFAULT_SYSTEM, "paper")))
     out = Path(args.out)
     check_writable(out)
-    summary = evaluate(cfg, out=out, video=out / "assembly.mp4")
+    rows = []
+    for name in systems:
+        cfg = EvalConfig(task="assembly", seed=args.seed, env=system_config("assembly", name))
+        folder = out / name
+        rows.append((name, evaluate(cfg, out=folder, video=folder / "assembly.mp4")))
     print(
         "PegInHole-Assembly-v0: the shipped search policy (U-Net masks) hands over to the shipped "
-        f"insertion policy in one episode; 5 groups x 50 trials, seed {args.seed} (paper Table 6)"
+        f"insertion policy in one episode; 5 groups x 50 trials, seed {args.seed} (paper Table 6), "
+        f"per system ({', '.join(systems)}; docs/systems.md)"
     )
-    print(format_table6([("this project", summary)]))
-    print("\n".join(assembly_lines("this project", summary)))
-    print(f"figures, summary.json and a video of one assembly (assembly.mp4) in {out}/")
+    print(format_table6(rows))
+    for name, summary in rows:
+        print("\n".join(assembly_lines(name, summary)))
+    print(f"figures, summary.json and a video of one assembly (assembly.mp4) per system in {out}/")
     return 0
 
 
@@ -273,7 +276,7 @@ def view_command(args: argparse.Namespace) -> int:
     import mujoco.viewer  # needs a display: only here
 
     spec = task("assembly")
-    env = make_env(override(spec.config_class(), dict(spec.bundled_env)))
+    env = make_env(system_config(spec.name, args.system))
     policy = make_policy(spec, args.policy, env)
     seed = args.seed
     with mujoco.viewer.launch_passive(env.model, env.data) as viewer:

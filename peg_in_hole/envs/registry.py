@@ -13,6 +13,7 @@ protocol's per-trial record and summary.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -20,6 +21,7 @@ from typing import Any
 
 import gymnasium
 
+from peg_in_hole.config import as_dict, flatten, override
 from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
 from peg_in_hole.envs.handoff import HandoffInsertionConfig, HandoffInsertionEnv
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig
@@ -31,6 +33,8 @@ from peg_in_hole.envs.scoring import (
     search_trial_fields,
 )
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
+from peg_in_hole.systems import DEFAULT_SYSTEM
+from peg_in_hole.systems import system as get_system
 
 POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
 """Package data: the shipped policies, one folder each (model.zip, vecnormalize.pkl, manifest)."""
@@ -233,6 +237,42 @@ def task_of(env_config: Any) -> TaskSpec:
     raise ValueError(f"env must be one of {valid}, got {type(env_config).__name__}")
 
 
+def system_config(
+    name: str,
+    system: str = DEFAULT_SYSTEM,
+    changes: Mapping[str, Any] | None = None,
+    bundled: bool = True,
+) -> Any:
+    """Task ``name``'s env config under ``system`` (:mod:`peg_in_hole.systems`): its skills'
+    keys, then what the shipped policies run with (``bundled``), then ``changes`` (the
+    scenario and the user's keys, which win)."""
+    spec = task(name)
+    keys = {**get_system(system).keys(spec.name), **(spec.bundled_env if bundled else {})}
+    return override(spec.config_class(), {**keys, **(changes or {})})
+
+
+def system_of(env_config: Any) -> str:
+    """The system whose method ``env_config`` runs: ``robust`` where it holds every one of that
+    system's skills' keys, ``paper`` where it holds none of them, else ``custom: `` and the
+    skills it holds (the scenario's keys count for neither)."""
+    spec = task_of(env_config)
+    flat = flatten(as_dict(env_config))
+    robust = get_system("robust")
+    held = [
+        skill.name
+        for skill in robust.skills
+        if (keys := skill.keys_in(spec.name)) and all(_same(flat[k], v) for k, v in keys.items())
+    ]
+    wanted = [skill.name for skill in robust.skills if skill.keys_in(spec.name)]
+    if held == wanted:
+        return "robust"
+    return "paper" if not held else "custom: " + ", ".join(held)
+
+
+def _same(a: Any, b: Any) -> bool:
+    return bool(json.dumps(a, default=list) == json.dumps(b, default=list))
+
+
 def step_seconds(env_config: Any) -> float:
     """One policy step of the config's env, s (a staged env's stages step at the same rate)."""
     control = getattr(env_config, "control", None)
@@ -277,6 +317,8 @@ __all__ = [
     "default_rewards",
     "register_envs",
     "step_seconds",
+    "system_config",
+    "system_of",
     "task",
     "task_of",
 ]

@@ -26,7 +26,7 @@ from peg_in_hole.agents.policies import StagedPolicy, make_policy
 from peg_in_hole.config import as_dict
 from peg_in_hole.control.impedance import ImpedanceConfig
 from peg_in_hole.control.spiral import SpiralConfig
-from peg_in_hole.envs.registry import task, task_of
+from peg_in_hole.envs.registry import system_of, task, task_of
 from peg_in_hole.experiments.figures import write_figures
 from peg_in_hole.experiments.trials import save_trials
 from peg_in_hole.experiments.video import VideoRecorder
@@ -168,6 +168,7 @@ def summarize(trials: list[Trial], cfg: EvalConfig) -> dict[str, Any]:
     ]
     return {
         "task": cfg.task,
+        "system": system_of(cfg.env),
         "policy": cfg.policy,
         "seed": cfg.seed,
         "n_trials": len(trials),

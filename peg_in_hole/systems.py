@@ -1,0 +1,198 @@
+"""Systems: the method as one named object (DESIGN.md, "Systems and scenarios").
+
+A :class:`System` is the ordered recipe of skills the robot runs, each a :class:`Skill` with the
+settings that put it in a task's MDP. Two ship:
+
+- ``robust`` (the default): the sensor zeroed in free air, the hole's face touched off and the
+  views rectified onto it, the learned search kept to the box that holds the hole, with a
+  guarded move and a gentle press, going on by feel when the views do not find the mouth, the
+  hand-off counting from the axis the chamfer points to, the learned insertion recentred in
+  the bore pressing 10 N, and contacts solved to 1e-10 m;
+- ``paper``: the paper's nominal method (the learned search on the U-Net's masks handing over
+  to the learned insertion at 25 N), which reproduces Tables 4, 5, 6 and 11.
+
+A system is method, never scenario: the part, the fit, the material, the tilt, the
+randomization and the camera realism are the conditions a system is evaluated under, set apart
+from it (``--randomize``, ``--tilt-range``, ``--set scene.…``). A skill's settings are dotted
+keys of one stage's config (``search``, ``insertion``) or of the shared scene; :meth:`System.keys`
+places them in a task's config: under ``search.`` and ``insertion.`` in the whole assembly,
+bare in the stage's own task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+STAGES = ("search", "insertion", "first", "scene")
+"""Where a skill's settings live: one stage's config, the stage that begins the episode
+(``first``: what happens at its reset), or the scene both stages share."""
+
+TASK_STAGES: dict[str, dict[str, str]] = {
+    "assembly": {"search": "search.", "insertion": "insertion.", "first": "search.", "scene": ""},
+    "assembly-insertion": {
+        "search": "search.",
+        "insertion": "insertion.",
+        "first": "search.",
+        "scene": "",
+    },
+    "search": {"search": "", "first": "", "scene": ""},
+    "insertion": {"insertion": "", "first": "", "scene": ""},
+}
+"""Each task's stages and the prefix of their keys in its config (a stage a task lacks is left
+out of it)."""
+
+
+@dataclass(frozen=True)
+class Skill:
+    """One step of the method: what it does, and the settings that switch it on."""
+
+    name: str
+    """Short name (``touch_off``)."""
+    summary: str
+    """What the robot does with it, in a line."""
+    stage: str
+    """Whose config holds its settings: ``search``, ``insertion``, ``first`` or ``scene``."""
+    keys: Mapping[str, Any]
+    """Its settings, dotted keys of the stage's config."""
+
+    def keys_in(self, task: str) -> dict[str, Any]:
+        """Its settings as dotted keys of ``task``'s config (none where the task lacks its
+        stage)."""
+        if task not in TASK_STAGES:
+            raise ValueError(f"task must be one of {sorted(TASK_STAGES)}, got {task!r}")
+        prefix = TASK_STAGES[task].get(self.stage)
+        return {} if prefix is None else {prefix + k: v for k, v in self.keys.items()}
+
+    def __post_init__(self) -> None:
+        if self.stage not in STAGES:
+            raise ValueError(
+                f"skill {self.name}: stage must be one of {STAGES}, got {self.stage!r}"
+            )
+
+
+@dataclass(frozen=True)
+class System:
+    """The method as one object: its skills in the order the robot runs them."""
+
+    name: str
+    summary: str
+    skills: tuple[Skill, ...] = ()
+    policies: Mapping[str, str] = field(default_factory=lambda: {"search": "bundled"})
+    """The shipped policy each learned stage runs (the registry's ``bundled`` ones)."""
+
+    def keys(self, task: str) -> dict[str, Any]:
+        """The dotted keys of ``task``'s config that put this system's skills in it."""
+        if task not in TASK_STAGES:
+            raise ValueError(f"task must be one of {sorted(TASK_STAGES)}, got {task!r}")
+        out: dict[str, Any] = {}
+        for skill in self.skills:
+            out.update(skill.keys_in(task))
+        return out
+
+    def skill(self, name: str) -> Skill:
+        """The skill called ``name``; a name the system lacks is refused with its skills."""
+        for skill in self.skills:
+            if skill.name == name:
+                return skill
+        names = [s.name for s in self.skills]
+        raise ValueError(f"system {self.name!r} has no skill {name!r}; its skills: {names}")
+
+
+GENTLE_PRESS = (0.0, 0.0, 15.0, 0.0, 0.0, 0.0)
+"""The search's desired wrench in ``robust``: N, N·m, tool frame (the paper presses 25 N)."""
+SOFT_INSERT = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
+"""The insertion's desired wrench in ``robust``."""
+
+ROBUST_SKILLS = (
+    Skill(
+        "accurate_contacts",
+        "contacts solved to 1e-10 m, so none ends on the wrong side of the peg's flat end",
+        "scene",
+        {"scene.contact.ccd_tolerance": 1e-10},
+    ),
+    Skill(
+        "zero_sensor",
+        "the F/T sensor tared in free air at each reset, as a real cell does",
+        "first",
+        {"task.zero_sensor": True},
+    ),
+    Skill(
+        "touch_off",
+        "the hole's face touched at three points before the search: its measured axis",
+        "search",
+        {"task.touch_off": True},
+    ),
+    Skill(
+        "rectify",
+        "both camera views rectified onto the measured face before segmentation",
+        "search",
+        {"task.view_rectification": True},
+    ),
+    Skill(
+        "gentle_press",
+        "the search presses 15 N on the face, with a guarded move that stops at 20 N across the "
+        "axis, and its target moved onto the tip when a drop halts the motion",
+        "search",
+        {
+            "control.force.desired_wrench": GENTLE_PRESS,
+            "control.safety.guard_lateral_n": 20.0,
+            "control.safety.yield_at_halt": True,
+        },
+    ),
+    Skill(
+        "kept_box",
+        "each search move clipped to the box round the start that holds the hole",
+        "search",
+        {"task.keep_to_offsets": True},
+    ),
+    Skill(
+        "feel_walk",
+        "after 4 steps of the learned search without a drop, the search goes on by feel "
+        "(towards the centre of pressure the mouth's chamfer gives)",
+        "search",
+        {"task.feel_after": 4},
+    ),
+    Skill(
+        "handoff_origin",
+        "at the hand-off the insertion counts its lateral position from the axis the chamfer's "
+        "push points to, and from the tip again once it is 1.5 mm in the bore",
+        "insertion",
+        {"task.handoff_axis_n": 1.0, "task.recentre_depth_mm": 1.5},
+    ),
+    Skill(
+        "soft_insert",
+        "the learned insertion presses 10 N instead of 25 N",
+        "insertion",
+        {"control.force.desired_wrench": SOFT_INSERT},
+    ),
+)
+"""``robust``'s skills besides the learned search and insertion, in the order they act."""
+
+SYSTEMS: dict[str, System] = {
+    "robust": System(
+        "robust",
+        "touch-off, sensor zero, rectified views, the learned search kept to its box and "
+        "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N",
+        ROBUST_SKILLS,
+    ),
+    "paper": System(
+        "paper",
+        "the paper's nominal method: the learned search hands over to the learned insertion",
+    ),
+}
+"""Every system by name."""
+
+DEFAULT_SYSTEM = "robust"
+"""What ``evaluate``, ``demo`` and ``run`` run unless ``--system`` says otherwise."""
+
+
+def system(name: str) -> System:
+    """The system called ``name``; another name is refused with the valid ones."""
+    if name not in SYSTEMS:
+        raise ValueError(f"--system must be one of {sorted(SYSTEMS)}, got {name!r}")
+    return SYSTEMS[name]
+
+
+__all__ = ["DEFAULT_SYSTEM", "ROBUST_SKILLS", "SYSTEMS", "Skill", "System", "system"]
