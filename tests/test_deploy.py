@@ -20,7 +20,12 @@ from peg_in_hole.deploy.backends import sim_env
 from peg_in_hole.deploy.clock import TickClock
 from peg_in_hole.deploy.control import ControlLoop, DecisionLostError
 from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
-from peg_in_hole.deploy.decision import DecisionConfig, ObservationBuilder, decision_main
+from peg_in_hole.deploy.decision import (
+    DecisionConfig,
+    ObservationBuilder,
+    decision_main,
+    observed_masks,
+)
 from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.messages import HEADER, MAGIC, VERSION, Channel, encode
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
@@ -96,8 +101,7 @@ def _decision_thread(
                     count += 1
                     if behaviour is not None and not behaviour(channel, count):
                         break  # reconnect
-                    frames = message.array("frames")
-                    masks = segmenter.predict(frames) if frames is not None else None
+                    masks = observed_masks(message, segmenter)
                     features = builder(message["stage"], message["raw"])
                     action = policy.act({"masks": masks, "features": features})
                     channel.send(

@@ -150,3 +150,38 @@ def test_the_decision_side_builds_the_observations_the_env_builds(onnx_dir: Path
         builder("insertion", [0.0] * 11)
     with pytest.raises(ProtocolError, match="stage must be one of"):
         builder("approach", [0.0] * 12)
+
+
+def test_a_tilted_hole_s_views_reach_the_decision_side_rectified_as_the_env_sees_them(
+    onnx_dir: Path,
+) -> None:
+    from peg_in_hole.deploy.backends import deployed_env
+    from peg_in_hole.deploy.cameras import pack_view, unpack_view
+    from peg_in_hole.vision.rectify import level_masks
+    from peg_in_hole.vision.render import PEG
+
+    tilt = (("randomize.hole_tilt_deg", (5.0, 8.0)),)  # unknown to the robot
+    env = deployed_env(tilt)  # robust: the face touched off, the views rectified onto it
+    env.reset(seed=3)
+    views = env.search.views
+    level = views.level_view(env.data)
+    assert level is not None and (level[0] < 0).any()  # some level pixels fall outside a frame
+    frames = env.search.cameras.rgb(env.data)
+    blob = pack_view(frames, *level)
+    assert blob.dtype == np.uint8 and blob.shape == (*frames.shape[:3], 8)
+    back, maps, peg = unpack_view(blob)
+    assert np.array_equal(back, frames) and np.array_equal(maps, level[0])
+    assert np.array_equal(peg, level[1])
+    # the decision side: the exported U-Net on the frames, rectified with what came with them
+    seen = OnnxSegmenter(onnx_dir / "unet.onnx").predict(back)
+    decided = level_masks(seen, maps, peg, PEG)
+    expected = views.masks(env.data)  # what `evaluate` gives the policy (the torch U-Net)
+    assert (decided == expected).mean() > 0.995  # the two runtimes' float rounding only
+    assert (decided != seen).mean() > 0.01  # and the rectification did something
+    env.close()
+    with pytest.raises(ValueError, match="a view blob is"):
+        unpack_view(blob[..., :7])
+    bad = blob.copy()
+    bad[0, 0, 0, 4:] = 0xFE  # a source pixel far outside the frame
+    with pytest.raises(ValueError, match="outside its frame"):
+        unpack_view(bad)

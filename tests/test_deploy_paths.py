@@ -139,19 +139,17 @@ def test_the_search_graph_reads_only_the_weights_of_its_nonzero_inputs(tmp_path:
             np.testing.assert_allclose(exported.act(obs), reference.act(obs), atol=1e-5)
 
 
-def test_the_deployed_scene_solves_its_contacts_to_1e10_and_changes_nothing_else() -> None:
-    from dataclasses import replace
-
-    from peg_in_hole.config import override
-    from peg_in_hole.deploy.artifacts import DEPLOYED_SCENE, deployed_config
+def test_the_deployment_runs_the_system_evaluate_measures() -> None:
+    from peg_in_hole.deploy.artifacts import deployed_config
     from peg_in_hole.deploy.backends import deployed_env
-    from peg_in_hole.envs.assembly import AssemblyEnvConfig
+    from peg_in_hole.envs.registry import system_config
 
-    assert DEPLOYED_SCENE == {"scene.contact.ccd_tolerance": 1e-10}
-    deployed = deployed_config()
-    shipped = override(AssemblyEnvConfig(), dict(task("assembly").bundled_env))
-    contact = replace(shipped.scene.contact, ccd_tolerance=1e-10)
-    assert deployed == replace(shipped, scene=replace(shipped.scene, contact=contact))
+    tilt = (("randomize.hole_tilt_deg", (-10.0, 10.0)),)
+    for name in ("robust", "paper"):
+        assert deployed_config(system=name) == system_config("assembly", name)
+        assert deployed_config(tilt, name) == system_config("assembly", name, dict(tilt))
+    assert deployed_config() == system_config("assembly", "robust")  # the default
     env = deployed_env()
-    assert env.model.opt.ccd_tolerance == 1e-10
+    assert env.model.opt.ccd_tolerance == 1e-10  # robust's accurate contacts
+    assert env.config.search.task.touch_off and env.config.search.task.view_rectification
     env.close()

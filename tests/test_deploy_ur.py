@@ -33,7 +33,9 @@ def test_base_and_world_poses_are_inverse() -> None:
 
 def test_the_dry_run_logs_movej_zeroing_and_one_servol_a_tick(tmp_path: Path) -> None:
     log = tmp_path / "stream.jsonl"
-    env, arm = ur_env(RunConfig(backend="ur", dry_run=True, dry_run_log=str(log)))
+    # the paper system: its reset is the settling alone (robust touches the face off first)
+    config = RunConfig(backend="ur", dry_run=True, dry_run_log=str(log), system="paper")
+    env, arm = ur_env(config)
     try:
         env.reset(seed=5)
         start = np.array(arm.joints())

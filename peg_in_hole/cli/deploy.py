@@ -10,10 +10,13 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.deploy.artifacts import STAGE_TASKS, export_assembly
+from peg_in_hole.cli.flags import add_randomize_flags, randomize_changes
+from peg_in_hole.config import parse_assignments
+from peg_in_hole.deploy.artifacts import STAGE_TASKS, deployed_config, export_assembly
 from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
 from peg_in_hole.deploy.run import BACKENDS, RunConfig, run
 from peg_in_hole.deploy.ur import URConfig
+from peg_in_hole.systems import DEFAULT_SYSTEM, SYSTEMS
 
 TOKEN_ENV = "PEG_IN_HOLE_TOKEN"
 """The environment variable a shared token may come from (or ``--token-file``)."""
@@ -44,10 +47,24 @@ def add_parsers(sub: Any) -> None:
         "search's default graph, gathering the weights of its nonzero inputs, gains no speed "
         "from it, and its actions move by up to 0.03 (benchmarks/onnx_int8.py, docs/deploy.md)",
     )
+    onnx.add_argument("--system", default=DEFAULT_SYSTEM, choices=tuple(SYSTEMS))
     onnx.set_defaults(func=export_command)
 
     r = sub.add_parser("run", help="whole assemblies through the decision and control processes")
     r.add_argument("--backend", default="sim", choices=BACKENDS)
+    r.add_argument(
+        "--system",
+        default=DEFAULT_SYSTEM,
+        choices=tuple(SYSTEMS),
+        help="the method deployed, as `evaluate assembly --system` measures it (default robust)",
+    )
+    add_randomize_flags(r)
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="an assembly config key on top of the system's (sim backend; repeatable)",
+    )
     r.add_argument("--robot-ip", default=URConfig.robot_ip, help="the UR controller (ur backend)")
     r.add_argument("--dry-run", action="store_true", help="ur backend: log commands, no robot")
     r.add_argument("--trials", type=int, default=10, help="assemblies (default 10)")
@@ -80,7 +97,8 @@ def add_parsers(sub: Any) -> None:
 
 def export_command(args: argparse.Namespace) -> int:
     sources = {k: v for k, v in (("search", args.search), ("insertion", args.insertion)) if v}
-    manifest = export_assembly(args.out, sources, int8=tuple(args.int8))
+    config = deployed_config(system=args.system)
+    manifest = export_assembly(args.out, sources, config=config, int8=tuple(args.int8))
     for stage, entry in manifest["stages"].items():
         kind = " (int8 weights)" if entry["int8"] else ""
         print(f"{stage}: {entry['source']} -> {args.out}/{entry['onnx']}{kind}")
@@ -127,8 +145,16 @@ def run_command(args: argparse.Namespace) -> int:
         drop=args.drop,
         seed=args.seed,
     )
+    scenario = {**randomize_changes(args), **parse_assignments(args.set or [])}
+    if scenario and args.backend != "sim":
+        raise ValueError(
+            "--randomize, --tilt-range and --set choose the world the sim backend meets; the "
+            f"{args.backend} backend meets the real one"
+        )
     config = RunConfig(
         backend=args.backend,
+        system=args.system,
+        env=tuple(scenario.items()),
         control=ControlProcessConfig(
             link=link, trials=args.trials, seed=args.seed, spin_ms=args.spin_ms
         ),
@@ -159,8 +185,11 @@ def format_report(report: dict[str, Any]) -> str:
     late = report.get("tick_lateness", {})
     lines = [
         f"backend {report['backend']}{' (dry run: no robot; successes are kinematic only)' if report.get('dry_run') else ''}: "
-        f"{report['trials']} assemblies, success {100 * report['success_rate']:.1f}%, "
-        f"median time {report['median_time_s']:.2f} s",
+        f"system {report.get('system', '?')}: {report['trials']} assemblies, success "
+        f"{100 * report['success_rate']:.1f}%, mean time {report.get('mean_time_s', 0.0):.2f} s "
+        f"(median {report['median_time_s']:.2f} s), p95 peak force "
+        + ("–" if report.get("p95_peak_force_n") is None else f"{report['p95_peak_force_n']:.1f} N")
+        + (f", {n} diverged" if (n := report.get("sim_unstable_trials")) else ""),
         f"deadline misses {report['deadline_misses']} ({report['late_ticks']} late ticks), "
         f"stale actions {report['stale_actions']}, resends {report['resends']}, "
         f"dropped (injected) {report['dropped_injected']}, protocol errors "

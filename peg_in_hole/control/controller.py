@@ -98,6 +98,8 @@ class ComplianceController:
         elif seed is not None:
             raise ValueError("seed seeds a simulated sensor: pass it to MujocoArm")
         self.model, self.arm, self.config = model, arm, config
+        self.family: list[ComplianceController] = [self]
+        """Every controller on this arm made by :meth:`sibling` (this one among them)."""
         self.kinematics = ArmKinematics(model)
         self.ik = ResolvedRateIK(self.kinematics)
         self.force = PIForceController(config.force, dt=config.tick_s)
@@ -185,6 +187,8 @@ class ComplianceController:
         a touch-off's, a walk's or a zeroing's moves, handed over with :meth:`take_over`."""
         other = ComplianceController(self.model, self.arm, config)
         other.loop_steps = self.loop_steps
+        other.family = self.family
+        self.family.append(other)
         return other
 
     def take_over(self, other: ComplianceController) -> None:

@@ -13,10 +13,9 @@ import hashlib
 import json
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from peg_in_hole.agents.policies import ModelPolicy, StagedPolicy
-from peg_in_hole.config import override
 from peg_in_hole.deploy.onnxpolicy import (
     GRAPH_FORMAT,
     OnnxPolicy,
@@ -26,26 +25,22 @@ from peg_in_hole.deploy.onnxpolicy import (
 )
 from peg_in_hole.envs.assembly import AssemblyEnvConfig
 from peg_in_hole.envs.features import maps_to_dict
-from peg_in_hole.envs.registry import task
+from peg_in_hole.envs.registry import system_config, task
 from peg_in_hole.io import atomic_path, read_json
+from peg_in_hole.systems import DEFAULT_SYSTEM
 from peg_in_hole.vision.unet import SHIPPED
 
 STAGE_TASKS = {"search": "search", "insertion": "assembly-insertion"}
 """The task whose shipped policy each stage of the assembly runs (phased learning)."""
 
-DEPLOYED_SCENE = {"scene.contact.ccd_tolerance": 1e-10}
-"""What the deployed scene sets beyond the shipped assembly's config: its contacts solved to
-1e-10 m (``robustness.ACCURATE``'s tolerance). At MuJoCo's 1e-6 the convex collision search
-can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis
-(docs/robustness.md, "Contacts from the wrong side"), which a real arm's contacts do not have.
-Chosen on 300 trials of development seed 77 (docs/deploy.md)."""
 
-
-def deployed_config(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnvConfig:
-    """The assembly's config as the deployment runs the shipped policies (with ``changes``):
-    the shipped assembly's and :data:`DEPLOYED_SCENE`."""
-    keys = {**dict(task("assembly").bundled_env), **DEPLOYED_SCENE, **dict(changes)}
-    return override(AssemblyEnvConfig(), keys)
+def deployed_config(
+    changes: tuple[tuple[str, Any], ...] = (), system: str = DEFAULT_SYSTEM
+) -> AssemblyEnvConfig:
+    """The assembly's config as the deployment runs ``system`` (:mod:`peg_in_hole.systems`)
+    with ``changes`` (the scenario, on the sim backend): exactly what ``evaluate assembly
+    --system SYSTEM`` evaluates."""
+    return cast(AssemblyEnvConfig, system_config("assembly", system, dict(changes)))
 
 
 MANIFEST = "manifest.json"
@@ -241,7 +236,9 @@ def load_assembly(folder: str | Path) -> StagedPolicy:
     return StagedPolicy(OnnxPolicy(folder / "search.onnx"), OnnxPolicy(folder / "insertion.onnx"))
 
 
-def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -> Path:
+def ensure_onnx(
+    folder: str | Path, changes: tuple[tuple[str, Any], ...] = (), system: str = DEFAULT_SYSTEM
+) -> Path:
     """``folder`` with both stages' ONNX graphs and the feature maps of the deployed env with
     ``changes``. A folder exported from other model files (``export onnx --search M``) keeps
     them, and its int8 stages stay int8; it is exported again, from the same files (the
@@ -253,7 +250,7 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
     by the shipped model. Where that graph cannot be kept (missing, cut short, or of another
     graph format), a ``ValueError`` says so, as it does for a manifest that cannot be read."""
     folder = Path(folder)
-    config = deployed_config(changes)
+    config = deployed_config(changes, system)
     if not (folder / MANIFEST).is_file():  # a new folder, or one whose export never finished
         export_assembly(folder, config=config)
         return folder
@@ -297,7 +294,6 @@ def ensure_onnx(folder: str | Path, changes: tuple[tuple[str, Any], ...] = ()) -
 
 
 __all__ = [
-    "DEPLOYED_SCENE",
     "MANIFEST",
     "STAGE_TASKS",
     "deployed_config",

@@ -22,15 +22,18 @@ from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
 from peg_in_hole.deploy.ur import DryRunRobot, URArm, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.sim import names
+from peg_in_hole.systems import DEFAULT_SYSTEM
 
 if TYPE_CHECKING:
     from peg_in_hole.deploy.run import RunConfig
 
 
-def deployed_env(changes: tuple[tuple[str, Any], ...] = ()) -> AssemblyEnv:
-    """The assembly scene as the shipped policies run it, the masks left to the decision
-    process."""
-    config = deployed_config(changes)
+def deployed_env(
+    changes: tuple[tuple[str, Any], ...] = (), system: str = DEFAULT_SYSTEM
+) -> AssemblyEnv:
+    """The assembly scene as ``system`` runs it with ``changes``, the masks left to the
+    decision process."""
+    config = deployed_config(changes, system)
     search = config.search.task
     if search.camera_realism or search.camera_registration:
         raise ValueError(
@@ -63,9 +66,11 @@ def scene_observations(
     return out
 
 
-def sim_env(changes: tuple[tuple[str, Any], ...] = ()) -> tuple[AssemblyEnv, PacedArm]:
+def sim_env(
+    changes: tuple[tuple[str, Any], ...] = (), system: str = DEFAULT_SYSTEM
+) -> tuple[AssemblyEnv, PacedArm]:
     """The ``sim`` backend: the deployed scene, its MuJoCo arm on a wall clock."""
-    env = deployed_env(changes)
+    env = deployed_env(changes, system)
     return env, _pace(env, env.search.controller.arm)
 
 
@@ -84,7 +89,7 @@ def _pace(env: AssemblyEnv, arm: Any) -> PacedArm:
 def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
     """The assembly's control side on a UR arm (ur_rtde, or the dry run's logging stand-in):
     the model is the arm's kinematic twin, mirrored from the measured joints."""
-    env = deployed_env(config.env)
+    env = deployed_env(config.env, config.system)
     model, data = env.model, env.data
     mujoco.mj_kinematics(model, data)
     base_body = model.body(names.LINK_BODIES[0]).parentid[0]
@@ -99,10 +104,10 @@ def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
 
 
 def _controllers(env: AssemblyEnv) -> list[ComplianceController]:
-    """Every controller on the assembly's arm: each stage's, and its touch-off probe's."""
-    stages = (env.search, env.insertion)
-    probes = [stage.probe.probe for stage in stages if stage.probe is not None]
-    return [stage.controller for stage in stages] + probes
+    """Every controller on the assembly's arm: each stage's and those of the moves a system's
+    skills make (a touch-off's probe, a walk's, a zeroing's hold), all siblings of the
+    search's."""
+    return list(env.search.controller.family)
 
 
 __all__ = ["deployed_env", "scene_observations", "sim_env", "ur_env"]

@@ -43,4 +43,41 @@ class ModelCameras:
         return out
 
 
-__all__ = ["Cameras", "ModelCameras"]
+VIEW_CHANNELS = 8
+"""Bytes per pixel of a ``view`` blob: RGB, the peg's label in the level view (1 or 0), and the
+level view's flat source pixel as a little-endian uint32 (``OUTSIDE``: none)."""
+OUTSIDE = 0xFFFFFFFF
+
+
+def pack_view(
+    frames: NDArray[np.uint8], maps: NDArray[np.int64], peg: NDArray[np.bool_]
+) -> NDArray[np.uint8]:
+    """The ``view`` blob of one search observation, (n_cameras, H, W, 8) uint8: the frames
+    (n_cameras, H, W, 3) with what rectifies their masks onto the measured face, the maps
+    (n_cameras, H·W) and where the turned cameras see the peg (n_cameras, H, W)
+    (:meth:`~peg_in_hole.envs.search_views.SearchViews.level_view`)."""
+    n, h, w, _ = frames.shape
+    source = np.where(maps < 0, OUTSIDE, maps).astype("<u4").reshape(n, h, w, 1)
+    return np.concatenate(
+        [frames, peg.reshape(n, h, w, 1).astype(np.uint8), source.view(np.uint8)], axis=-1
+    )
+
+
+def unpack_view(
+    blob: NDArray[np.uint8],
+) -> tuple[NDArray[np.uint8], NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`pack_view`'s frames, maps and peg back from its blob; a blob of another shape or
+    with a source pixel outside its frame is a ``ValueError``."""
+    if blob.ndim != 4 or blob.shape[-1] != VIEW_CHANNELS:
+        raise ValueError(f"a view blob is (n, H, W, {VIEW_CHANNELS}), got {blob.shape}")
+    n, h, w, _ = blob.shape
+    frames = np.ascontiguousarray(blob[..., :3])
+    peg = blob[..., 3] == 1
+    source = np.ascontiguousarray(blob[..., 4:]).view("<u4").reshape(n, h * w).astype(np.int64)
+    source[source == OUTSIDE] = -1
+    if source.max(initial=-1) >= h * w:
+        raise ValueError(f"a view blob's source pixel {int(source.max())} is outside its frame")
+    return frames, source, peg
+
+
+__all__ = ["OUTSIDE", "VIEW_CHANNELS", "Cameras", "ModelCameras", "pack_view", "unpack_view"]

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from peg_in_hole.control import ComplianceController
-from peg_in_hole.deploy.cameras import Cameras, ModelCameras
+from peg_in_hole.deploy.cameras import Cameras, ModelCameras, pack_view
 from peg_in_hole.deploy.clock import PacedArm, TickClock, realtime_priority
 from peg_in_hole.deploy.control_config import ControlProcessConfig
 from peg_in_hole.deploy.link import Link
@@ -149,7 +149,12 @@ class ControlLoop:
         if search:  # the cameras' frames; the decision process segments them
             with self.clock.paused() if self.cameras.simulated else contextlib.nullcontext():
                 frames = self.cameras.frames()
-            fields.update(blob_name="frames", blob_shape=list(frames.shape))
+                views = self.env.search.views
+                level = None if views is None else views.level_view(self.env.data)
+            name = "frames"
+            if level is not None:  # and rectifies their masks onto the measured face
+                frames, name = pack_view(frames, *level), "view"
+            fields.update(blob_name=name, blob_shape=list(frames.shape))
             blob = frames.tobytes()
         sent = time.perf_counter()
         try:

@@ -26,13 +26,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from peg_in_hole.agents.policies import BasePolicy
 from peg_in_hole.deploy.artifacts import load_assembly
-from peg_in_hole.deploy.messages import MAX_BYTES, Channel, ConnectionClosedError, ProtocolError
+from peg_in_hole.deploy.cameras import unpack_view
+from peg_in_hole.deploy.messages import (
+    MAX_BYTES,
+    Channel,
+    ConnectionClosedError,
+    Message,
+    ProtocolError,
+)
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
 from peg_in_hole.envs.assembly import STAGE_FLAGS, STAGES
 from peg_in_hole.envs.features import FeatureMap, maps_to_dict
+from peg_in_hole.vision.rectify import level_masks
+from peg_in_hole.vision.render import PEG
 
 
 @dataclass(frozen=True)
@@ -145,11 +155,7 @@ def serve(
             raise ProtocolError(f"expected an observation, got {message.kind}")
         if message["reset"]:
             policy.reset()
-        frames, masks = message.array("frames"), message.array("masks")
-        if frames is not None:
-            if segmenter is None:
-                raise ProtocolError("camera frames arrived, but no segmenter is loaded")
-            masks = segmenter.predict(frames)
+        masks = observed_masks(message, segmenter)
         obs = {
             "masks": masks if masks is not None else np.zeros((2, 1, 1), np.uint8),
             "features": builder(message["stage"], message["raw"]),
@@ -188,6 +194,28 @@ def _await(sock: socket.socket, spin_from: float, spin_until: float) -> None:
         ready, _, _ = select.select([sock], [], [], 0.0)
         if ready:
             return
+
+
+def observed_masks(message: Message, segmenter: Any) -> NDArray[np.uint8] | None:
+    """The search policy's masks of an observation: its ``masks``, or its camera ``frames``
+    segmented, or its ``view`` (frames with their rectification onto the measured face)
+    segmented and rectified as the env rectifies them; None when it carries none (the
+    insertion's)."""
+    frames, masks, view = (message.array(n) for n in ("frames", "masks", "view"))
+    level: tuple[Any, Any] | None = None
+    if view is not None:
+        try:
+            frames, maps, peg = unpack_view(view)
+        except ValueError as err:
+            raise ProtocolError(str(err)) from None
+        level = maps, peg
+    if frames is not None:
+        if segmenter is None:
+            raise ProtocolError("camera frames arrived, but no segmenter is loaded")
+        masks = segmenter.predict(frames)
+        if level is not None:
+            masks = level_masks(masks, *level, PEG)
+    return masks
 
 
 def warm_up(policy: BasePolicy, segmenter: Any) -> None:
@@ -241,6 +269,7 @@ __all__ = [
     "connect",
     "decision_main",
     "decision_process",
+    "observed_masks",
     "serve",
     "warm_up",
 ]

@@ -37,8 +37,9 @@ HEADER = struct.Struct("!4sBBHI")
 MAX_BYTES = 1 << 20
 """Largest payload accepted by default (1 MiB; an observation with two 64×64 masks is ~9 KB)."""
 
-BLOBS = ("frames", "masks")
-"""What an observation's binary block may be."""
+BLOBS = ("frames", "masks", "view")
+"""What an observation's binary block may be: the cameras' frames, masks, or the frames with
+their rectification onto the measured face (:func:`~peg_in_hole.deploy.cameras.pack_view`)."""
 KINDS = {"hello": 1, "welcome": 2, "observation": 3, "action": 4, "bye": 5}
 """Message kinds and their codes."""
 _NAMES = {code: name for name, code in KINDS.items()}

@@ -40,10 +40,15 @@ def run_report(loop: ControlLoop, aborted: str | None = None) -> dict[str, Any]:
     records = loop.records
     counts = loop.link.counts
     ms = [1e3 * v for v in loop.round_trip_s]
+    peaks = [r["max_force_n"] for r in records if not r["sim_unstable"]]
     return {
         "trials": len(records),
         "success_rate": float(np.mean([r["is_success"] for r in records])) if records else 0.0,
         "median_time_s": float(np.median([r["time_s"] for r in records])) if records else 0.0,
+        "mean_time_s": float(np.mean([r["time_s"] for r in records])) if records else 0.0,
+        # a diverged simulation's readings are not forces: counted, not scored
+        "p95_peak_force_n": float(np.percentile(peaks, 95)) if peaks else None,
+        "sim_unstable_trials": sum(r["sim_unstable"] for r in records),
         "deadline_misses": loop._counts.misses,
         "late_ticks": loop._counts.late_ticks,
         "stale_actions": loop._counts.stale,

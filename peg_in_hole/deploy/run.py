@@ -43,6 +43,8 @@ from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.ur import URArm, URConfig
 from peg_in_hole.io import check_writable, write_json
 from peg_in_hole.provenance import provenance
+from peg_in_hole.systems import DEFAULT_SYSTEM
+from peg_in_hole.systems import system as get_system
 
 BACKENDS = ("sim", "ur")
 """The arms behind the control process."""
@@ -65,8 +67,12 @@ class RunConfig:
     """The control process: link, trials, seed, failure handling."""
     onnx: str = "runs/deploy/onnx"
     """Folder of the exported policies (exported there when missing)."""
+    system: str = DEFAULT_SYSTEM
+    """The system deployed (:mod:`peg_in_hole.systems`): what ``evaluate assembly --system``
+    measures, run through the two processes."""
     env: tuple[tuple[str, Any], ...] = ()
-    """Dotted ``AssemblyEnvConfig`` keys on top of the shipped policies' settings."""
+    """Dotted ``AssemblyEnvConfig`` keys on top of the system's (the scenario on the sim
+    backend: randomization, tilt, part)."""
     ur: URConfig = field(default_factory=URConfig)
     """The ``ur`` backend's robot and streaming settings."""
     dry_run: bool = False
@@ -80,6 +86,7 @@ class RunConfig:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        get_system(self.system)
         self.control.validate()
         if not (math.isfinite(self.decision_spin_ms) and 0 <= self.decision_spin_ms <= 50):
             raise ValueError(
@@ -101,7 +108,10 @@ def control_main(config: RunConfig, secret: str, out: Any, stop: Any) -> None:
     loop, arm = None, None
     try:
         try:
-            env, arm = sim_env(config.env) if config.backend == "sim" else ur_env(config)
+            if config.backend == "sim":
+                env, arm = sim_env(config.env, config.system)
+            else:
+                env, arm = ur_env(config)
             loop = ControlLoop(
                 config.control,
                 env,
@@ -148,7 +158,7 @@ def run(
         check_writable(None, config.dry_run_log)
     if config.backend == "ur" and not config.dry_run and find_spec("rtde_control") is None:
         raise ValueError("backend 'ur' needs ur_rtde: pip install 'peg_in_hole[ur]' (or --dry-run)")
-    folder = ensure_onnx(config.onnx, config.env)
+    folder = ensure_onnx(config.onnx, config.env, config.system)
     secret = secrets.token_hex(32)  # this run's: only its own decision process knows it
     ctx = mp.get_context("spawn")
     results, stop = ctx.Queue(), ctx.Event()
@@ -170,6 +180,7 @@ def run(
             if child.is_alive():
                 child.kill()
                 child.join()
+    report["system"] = config.system
     report["backend"] = config.backend
     report["dry_run"] = config.backend == "ur" and config.dry_run
     report["config"] = redacted(config)

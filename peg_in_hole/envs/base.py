@@ -150,6 +150,8 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         """Hold the pose for a step, zero the sensor on its readings; the time taken, s."""
         holder, controller = self._holder, self.controller
         assert holder is not None
+        if controller.simulated_sensor is None:  # a real arm tares its own sensor at its
+            return 0.0  # reset, in free air at the start pose (UR's zeroFtSensor)
         holder.take_over(controller)
         log = holder.step(np.zeros(6))
         controller.take_over(holder)

@@ -12,7 +12,7 @@ import numpy as np
 
 from peg_in_hole.envs.search_config import SearchTaskConfig
 from peg_in_hole.vision.realism import REALISTIC, CameraRealism
-from peg_in_hole.vision.rectify import BACKGROUND, plane_maps, rectify
+from peg_in_hole.vision.rectify import level_masks, plane_maps
 from peg_in_hole.vision.registration import peg_shift, shift_masks
 from peg_in_hole.vision.render import PEG, SegmentedCameras
 
@@ -59,13 +59,18 @@ class SearchViews:
         seen = self.seen(data)
         if self.image_shift is not None:
             seen = shift_masks(seen, self.image_shift)
-        if self._level_maps is not None:
-            seen = rectify(seen, self._level_maps)
-            # the peg stands off the face: where it is comes from its known pose, the model's
-            # peg seen by the turned cameras, not from the face's homography
-            seen[seen == PEG] = BACKGROUND
-            seen[self._turned_labels(data) == PEG] = PEG
+        view = self.level_view(data)
+        if view is not None:
+            seen = level_masks(seen, *view, PEG)
         return seen
+
+    def level_view(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray] | None:
+        """This episode's rectification onto the measured face, now: the level views' maps
+        (n_cameras, H·W) and where the turned cameras see the peg (n_cameras, H, W) bool; None
+        when the views are not rectified (:func:`~peg_in_hole.vision.rectify.level_masks`)."""
+        if self._level_maps is None:
+            return None
+        return self._level_maps, self._turned_labels(data) == PEG
 
     def seen(self, data: mujoco.MjData) -> np.ndarray:
         """The masks as the cameras give them (before any registration)."""

@@ -79,4 +79,17 @@ def rectify(masks: NDArray[np.uint8], maps: NDArray[np.int64]) -> NDArray[np.uin
     return out.reshape(n, h, w)
 
 
-__all__ = ["BACKGROUND", "plane_maps", "rectify"]
+def level_masks(
+    seen: NDArray[np.uint8], maps: NDArray[np.int64], peg: NDArray[np.bool_], label: int
+) -> NDArray[np.uint8]:
+    """The masks the policy sees of a tilted hole: ``seen`` (n_cameras, H, W) rectified onto
+    the measured face by ``maps``, the peg (class ``label``) where ``peg`` (n_cameras, H, W)
+    says the turned cameras see it. The peg stands off the face: where it is comes from its
+    known pose, not from the face's homography."""
+    out = rectify(seen, maps)
+    out[out == label] = BACKGROUND
+    out[peg] = label
+    return out
+
+
+__all__ = ["BACKGROUND", "level_masks", "plane_maps", "rectify"]
