@@ -125,3 +125,23 @@ def test_skills_are_frozen_data() -> None:
 
 def _plain(value: object) -> object:
     return tuple(value) if isinstance(value, (list, tuple)) else (value,)
+
+
+def test_train_learns_inside_the_system_it_is_given(tmp_path: Path) -> None:
+    import json
+
+    from peg_in_hole.config import override as set_keys
+    from peg_in_hole.envs.insertion import InsertionEnvConfig
+
+    tiny = ["--timesteps", "64", "--set", "ppo.n_steps=64", "--set", "ppo.batch_size=32"]
+    tiny += ["--set", "ppo.n_epochs=1", "--set", "eval_every=64", "--set", "eval_episodes=1"]
+    tiny += ["--set", "checkpoint_every=64", "--n-envs", "1"]
+    for name in ("robust", "paper"):
+        out = tmp_path / name
+        assert main(["train", "insertion", "--system", name, *tiny, "--out", str(out)]) == 0
+        env = json.loads((out / "config.json").read_text())["config"]["env"]
+        assert env["scene"]["contact"]["ccd_tolerance"] == (1e-10 if name == "robust" else 1e-6)
+        assert env["task"]["zero_sensor"] is (name == "robust")
+    assert set_keys(InsertionEnvConfig(), {}).task.zero_sensor is False  # the task's default
+    both = ["train", "insertion", "--system", "paper", "--config", str(tmp_path / "x.json")]
+    assert main(both) == 2  # one line: give --config or --system, not both

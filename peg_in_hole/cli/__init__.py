@@ -83,6 +83,11 @@ def _build_parser() -> argparse.ArgumentParser:
         ev.add_argument("--trials", type=int, default=50)
         ev.add_argument("--seed", type=int, default=2024)
         tr = tsub.add_parser(spec.name, help=spec.env_id)
+        tr.add_argument(
+            "--system",
+            choices=tuple(SYSTEMS),
+            help="the method the policy learns inside (default robust; a --config file's own)",
+        )
         tr.add_argument("--algo", choices=ALGORITHMS, help="default ppo")
         tr.add_argument("--seed", type=int, help="default 0")
         tr.add_argument("--timesteps", type=int, help="environment steps, all envs together")

@@ -31,6 +31,7 @@ from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
 from peg_in_hole.io import check_writable, read_json, write_text
 from peg_in_hole.systems import DEFAULT_SYSTEM
+from peg_in_hole.systems import system as get_system
 
 
 def evaluate_command(args: argparse.Namespace) -> int:
@@ -138,7 +139,11 @@ def train_command(args: argparse.Namespace) -> int:
             if value is not None:
                 changes[key] = value
         flags = [f for f in TASK_FLAGS[spec.name] if f[0] in TRAIN_FLAGS[spec.name]]
-        env = {**env_changes(spec, args, flags), **randomize_changes(args)}
+        if args.config is not None and args.system is not None:
+            raise ValueError("--config holds the whole method: give it or --system, not both")
+        # the system's skills (robust unless a --config file says it all), then the user's
+        system = () if args.config else get_system(args.system or DEFAULT_SYSTEM).keys(spec.name)
+        env = {**dict(system), **env_changes(spec, args, flags), **randomize_changes(args)}
         changes.update({f"env.{k}": v for k, v in env.items()})
         if args.init_from:
             changes["init_from"] = args.init_from
