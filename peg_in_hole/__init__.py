@@ -19,7 +19,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco
 
-from peg_in_hole.envs.registry import ENV_IDS, TASKS, register_envs
+from peg_in_hole.envs.registry import ENV_IDS, ROBUST_ENV_IDS, TASKS, register_envs
 from peg_in_hole.logs import route_mujoco_warnings
 from peg_in_hole.rewards import insertion_fuzzy_reward, search_fuzzy_reward
 
@@ -28,4 +28,11 @@ __version__ = "0.1.0"
 route_mujoco_warnings()  # MuJoCo's warnings to logging, not MUJOCO_LOG.TXT in the working folder
 register_envs()
 
-__all__ = ["ENV_IDS", "TASKS", "__version__", "insertion_fuzzy_reward", "search_fuzzy_reward"]
+__all__ = [
+    "ENV_IDS",
+    "ROBUST_ENV_IDS",
+    "TASKS",
+    "__version__",
+    "insertion_fuzzy_reward",
+    "search_fuzzy_reward",
+]

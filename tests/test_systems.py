@@ -145,3 +145,24 @@ def test_train_learns_inside_the_system_it_is_given(tmp_path: Path) -> None:
     assert set_keys(InsertionEnvConfig(), {}).task.zero_sensor is False  # the task's default
     both = ["train", "insertion", "--system", "paper", "--config", str(tmp_path / "x.json")]
     assert main(both) == 2  # one line: give --config or --system, not both
+
+
+def test_the_v1_ids_run_the_robust_system_and_the_v0_ids_the_paper_s() -> None:
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    import peg_in_hole
+
+    assert len(peg_in_hole.ROBUST_ENV_IDS) == len(peg_in_hole.ENV_IDS)
+    for v0, v1 in zip(peg_in_hole.ENV_IDS, peg_in_hole.ROBUST_ENV_IDS, strict=True):
+        assert v1 == v0.replace("-v0", "-v1") and v1 in gym.registry
+        old, new = gym.make(v0), gym.make(v1, **{"scene.hole.clearance_mm": 0.5})
+        assert system_of(old.unwrapped.config) == "paper"
+        assert system_of(new.unwrapped.config) == "robust"  # a scenario key leaves it robust
+        assert new.unwrapped.config.scene.hole.clearance_mm == 0.5
+        old.close()
+        new.close()
+    for env_id in ("PegInHole-Insertion-v1", "PegInHole-Search-v1"):  # same seed, same episode
+        env = gym.make(env_id)  # (the sensor tared at every reset included)
+        check_env(env.unwrapped, skip_render_check=True)
+        env.close()

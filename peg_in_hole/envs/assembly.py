@@ -150,6 +150,11 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     **Arguments.** ``config``: an :class:`AssemblyEnvConfig`; ``render_mode``: None or
     "rgb_array"; any further keyword is a dotted config key (``search.task.masks="unet"``).
+
+    **Versions.** ``PegInHole-Assembly-v0``: the ``paper`` system, the paper's nominal method
+    (the config's defaults). ``PegInHole-Assembly-v1``: the ``robust`` system
+    (:mod:`peg_in_hole.systems`): the search's skills of ``PegInHole-Search-v1`` and the
+    insertion's of ``PegInHole-Insertion-v1``. Keywords are dotted keys on top of either.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 8}  # noqa: RUF012 (gymnasium API)

@@ -152,6 +152,8 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         assert holder is not None
         if controller.simulated_sensor is None:  # a real arm tares its own sensor at its
             return 0.0  # reset, in free air at the start pose (UR's zeroFtSensor)
+        if self.randomizer is None:  # no draw gave this episode its bias: undo the last zero
+            controller.sensor.set_errors()  # (same seed, same episode)
         holder.take_over(controller)
         log = holder.step(np.zeros(6))
         controller.take_over(holder)

@@ -118,15 +118,11 @@ class InsertionTaskConfig:
             raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
-        if not (math.isfinite(self.touch_off_descent_mm) and self.touch_off_descent_mm >= 0):
-            raise ValueError(
-                "task.touch_off_descent_mm must be a finite number >= 0 (0: the tool's own), "
-                f"got {self.touch_off_descent_mm!r}"
-            )
-        if not (math.isfinite(self.touch_off_lift_mm) and self.touch_off_lift_mm > 0):
-            raise ValueError(
-                f"task.touch_off_lift_mm must be a finite number > 0, got {self.touch_off_lift_mm!r}"
-            )
+        for name, least in (("touch_off_descent_mm", 0.0), ("touch_off_lift_mm", None)):
+            value = getattr(self, name)  # descent 0: the tool's own; the lift must be > 0
+            if not (math.isfinite(value) and (value >= 0 if least == 0.0 else value > 0)):
+                bound = ">= 0" if least == 0.0 else "> 0"
+                raise ValueError(f"task.{name} must be a finite number {bound}, got {value!r}")
         self.feel.validate()
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
@@ -208,6 +204,9 @@ class InsertionEnv(MujocoTaskEnv):
     ``env.unwrapped.model`` and ``env.unwrapped.data`` are the MuJoCo model and data;
     ``env.unwrapped.last_log`` is the tick-level :class:`~peg_in_hole.control.StepLog` of the
     last step.
+
+    **Versions.** ``-v0``: the ``paper`` system (the config's defaults). ``-v1``: ``robust``
+    (:mod:`peg_in_hole.systems`): a tared sensor, 1e-10 m contacts, the hand-off origin, 10 N.
     """
 
     def __init__(

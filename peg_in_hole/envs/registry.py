@@ -217,7 +217,11 @@ TASKS: dict[str, TaskSpec] = {
 """Every task, by name."""
 
 ENV_IDS = tuple(spec.env_id for spec in TASKS.values() if spec.registered)
-"""The registered Gymnasium ids."""
+"""The registered Gymnasium ids of the ``paper`` system (``-v0``, the tasks' defaults)."""
+SYSTEM_VERSIONS = {"paper": "v0", "robust": "v1"}
+"""The Gymnasium version of each system's envs: a change of behaviour is a new version."""
+ROBUST_ENV_IDS = tuple(i.replace("-v0", "-v1") for i in ENV_IDS)
+"""The registered Gymnasium ids of the ``robust`` system (``-v1``)."""
 
 
 def task(name: str) -> TaskSpec:
@@ -307,14 +311,34 @@ def register_envs() -> None:
                 id=spec.env_id,
                 entry_point=f"{spec.env_class.__module__}:{spec.env_class.__name__}",
             )
+        robust = spec.env_id.replace("-v0", "-v1")
+        if spec.registered and robust not in gymnasium.registry:
+            gymnasium.register(
+                id=robust,
+                entry_point=f"{__name__}:make_system_env",
+                kwargs={"task_name": spec.name, "system": "robust"},
+            )
+
+
+def make_system_env(
+    task_name: str, system: str, render_mode: str | None = None, **overrides: Any
+) -> Any:
+    """Task ``task_name``'s env under ``system`` (the ``-v1`` ids: ``robust``): its config the
+    system's skills with ``overrides`` (dotted keys, ``__`` for ``.``) on top."""
+    changes = {k.replace("__", "."): v for k, v in overrides.items()}
+    config = system_config(task_name, system, changes, bundled=False)
+    return task(task_name).env_class(config, render_mode=render_mode)
 
 
 __all__ = [
     "ENV_IDS",
     "POLICY_DIR",
+    "ROBUST_ENV_IDS",
+    "SYSTEM_VERSIONS",
     "TASKS",
     "TaskSpec",
     "default_rewards",
+    "make_system_env",
     "register_envs",
     "step_seconds",
     "system_config",
