@@ -45,8 +45,22 @@ def _coerce(value: Any, current: Any, key: str) -> Any:
     return value
 
 
+DERIVED_KEYS = {"reward.max_steps": "task.max_steps"}
+"""Keys whose value another key decides (a reward's step limit is its task's): setting one to
+anything but that key's value would never take effect, so it is refused."""
+
+
+def derived(key: str) -> str | None:
+    """The key that decides ``key``'s value (same prefix), or None for a key of its own."""
+    for leaf, source in DERIVED_KEYS.items():
+        if key == leaf or key.endswith("." + leaf):
+            return key[: len(key) - len(leaf)] + source
+    return None
+
+
 def override(cfg: T, changes: Mapping[str, Any]) -> T:
-    """A copy of ``cfg`` with dotted keys replaced; unknown keys are refused with the valid ones.
+    """A copy of ``cfg`` with dotted keys replaced; unknown keys are refused with the valid ones,
+    and a :data:`DERIVED_KEYS` key set to another value than the key that decides it.
 
     String values are parsed as JSON when the field is not a string (``"0.5"`` → 0.5,
     ``"[1, 2]"`` → (1, 2)), so CLI ``--set key=value`` pairs can be passed straight in.
@@ -56,6 +70,21 @@ def override(cfg: T, changes: Mapping[str, Any]) -> T:
         if key not in valid:
             raise ValueError(f"unknown config key {key!r}; valid keys: {', '.join(valid)}")
         cfg = _replace_path(cfg, key.split("."), value, key)
+    for key in changes:
+        source = derived(key)
+        if source is not None and source in valid:
+            given, decided = _get_path(cfg, key), _get_path(cfg, source)
+            if given != decided:
+                raise ValueError(
+                    f"{key} follows {source} and cannot be set apart from it (got {given!r}, "
+                    f"{source} is {decided!r}): set {source} instead"
+                )
+    return cfg
+
+
+def _get_path(cfg: Any, key: str) -> Any:
+    for part in key.split("."):
+        cfg = getattr(cfg, part)
     return cfg
 
 
@@ -189,9 +218,11 @@ def _put(tree: dict[str, Any], path: list[str], value: Any) -> None:
 
 __all__ = [
     "DERIVED_ENV_KEYS",
+    "DERIVED_KEYS",
     "MOVED_ENV_KEYS",
     "as_dict",
     "config_keys",
+    "derived",
     "legacy_layout",
     "override",
     "parse_assignments",

@@ -266,6 +266,23 @@ def test_reward_max_steps_is_the_task_step_limit(config_class: Any, env_class: A
     assert env.config.reward.max_steps == 50
     env_class(env.config).close()  # an env's own config builds it again
     env.close()
+    # its own default is refused as well where the task's limit differs (the search's 20)
+    limit = config_class().task.max_steps
+    for value in {30, limit + 1}:
+        if value != limit:
+            with pytest.raises(ValueError, match=r"follows task\.max_steps"):
+                override(config_class(), {"reward.max_steps": value})
+    assert override(config_class(), {"reward.max_steps": limit}).task.max_steps == limit
+
+
+def test_a_saved_config_with_its_derived_step_limit_loads(tmp_path: Path) -> None:
+    from peg_in_hole.agents.training import default_train_config, load_train_config
+
+    saved = as_dict(default_train_config("search"))
+    assert saved["env"]["reward"]["max_steps"] != saved["env"]["task"]["max_steps"]  # 30, 20
+    path = tmp_path / "config.json"
+    path.write_text(json.dumps({"task": "search", "config": saved}))
+    assert load_train_config(path, {}, task_name="search") == default_train_config("search")
 
 
 def test_reward_max_steps_refused_before_a_training_run(

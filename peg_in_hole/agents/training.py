@@ -50,7 +50,7 @@ from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
 from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.selection import callbacks
-from peg_in_hole.config import as_dict, flatten, override, upgrade_keys
+from peg_in_hole.config import as_dict, derived, flatten, override, upgrade_keys
 from peg_in_hole.control.tickloop import available, requested_loop
 from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
 from peg_in_hole.io import read_json, write_json
@@ -394,6 +394,7 @@ def load_train_config(
     if task_name not in TASKS:
         raise ValueError(f"task must be one of {tuple(TASKS)}, got {task_name!r}")
     cfg = default_train_config(task_name)
-    if data:
-        cfg = override(cfg, upgrade_keys(flatten(data), prefix="env."))
+    if data:  # a key another decides is recorded as it was, not set: the other sets it
+        keys = upgrade_keys(flatten(data), prefix="env.")
+        cfg = override(cfg, {k: v for k, v in keys.items() if derived(k) is None})
     return override(cfg, changes)
