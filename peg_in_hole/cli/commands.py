@@ -96,8 +96,9 @@ def demo_command(args: argparse.Namespace) -> int:
         folder = out / name
         rows.append((name, evaluate(cfg, out=folder, video=folder / "assembly.mp4")))
     print(
-        "PegInHole-Assembly-v0: the shipped search policy (U-Net masks) hands over to the shipped "
-        f"insertion policy in one episode; 5 groups x 50 trials, seed {args.seed} (paper Table 6), "
+        "PegInHole-Assembly (v1: robust, v0: paper): the shipped search policy (U-Net masks) "
+        "hands over to the shipped insertion policy in one episode; 5 groups x 50 trials, seed "
+        f"{args.seed} (paper Table 6), "
         f"per system ({', '.join(systems)}; docs/systems.md)"
     )
     print(format_table6(rows))
