@@ -16,11 +16,11 @@ the float graph as the baseline. It prints the machine class the figures depend 
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from onnx_search import call_ms, observations  # this folder's, run as a script
 
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.deploy.artifacts import ensure_onnx
@@ -53,20 +53,6 @@ def worst(policy: OnnxPolicy, reference: ModelPolicy, obs: list[dict[str, Any]])
     return max(float(np.abs(policy.act(o) - reference.act(o)).max()) for o in obs)
 
 
-def call_ms(policy: OnnxPolicy, obs: list[dict[str, Any]], calls: int) -> tuple[float, float]:
-    """p50 and p99 of ``calls`` calls cycling through ``obs``, after 50 warm-up calls."""
-    for k in range(50):
-        policy.act(obs[k % len(obs)])
-    times = []
-    for k in range(calls):
-        o = obs[k % len(obs)]
-        start = time.perf_counter()
-        policy.act(o)
-        times.append(time.perf_counter() - start)
-    p50, p99 = np.percentile(times, [50, 99]) * 1e3
-    return float(p50), float(p99)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--calls", type=int, default=2000, help="calls per timing")
@@ -90,7 +76,7 @@ def main() -> None:
         variants.append((f"int8 {name}{chosen}", path))
     for label, path in variants:
         policy = OnnxPolicy(path)
-        p50, p99 = call_ms(policy, scene, args.calls)
+        p50, p99 = call_ms(policy, observations(args.calls, scene))
         print(
             f"| {label} | {worst(policy, reference, rand):.4f} / "
             f"{worst(policy, reference, scene):.4f} | {p50:.3f} / {p99:.3f} |"

@@ -8,15 +8,14 @@ import multiprocessing as mp
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from peg_in_hole.deploy.artifacts import export_assembly, load_assembly
-from peg_in_hole.deploy.backends import sim_env
+from peg_in_hole.deploy.artifacts import load_assembly
 from peg_in_hole.deploy.clock import TickClock
 from peg_in_hole.deploy.control import ControlLoop, DecisionLostError
 from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
@@ -29,20 +28,6 @@ from peg_in_hole.deploy.decision import (
 from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.messages import HEADER, MAGIC, VERSION, Channel, encode
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
-
-
-@pytest.fixture(scope="module")
-def onnx_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("onnx")
-    export_assembly(out)
-    return out
-
-
-@pytest.fixture(scope="module")
-def deployed() -> Iterator[Any]:
-    env, arm = sim_env()
-    yield env, arm
-    env.close()
 
 
 def test_the_clock_waits_for_each_tick_and_goes_on_after_an_overrun() -> None:

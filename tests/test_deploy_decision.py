@@ -7,7 +7,6 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,28 +15,13 @@ import pytest
 
 from peg_in_hole.agents.policies import ModelPolicy, make_policy
 from peg_in_hole.config import override
-from peg_in_hole.deploy.artifacts import STAGE_TASKS, export_assembly, load_assembly
-from peg_in_hole.deploy.backends import sim_env
+from peg_in_hole.deploy.artifacts import STAGE_TASKS, load_assembly
 from peg_in_hole.deploy.decision import ObservationBuilder, serve
 from peg_in_hole.deploy.messages import Channel, ConnectionClosedError, ProtocolError
 from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.registry import task
 from peg_in_hole.vision.unet import Segmenter
-
-
-@pytest.fixture(scope="module")
-def onnx_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("onnx")
-    export_assembly(out)
-    return out
-
-
-@pytest.fixture(scope="module")
-def deployed() -> Iterator[Any]:
-    env, arm = sim_env()
-    yield env, arm
-    env.close()
 
 
 def test_onnx_actions_equal_the_sb3_models_within_1e5(onnx_dir: Path) -> None:

@@ -24,7 +24,6 @@ from test_deploy_security import SECRET, _connect, _hello
 
 from peg_in_hole.cli import main
 from peg_in_hole.cli.deploy import TOKEN_ENV, shared_token
-from peg_in_hole.deploy.artifacts import export_assembly
 from peg_in_hole.deploy.control_config import ControlProcessConfig, LinkConfig
 from peg_in_hole.deploy.run import REDACTED, RunConfig, control_main, run
 from peg_in_hole.deploy.ur import URConfig, connect_robot
@@ -140,13 +139,6 @@ def test_an_unreachable_robot_is_one_line_from_the_control_process(
 
 
 # ---------------------------------------------------------------------------- whole runs
-@pytest.fixture(scope="module")
-def onnx_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("onnx")
-    export_assembly(out)
-    return out
-
-
 def _free_port() -> int:
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))

@@ -261,14 +261,9 @@ def system_of(env_config: Any) -> str:
     skills it holds (the scenario's keys count for neither)."""
     spec = task_of(env_config)
     flat = flatten(as_dict(env_config))
-    robust = get_system("robust")
-    held = [
-        skill.name
-        for skill in robust.skills
-        if (keys := skill.keys_in(spec.name)) and all(_same(flat[k], v) for k, v in keys.items())
-    ]
-    wanted = [skill.name for skill in robust.skills if skill.keys_in(spec.name)]
-    if held == wanted:
+    skills = {s.name: keys for s in get_system("robust").skills if (keys := s.keys_in(spec.name))}
+    held = [n for n, keys in skills.items() if all(_same(flat[k], v) for k, v in keys.items())]
+    if len(held) == len(skills):
         return "robust"
     return "paper" if not held else "custom: " + ", ".join(held)
 
