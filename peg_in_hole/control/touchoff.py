@@ -15,7 +15,8 @@ the arm back and forth, with no reset.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -24,6 +25,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.controller import ComplianceController, ControlConfig
 from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import quat_from_rotvec
+from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.sim.shapes import outline
 
 Array = NDArray[np.float64]
@@ -38,13 +40,19 @@ class TouchOffConfig:
     clearance_mm: float = 1.0
     """Gap kept between the peg's footprint and the hole's outline at a touch point, mm."""
     descent_mm: float = 0.5
-    """Descent of one policy step of the guarded move, mm (4 mm/s at 8 Hz). The impact of a
-    rigid tool on the face grows with the speed: peaks of about 30 N at 0.5 mm a step, 70 N at
-    1 mm (8 touch-offs under a ±10° tilt each); 0.5 mm costs about 8 s for three points."""
+    """Speed of the guarded move, as its descent in one policy step, mm (0.5: 4 mm/s at 8 Hz).
+    The impact of a rigid tool on the face grows with the speed: peaks of about 30 N at 0.5 mm
+    a step, 70 N at 1 mm (8 touch-offs under a ±10° tilt each); a tool float takes it (peaks
+    of about 10 N at 2 mm a step, 13 N at 3 mm, 14 N at 4 mm under a ±10° tilt)."""
     contact_n: float = 5.0
     """Force along the believed axis that stops a guarded move, N."""
     lift_mm: float = 2.0
     """Height above the highest the face can be at a point, where each descent starts, mm."""
+    touch_ticks: int = 5
+    """Control ticks of one short step near the face: the guarded descent goes on in steps
+    this long (at the same speed, ``descent_mm`` per policy step), so a touch stops within
+    one of them rather than at the end of a policy step, and the peg lifts off the face in
+    one of them (the moves between the points take a policy step each)."""
     control: ControlConfig = field(
         default_factory=lambda: ControlConfig(force=ForceControlConfig(ki=(0.0,) * 6))
     )
@@ -58,6 +66,10 @@ class TouchOffConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"touch_off.{name} must be a finite number > 0, got {value!r}")
+        if not isinstance(self.touch_ticks, int) or not 1 <= self.touch_ticks <= 25:
+            raise ValueError(
+                f"touch_off.touch_ticks must be an integer in [1, 25], got {self.touch_ticks!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -81,17 +93,30 @@ class TouchOff:
     """Largest |M| read during the moves, N·m."""
     touched: bool
     """Every guarded move met the face (False: the estimate is the believed axis)."""
+    rest_wrench: Array = field(default_factory=lambda: np.zeros((0, 6)))
+    """The readings of the last step, held at rest at the start in free air, N, N·m (n, 6):
+    what a sensor zero reads."""
 
 
 class FaceProbe:
-    """Touches the face around the mouth with the arm of ``controller`` (not owned)."""
+    """Touches the face around the mouth with the arm of ``controller`` (not owned).
+
+    Forces are read relative to the first reading of the touch-off (the peg at rest in free
+    air), so an unzeroed sensor touches off as a zeroed one does, and the sensor can be
+    zeroed on the touch-off's last step.
+    """
 
     def __init__(self, controller: ComplianceController, config: TouchOffConfig) -> None:
         config.validate()
         self.config = config
         self.task_controller = controller
         self.probe = controller.sibling(config.control)
+        self.fine = controller.sibling(replace(config.control, ticks_per_step=config.touch_ticks))
+        """The short steps near the face (``TouchOffConfig.touch_ticks``)."""
         self._torque = 0.0
+        self._base: Array | None = None
+        self._holding = self.probe
+        """The one of the two that drives the arm now."""
 
     def run(
         self,
@@ -105,35 +130,32 @@ class FaceProbe:
         """Touch the face at ``radius_m`` from the believed axis (``hole_rot``'s z through
         ``mouth``), each descent starting ``rise_m`` (the most the face can stand above its
         believed plane there) plus the lift above it; then carry the peg, turned onto the
-        measured axis, to ``end`` along that axis (hole frame, m: a start above the mouth) and
-        hand the arm back to the task's controller.
+        measured axis, to ``end`` along that axis (hole frame, m: a start above the mouth),
+        hold it there a step at rest and hand the arm back to the task's controller.
 
         ``given_normal`` (world) skips the touches and takes that axis as measured: a training
         shortcut for a touch-off whose measured axis is within 0.06° of the true one, at a
         fraction of its simulated time (the moves to the start are made all the same)."""
         cfg, probe = self.config, self.probe
         probe.take_over(self.task_controller)
-        self._torque = 0.0
+        self._torque, self._base, self._holding = 0.0, None, probe
         axis = hole_rot[:, 2]
         time_s, peak, touched = 0.0, 0.0, True
         above = rise_m + cfg.lift_mm * 1e-3
-        height = float((probe.nominal[:3] - mouth) @ axis)
-        if height < above:  # straight up first: the face may stand high around the mouth
-            time_s, peak = self._move_to(probe.nominal[:3] + axis * (above - height))
         points: list[Array] = []
         for k in range(cfg.points if given_normal is None else 0):
             phi = 2.0 * math.pi * k / cfg.points
             spot = mouth + hole_rot @ np.array(
                 [radius_m * math.cos(phi), radius_m * math.sin(phi), 0]
             )
-            t, f = self._move_to(spot + axis * above)
-            time_s, peak = time_s + t, max(peak, f)
-            hit, t, f = self._descend(axis, above + rise_m + 2e-3)
-            time_s, peak = time_s + t, max(peak, f)
+            # Over the point from the start or from above the last one: a straight line
+            # between two poses clear of the face's plane stays clear of it.
+            t, f = self._move_to(probe, spot + axis * above)
+            hit, t_down, f_down = self._descend(axis, above + rise_m + 2e-3)
             touched &= hit
             points.append(probe.tcp_pose()[0])
-            t, f = self._move_to(spot + axis * above)
-            time_s, peak = time_s + t, max(peak, f)
+            t_up, f_up = self._move_to(self.fine, spot + axis * above)  # up off the face
+            time_s, peak = time_s + t + t_down + t_up, max(peak, f, f_down, f_up)
         pts = np.array(points).reshape(-1, 3)
         if given_normal is not None:
             normal = np.asarray(given_normal, dtype=float)
@@ -144,47 +166,80 @@ class FaceProbe:
         mujoco.mju_quat2Mat(flat, quat_from_rotvec(rotvec))
         rotation = flat.reshape(3, 3)
         goal = mouth + rotation @ hole_rot @ end
-        for pos in (goal + axis * max(above - float((goal - mouth) @ axis), 0.0), goal):
-            t, f = self._move_to(pos, rotvec)  # over the mouth first, then down its axis
-            time_s, peak = time_s + t, max(peak, f)
-        t, f = self._move_to(goal, rotvec)  # a step at rest: the arm catches up with it
+        # Straight to the start, turning on the way: the peg's lowest point above the face's
+        # plane changes linearly along the move, clear of it at both ends.
+        # Straight to the start, turning on the way: the peg's lowest point above the face's
+        # plane changes linearly along the move, clear of it at both ends.
+        t, f = self._move_to(probe, goal, rotvec)
         time_s, peak = time_s + t, max(peak, f)
+        log = self._step(probe, goal, rotvec)  # a step at rest: the arm catches up with it
+        time_s, peak = time_s + log.ticks * probe.config.tick_s, max(peak, self._peak(log))
         self.task_controller.take_over(probe)
         tilt = math.degrees(float(np.linalg.norm(rotvec)))
-        return TouchOff(rotation, rotvec, pts, tilt, time_s, peak, self._torque, touched)
+        return TouchOff(
+            rotation, rotvec, pts, tilt, time_s, peak, self._torque, touched, log.wrench
+        )
 
-    def _move_to(self, pos: Array, rotvec: Array | None = None) -> tuple[float, float]:
-        """One step to a pose in free space (the orientation: tool-down turned by ``rotvec``)."""
-        probe = self.probe
+    def _step(
+        self,
+        mover: ComplianceController,
+        pos: Array,
+        rotvec: Array | None = None,
+        halt: Callable[[tuple[float, ...]], bool] | None = None,
+        yield_normal: Array | None = None,
+        relative: bool = False,
+    ) -> StepLog:
+        """One step of ``mover`` (the probe or its short steps; it takes the arm over from
+        the other) to a pose (the orientation: tool-down turned by ``rotvec``; None: as it
+        is; ``relative``: ``pos`` is the motion), with the controller's ``halt`` and
+        ``yield_normal``."""
+        if mover is not self._holding:
+            mover.take_over(self._holding)
+            self._holding = mover
         delta = np.zeros(6)
-        delta[:3] = pos - probe.nominal[:3]
+        delta[:3] = pos if relative else pos - mover.nominal[:3]
         if rotvec is not None:
-            delta[3:] = rotvec - probe.nominal[3:]
-        log = probe.step(delta)
-        self._torque = max(self._torque, _peak(log.wrench, torque=True))
-        return log.ticks * probe.config.tick_s, _peak(log.wrench)
+            delta[3:] = rotvec - mover.nominal[3:]
+        log = mover.step(delta, halt=halt, yield_normal=yield_normal)
+        if self._base is None and len(log.wrench):
+            self._base = log.wrench[0].copy()  # at rest in free air: the touch-off's zero
+        self._torque = max(self._torque, self._peak(log, torque=True))
+        return log
+
+    def _move_to(
+        self, mover: ComplianceController, pos: Array, rotvec: Array | None = None
+    ) -> tuple[float, float]:
+        """One step to a pose in free space; its time and peak force."""
+        log = self._step(mover, pos, rotvec)
+        return log.ticks * mover.config.tick_s, self._peak(log)
+
+    def _peak(self, log: StepLog, torque: bool = False) -> float:
+        """The largest |F| (or |M|) of a step's readings, relative to free air."""
+        base = np.zeros(6) if self._base is None else self._base
+        return _peak(log.wrench - base, torque)
 
     def _descend(self, axis: Array, depth_m: float) -> tuple[bool, float, float]:
-        """Guarded moves down ``axis`` until the force along it passes the threshold (then
-        the step's motion stops within a tick) or ``depth_m`` is travelled."""
-        cfg, probe = self.config, self.probe
+        """Guarded short steps down ``axis`` until the force along it (relative to free air)
+        passes the threshold (then the step's motion stops within a tick) or ``depth_m`` is
+        travelled."""
+        cfg, fine = self.config, self.fine
         limit = cfg.contact_n
-        down = np.zeros(6)
-        down[:3] = -axis * cfg.descent_mm * 1e-3
+        per_step = cfg.descent_mm * 1e-3 * cfg.touch_ticks / cfg.control.ticks_per_step
         hit = False
 
         def halt(sample: tuple[float, ...]) -> bool:
             nonlocal hit
-            hit = hit or (sample[0] * axis[0] + sample[1] * axis[1] + sample[2] * axis[2]) > limit
+            b = self._base if self._base is not None else np.zeros(6)
+            push = sum((sample[i] - b[i]) * axis[i] for i in range(3))
+            hit = hit or push > limit
             return hit
 
         time_s, peak, travelled = 0.0, 0.0, 0.0
         while not hit and travelled < depth_m:
-            log = probe.step(down, halt=halt, yield_normal=axis)
-            self._torque = max(self._torque, _peak(log.wrench, torque=True))
-            time_s += log.ticks * probe.config.tick_s
-            peak = max(peak, _peak(log.wrench))
-            travelled += cfg.descent_mm * 1e-3
+            log = self._step(fine, -axis * per_step, halt=halt, yield_normal=axis, relative=True)
+            time_s += log.ticks * fine.config.tick_s
+            peak = max(peak, self._peak(log))
+            travelled += per_step
         return hit, time_s, peak
 
 
@@ -244,4 +299,10 @@ def _least_rotation(a: Array, b: Array) -> Array:
     return out
 
 
-__all__ = ["FaceProbe", "TouchOff", "TouchOffConfig", "probe_geometry", "tilt_slope"]
+__all__ = [
+    "FaceProbe",
+    "TouchOff",
+    "TouchOffConfig",
+    "probe_geometry",
+    "tilt_slope",
+]

@@ -13,7 +13,12 @@ import numpy as np
 from peg_in_hole.control import ComplianceController, ControlConfig
 from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import rotvec_between
-from peg_in_hole.control.touchoff import FaceProbe, TouchOff, TouchOffConfig, probe_geometry
+from peg_in_hole.control.touchoff import (
+    FaceProbe,
+    TouchOff,
+    TouchOffConfig,
+    probe_geometry,
+)
 from peg_in_hole.sim import SceneConfig, build_model, names
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig, PhysicsRandomizer
 
@@ -118,10 +123,11 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         :class:`TouchOffConfig`'s (a descent of 0: the tool's own, below)."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
-        # A tool float takes the impact of a guarded move (about 9 N at 2 mm a step, against
-        # 70 N for a rigid tool at 1 mm): the floating tool touches off four times as fast.
+        # A tool float takes the impact of a guarded move (peaks of about 14 N at 4 mm a step,
+        # against 70 N for a rigid tool at 1 mm): the floating tool touches off eight times as
+        # fast.
         floating = self.scene.tool.stiffness_n_per_m > 0
-        descent = descent_mm or (2.0 if floating else 0.5)
+        descent = descent_mm or (4.0 if floating else 0.5)
         self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=descent, lift_mm=lift_mm))
         self.probe_from_truth = from_truth
         r, p = self.randomize_config, self.scene.peg
@@ -138,28 +144,31 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
     def zero_sensor_at_start(self) -> None:
         """Zero the F/T sensor at every reset, before the peg touches anything, as a real
         cell does (UR's ``zeroFtSensor`` before the search, :mod:`peg_in_hole.deploy.ur`):
-        :meth:`measure_axis` then holds the pose in free air for one policy step and takes the
-        mean reading of the step's last 20 ticks (the tool float settled) as the sensor's zero.
-        A randomized bias is then left only as the noise of 20 readings."""
+        :meth:`measure_axis` takes the mean reading of the last 20 ticks of a policy step held
+        at rest in free air (the tool float settled) as the sensor's zero: the touch-off's
+        last step at the start, or without a touch-off one held at the start pose. A
+        randomized bias is then left only as the noise of 20 readings."""
         if self._share is not None:
             raise ValueError("task.zero_sensor: a stage that takes over zeroes nothing")
         c = self.controller
         self._holder = c.sibling(replace(c.config, force=ForceControlConfig(ki=(0.0,) * 6)))
 
-    def _zero_sensor(self) -> float:
-        """Hold the pose for a step, zero the sensor on its readings; the time taken, s."""
+    def _zero_sensor(self, readings: np.ndarray | None = None) -> float:
+        """Zero the sensor on the mean of ``readings``' last ticks (the peg at rest in free
+        air); None: hold the pose for a step first and read that. The time taken, s."""
         holder, controller = self._holder, self.controller
         assert holder is not None
         if controller.simulated_sensor is None:  # a real arm tares its own sensor at its
             return 0.0  # reset, in free air at the start pose (UR's zeroFtSensor)
-        if self.randomizer is None:  # no draw gave this episode its bias: undo the last zero
-            controller.sensor.set_errors()  # (same seed, same episode)
-        holder.take_over(controller)
-        log = holder.step(np.zeros(6))
-        controller.take_over(holder)
-        settled = log.wrench[-ZERO_TICKS:]
+        time_s = 0.0
+        if readings is None:
+            holder.take_over(controller)
+            log = holder.step(np.zeros(6))
+            controller.take_over(holder)
+            readings, time_s = log.wrench, float(log.ticks * holder.config.tick_s)
+        settled = readings[-ZERO_TICKS:]
         controller.sensor.zero(settled[np.isfinite(settled).all(axis=1)].mean(axis=0))
-        return float(log.ticks * holder.config.tick_s)
+        return time_s
 
     def sensor_lever_m(self) -> float:
         """The distance from the F/T sensor's origin to the peg's tip, m (the model's)."""
@@ -172,16 +181,21 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         Without one: the nominal frame. Zeroes the sensor first where
         :meth:`zero_sensor_at_start` asked it to. Call at reset, after the arm is homed."""
         self.hole_rot, self.aligned_quat, self.setup_s = self.nominal_rot, None, 0.0
-        if self._holder is not None:
-            self.setup_s = self._zero_sensor()
+        zeroing = self._holder is not None and self.controller.simulated_sensor is not None
+        if zeroing and self.randomizer is None:  # no draw gave this episode its bias: undo
+            self.controller.sensor.set_errors()  # the last zero (same seed, same episode)
         if self.probe is None:
+            if self._holder is not None:
+                self.setup_s = self._zero_sensor()
             return None
         given = self.true_rot[:, 2] if self.probe_from_truth else None
         touch = self.probe.run(self.mouth, self.nominal_rot, *self._probe_at, end, given)
         self.adopt_frame(
             touch.rotation @ self.nominal_rot, self.controller.target_quat(touch.rotvec)
         )
-        self.setup_s += touch.time_s
+        self.setup_s = touch.time_s
+        if self._holder is not None:  # the touch-off ends at rest at the start, in free air
+            self._zero_sensor(touch.rest_wrench)
         return touch
 
     def adopt_frame(self, hole_rot: np.ndarray, aligned_quat: np.ndarray | None) -> None:
