@@ -112,24 +112,6 @@ def as_dict(cfg: Any) -> dict[str, Any]:
     return out
 
 
-MOVED_ENV_KEYS: dict[str, str] = {
-    "scene.tool.stiffness_n_per_m": "tool.stiffness_n_per_m",
-    "scene.tool.damping_ratio": "tool.damping_ratio",
-    "control.safety.max_force_n": "control.max_force_n",
-    "control.safety.max_torque_nm": "control.max_torque_nm",
-    "control.safety.average_samples": "safety.samples",
-    "control.safety.average_max_force_n": "safety.max_force_n",
-    "control.safety.average_max_torque_nm": "safety.max_torque_nm",
-    "control.safety.guard_lateral_n": "safety.guard_lateral_n",
-    "control.safety.yield_at_halt": "safety.yield_at_halt",
-}
-"""Env config keys that moved in the redesign of issue 12 (today's key → the old one): the
-search's tool float into the scene, the raw limits and the search's averaged monitor and
-guarded move into the control layer's safety config."""
-DERIVED_ENV_KEYS: dict[str, str] = {"control.force.tick_s": "control.tick_s"}
-"""Old env config keys now derived from another (old key → the key it equals)."""
-
-
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """A nested dict (``as_dict``'s) as dotted keys → leaf values."""
     out: dict[str, Any] = {}
@@ -141,90 +123,12 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def upgrade_keys(flat: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Dotted keys of an older config file in today's layout (moved keys renamed, derived ones
-    dropped); ``prefix`` is where the env config sits (``"env."`` in a TrainConfig)."""
-    old_to_new = {prefix + old: prefix + new for new, old in MOVED_ENV_KEYS.items()}
-    derived = {prefix + old for old in DERIVED_ENV_KEYS}
-    return {old_to_new.get(k, k): v for k, v in flat.items() if k not in derived}
-
-
-def legacy_layout(env: Mapping[str, Any], absent: tuple[str, ...] = ()) -> dict[str, Any]:
-    """A nested env config dict (``as_dict``) in the layout it had before the redesign, for
-    cache keys made then: moved keys back at their old place, derived keys put back, and the
-    subtrees ``absent`` from this task's old configs dropped where they hold only defaults
-    (a changed value there is a new option and stays in the key)."""
-    out: dict[str, Any] = json.loads(json.dumps(env))
-    for new, old in MOVED_ENV_KEYS.items():
-        value = _pop(out, new.split("."))
-        if value is not _MISSING:
-            _put(out, old.split("."), value)
-        parent = new.split(".")[:-1]
-        if _get(out, parent) == {}:
-            _pop(out, parent)  # the moved subtree emptied
-    for old, source in DERIVED_ENV_KEYS.items():
-        value = _get(out, source.split("."))
-        if value is not _MISSING:
-            _put(out, old.split("."), value)
-    for name in absent:
-        subtree = out.get(name)
-        if isinstance(subtree, dict) and _is_default(name, subtree):
-            del out[name]
-    return out
-
-
-_MISSING = object()
-_ABSENT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "tool": {"stiffness_n_per_m": 0.0, "damping_ratio": 1.0},
-    "safety": {
-        "samples": 0,
-        "max_force_n": 150.0,
-        "max_torque_nm": 3.0,
-        "guard_lateral_n": 0.0,
-        "yield_at_halt": False,
-    },
-}
-"""What the moved subtrees hold for a task that did not have them (the shared defaults)."""
-
-
-def _is_default(name: str, subtree: dict[str, Any]) -> bool:
-    return subtree == _ABSENT_DEFAULTS.get(name)
-
-
-def _pop(tree: dict[str, Any], path: list[str]) -> Any:
-    node: Any = tree
-    for part in path[:-1]:
-        node = node.get(part) if isinstance(node, dict) else None
-    if not isinstance(node, dict) or path[-1] not in node:
-        return _MISSING
-    return node.pop(path[-1])
-
-
-def _get(tree: dict[str, Any], path: list[str]) -> Any:
-    node: Any = tree
-    for part in path:
-        if not isinstance(node, dict) or part not in node:
-            return _MISSING
-        node = node[part]
-    return node
-
-
-def _put(tree: dict[str, Any], path: list[str], value: Any) -> None:
-    node = tree
-    for part in path[:-1]:
-        node = node.setdefault(part, {})
-    node[path[-1]] = value
-
-
 __all__ = [
-    "DERIVED_ENV_KEYS",
     "DERIVED_KEYS",
-    "MOVED_ENV_KEYS",
     "as_dict",
     "config_keys",
     "derived",
-    "legacy_layout",
+    "flatten",
     "override",
     "parse_assignments",
-    "upgrade_keys",
 ]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -10,11 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import peg_in_hole.experiments.cells as cells
 import peg_in_hole.experiments.runner as runner
 from peg_in_hole.agents import TrainConfig
 from peg_in_hole.agents.training import default_train_config
-from peg_in_hole.config import as_dict, legacy_layout, override
+from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import row_settings
 from peg_in_hole.experiments.comparison import seed_curves, trials_by_row, write_comparison
 from peg_in_hole.experiments.protocol import EvalConfig, run_trials
@@ -53,8 +51,9 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     }
     default = (20_000, 6_000) if name == "table11" else (30_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
-    # Tables 6, 8, 9, 10 and the grid run the shipped policies
-    assert bool(trained) == (name not in ("table6", "table8", "table9", "table10", "grid"))
+    # Tables 6, 8, 9, 10, the grid and the conditions table run the shipped policies
+    untrained = ("table6", "table8", "table9", "table10", "grid", "conditions")
+    assert bool(trained) == (name not in untrained)
     for c in trained:
         full, short = budgets.get(c.label, default)
         assert c.train is not None and c.train.timesteps == (short if quick else full), c.label
@@ -311,63 +310,6 @@ def test_a_cell_shared_with_another_spec_takes_this_specs_label(tmp_path: Path) 
     assert report["rows"][0]["paper_success"] == 1.0
 
 
-def test_an_option_added_later_keeps_cached_keys_at_its_neutral_value() -> None:
-    cell = Cell("PPO", TrainConfig())
-    data = {k: v for k, v in as_dict(cell).items() if k not in ("label", "task", "env")}
-    data["train"]["env"] = legacy_layout(data["train"]["env"], ("tool", "safety"))
-    # the config as it was before these options existed
-    del data["train"]["ppo"]["log_std_init"]
-    del data["train"]["init_from"]
-    del data["train"]["init_log_std"]
-    del data["train"]["env"]["randomize"]
-    for name in ("touch_off", "touch_off_descent_mm", "touch_off_lift_mm", "feel_search"):
-        del data["train"]["env"]["task"][name]
-    for name in ("feel", "time_feature", "zero_sensor", "handoff_axis_n", "recentre_depth_mm"):
-        del data["train"]["env"]["task"][name]
-    del data["train"]["time_limit"]
-    del data["train"]["extractor"]
-    del data["train"]["env"]["scene"]["contact"]["ccd_tolerance"]
-    del data["train"]["env"]["scene"]["hole"]["edge_radius_mm"]
-    old = hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
-    assert cell.key == old
-    changed = Cell("PPO", override(TrainConfig(), {"ppo.log_std_init": -1.0}))
-    assert changed.key != old
-    tilted = Cell("PPO", override(TrainConfig(), {"env.randomize.hole_tilt_deg": "[0, 5]"}))
-    assert tilted.key != old
-    timed = Cell("PPO", override(TrainConfig(), {"env.task.time_feature": True}))
-    assert timed.key != old
-    felt = Cell("PPO", override(TrainConfig(), {"env.task.feel_search": True}))
-    assert felt.key != old
-    accurate = Cell("PPO", override(TrainConfig(), {"env.scene.contact.ccd_tolerance": 1e-10}))
-    assert accurate.key != old
-    sharp = {"env.scene.hole.chamfer_mm": 1.0}
-    rounded = Cell("PPO", override(TrainConfig(), {**sharp, "env.scene.hole.edge_radius_mm": 0.8}))
-    assert rounded.key != Cell("PPO", override(TrainConfig(), sharp)).key
-    assert Cell("PPO", override(TrainConfig(), {"env.task.touch_off_descent_mm": 0.1})).key != old
-    tared = {"env.task.feel_search": True, "env.task.feel.tare": True}
-    assert Cell("PPO", override(TrainConfig(), tared)).key not in (old, felt.key)
-
-
-def test_a_feel_off_its_defaults_keeps_its_key_once_the_tare_exists(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    # the tare came after cells with feel settings of their own: at False it leaves their key
-    cell = Cell("PPO", override(TrainConfig(), {"env.task.feel.first_step_mm": 2.0}))
-    now = cell.key
-    layout = cells.as_dict
-
-    def before_the_tare(obj: object) -> dict[str, object]:
-        data: dict[str, object] = layout(obj)
-        if obj is cell:
-            del data["train"]["env"]["task"]["feel"]["tare"]  # type: ignore[index]
-        return data
-
-    monkeypatch.setattr(cells, "as_dict", before_the_tare)
-    assert cell.key == now
-    tared = replace(cell, train=override(cell.train, {"env.task.feel.tare": True}))
-    assert tared.key != now
-
-
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 RESPECIFIED: set[str] = set()
 """Specs changed on purpose since their committed tables were made (tuned algorithms, five
@@ -377,8 +319,7 @@ until the tables are made again, and then they leave this set."""
 
 @pytest.mark.parametrize("name", sorted(SPECS))
 def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
-    # The cells the committed tables were computed from are found again under today's config
-    # layout (the redesign moved keys: config.MOVED_ENV_KEYS), so their cached results hold.
+    # The cells the committed tables were made from are today's cells, under today's keys.
     path = RESULTS / name / f"{name}.json"
     if not path.is_file():
         pytest.skip(f"no committed {name} table yet")
@@ -389,10 +330,3 @@ def test_the_committed_results_cells_keep_their_cache_keys(name: str) -> None:
     ]
     now = [{"label": c.label, "key": c.key} for c in SPECS[name](False).cells]
     assert now[: len(committed)] == committed  # rows added later come after the committed ones
-
-
-def test_a_moved_key_with_a_new_value_makes_a_new_cell() -> None:
-    cell = Cell("PPO", TrainConfig())
-    floated = Cell("PPO", override(TrainConfig(), {"env.scene.tool.stiffness_n_per_m": 5000.0}))
-    guarded = Cell("PPO", override(TrainConfig(), {"env.control.safety.guard_lateral_n": 30.0}))
-    assert len({cell.key, floated.key, guarded.key}) == 3

@@ -50,7 +50,7 @@ from peg_in_hole.agents.curves import write_curves
 from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
 from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.selection import callbacks
-from peg_in_hole.config import as_dict, derived, flatten, override, upgrade_keys
+from peg_in_hole.config import as_dict, derived, flatten, override
 from peg_in_hole.control.tickloop import available, requested_loop
 from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
 from peg_in_hole.io import read_json, write_json
@@ -372,8 +372,7 @@ def load_train_config(
 
     The file holds dotted keys or nested objects, or is a run's ``config.json`` (whose
     ``task`` entry names its task: a ``task_name`` given as well must be the same one, else
-    one clear error). Without either the task is :data:`DEFAULT_TASK`. Keys of an older
-    layout are read into today's (:func:`peg_in_hole.config.upgrade_keys`).
+    one clear error). Without either the task is :data:`DEFAULT_TASK`.
     """
     data: dict[str, Any] = {}
     if path is not None:
@@ -395,6 +394,5 @@ def load_train_config(
         raise ValueError(f"task must be one of {tuple(TASKS)}, got {task_name!r}")
     cfg = default_train_config(task_name)
     if data:  # a key another decides is recorded as it was, not set: the other sets it
-        keys = upgrade_keys(flatten(data), prefix="env.")
-        cfg = override(cfg, {k: v for k, v in keys.items() if derived(k) is None})
+        cfg = override(cfg, {k: v for k, v in flatten(data).items() if derived(k) is None})
     return override(cfg, changes)

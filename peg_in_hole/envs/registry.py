@@ -93,9 +93,6 @@ class TaskSpec:
     bundle_evaluations: Callable[[Any], dict[str, dict[str, Any]]] = _one_evaluation
     """The evaluations a bundled model's manifest records: name → env keys (``evaluation``
     first, the one the model ships with)."""
-    legacy_absent: tuple[str, ...] = ()
-    """Config subtrees this task's configs did not have before they moved into the shared
-    layout (see :func:`peg_in_hole.config.legacy_layout`)."""
     stages: tuple[str, ...] = ()
     """For a staged task: the tasks whose policies run its stages, in order (a policy
     ``A+B`` runs A in the first stage and B in the second)."""
@@ -140,7 +137,6 @@ TASKS: dict[str, TaskSpec] = {
         shipped={"robust": "insertion_robust_ppo"},
         # The success completion term keeps Eq. 11 from paying more for hovering than for success.
         train_overrides={"env.reward.success_completion": True},
-        legacy_absent=("tool", "safety"),
     ),
     "search": TaskSpec(
         name="search",

@@ -11,15 +11,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.training import TrainConfig, default_train_config
-from peg_in_hole.config import as_dict, flatten, legacy_layout
-from peg_in_hole.control.feel import FeelConfig
-from peg_in_hole.envs.registry import TASKS, task, task_of
-from peg_in_hole.envs.search_config import search_feel
+from peg_in_hole.config import as_dict, flatten, override
+from peg_in_hole.envs.registry import TASKS, default_rewards, task, task_of
 from peg_in_hole.experiments.archive import restored
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
-from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 
 QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
 """What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
@@ -54,29 +50,27 @@ class Cell:
         """The cell's task."""
         return self.task if self.train is None else task_of(self.train.env).name
 
+    def evaluated_env(self, root: Path | None = None) -> Any:
+        """The env config the cell's evaluation runs: a trained cell's training env with the
+        task's default reward (evaluations score outcomes), else the task's defaults, with
+        ``env`` set on top. ``root`` (the folder whose ``cells`` the ``cell:`` references name)
+        resolves the references to model paths; without it they stay references."""
+        if self.train is None:
+            base = task(self.task_name).config_class()
+        else:
+            train = self.train if root is None else resolve_train(self.train, root)
+            base = default_rewards(train.env)
+        return override(base, dict(self.env)) if self.env else base
+
     @property
     def key(self) -> str:
-        """Hash of everything that determines the cell's result (not its label).
-
-        Options added after cells were cached (``KEY_ADDED_OPTIONS``) count only when they
-        differ from the value that gives the old behaviour, so adding one keeps every cached
-        cell valid.
-        """
+        """Hash of everything that determines the cell's result (not its label): the key's
+        schema (:data:`CELL_KEY_SCHEMA`), every field of the cell with its whole training
+        config, the env config it is evaluated on, and the files of the shipped policies it
+        runs or starts from. A changed value, a new option or a new default makes a new key."""
         data = {k: v for k, v in as_dict(self).items() if k != "label"}
-        if self.train is not None:  # configs as laid out when the cells were first cached
-            data["train"]["env"] = legacy_layout(
-                data["train"]["env"], task(self.task_name).legacy_absent
-            )
-        for dotted, neutral in KEY_ADDED_OPTIONS.items():
-            *parents, leaf = dotted.split(".")
-            node = data
-            for part in parents:
-                node = node.get(part, {}) if isinstance(node, dict) else {}
-            if not (isinstance(node, dict) and leaf in node):
-                continue
-            neutrals = neutral if isinstance(neutral, AnyOf) else (neutral,)
-            if any(_plain(node[leaf]) == _plain(value) for value in neutrals):
-                del node[leaf]
+        data["schema"] = CELL_KEY_SCHEMA
+        data["evaluated_env"] = as_dict(self.evaluated_env())
         named = [
             str(task(self.task_name).shipped_model(part))
             for part in self.policy.split("+")
@@ -94,65 +88,13 @@ class Cell:
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-class AnyOf(tuple[Any, ...]):
-    """Neutral values of one option that more than one task's config holds under the same
-    dotted name, each with its own default (``train.env.task.feel``: the insertion's and the
-    search's)."""
-
-
-KEY_ADDED_OPTIONS: dict[str, Any] = {
-    "task": "insertion",
-    "env": (),
-    "train.ppo.log_std_init": 0.0,
-    "train.env.safety.yield_at_halt": False,
-    "train.env.detector.halt_at_once_fraction": 0.0,
-    "train.env.randomize": as_dict(PhysicsRandomizationConfig()),
-    "train.env.task.touch_off": False,
-    "train.env.task.camera_realism": False,
-    "train.env.search.task.touch_off": False,
-    "train.env.search.task.camera_realism": False,
-    "train.env.task.camera_registration": False,
-    "train.env.task.touch_off_from_truth": False,
-    "train.env.search.task.touch_off_from_truth": False,
-    "train.env.search.task.camera_registration": False,
-    "train.env.task.view_rectification": False,
-    "train.env.search.task.view_rectification": False,
-    "train.env.insertion.task.touch_off": False,
-    "train.env.task.touch_off_descent_mm": 0.0,
-    "train.env.task.touch_off_lift_mm": 2.0,
-    "train.env.insertion.task.touch_off_descent_mm": 0.0,
-    "train.env.insertion.task.touch_off_lift_mm": 2.0,
-    "train.env.task.feel_search": False,
-    "train.env.task.feel": AnyOf((as_dict(FeelConfig()), as_dict(search_feel()))),
-    "train.env.task.feel_after": 0,
-    "train.env.search.task.feel_after": 0,
-    "train.env.search.task.feel": as_dict(search_feel()),
-    "train.env.insertion.task.feel_search": False,
-    "train.env.insertion.task.feel": as_dict(FeelConfig()),
-    # after the whole subtrees: a feel that differs from both defaults keeps its old key too
-    "train.env.task.feel.tare": False,
-    "train.env.search.task.feel.tare": False,
-    "train.env.insertion.task.feel.tare": False,
-    "train.env.scene.contact.ccd_tolerance": 1e-6,
-    "train.env.scene.hole.edge_radius_mm": 0.0,
-    "train.env.task.zero_sensor": False,
-    "train.env.search.task.zero_sensor": False,
-    "train.env.insertion.task.zero_sensor": False,
-    "train.env.task.recentre_depth_mm": 0.0,
-    "train.env.insertion.task.recentre_depth_mm": 0.0,
-    "train.env.task.handoff_axis_n": 0.0,
-    "train.env.insertion.task.handoff_axis_n": 0.0,
-    "train.env.task.keep_to_offsets": False,
-    "train.env.search.task.keep_to_offsets": False,
-    "train.init_from": "",
-    "train.extractor": as_dict(ExtractorConfig()),
-    "train.init_log_std": None,
-    "train.time_limit": "bootstrap",
-    "train.env.task.time_feature": False,
-    "train.env.insertion.task.time_feature": False,
-}
-"""Config options (dotted, from the cell) added after cells were cached, with the value that
-reproduces what those cells ran; at that value they are left out of the cell's key."""
+CELL_KEY_SCHEMA = 2
+"""Version of what :attr:`Cell.key` hashes. A config that gains an option or changes a default
+changes every key it touches by itself; bump this when the recipe of the key changes, and re-file
+the committed records (``results/cells/<key>``) under their new keys once, cell by cell of every
+spec, rather than teaching the key to give the old hashes. 1: options added after a cell was
+cached left out at the value that kept its old behaviour, the env config in its layout before the
+redesign of issue 12; 2: the whole config (issue 34)."""
 
 
 def _plain(value: Any) -> Any:

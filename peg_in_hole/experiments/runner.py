@@ -28,8 +28,8 @@ from tqdm import tqdm
 
 from peg_in_hole.agents.curves import load_monitor
 from peg_in_hole.agents.training import train
-from peg_in_hole.config import as_dict, override
-from peg_in_hole.envs.registry import default_rewards, task
+from peg_in_hole.config import as_dict
+from peg_in_hole.envs.registry import task
 from peg_in_hole.experiments.archive import MARK, restore, restored, store
 from peg_in_hole.experiments.backends import check_backend, compute_on_ray, restore_recorded
 from peg_in_hole.experiments.cells import (
@@ -104,7 +104,7 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> None:
     (folder / MARK).unlink(missing_ok=True)  # an interrupted restore: trained here after all
     write_json(folder / "cell.json", {"label": cell.label, "cell": as_dict(cell)})
     spec = task(cell.task_name)
-    algo, env = "ppo", None
+    algo = "ppo"
     root = folder.parent.parent
     policy = resolve(cell.policy, root)
     if cell.train is not None:
@@ -121,10 +121,6 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> None:
             command=f"reproduce cell {cell.key}",
         )
         policy = str(run / "best" / "model.zip")
-        # Evaluate outcomes, not the training reward: the task's default reward config.
-        env = default_rewards(resolve_train(cell.train, root).env)
-    if cell.env:
-        env = override(spec.config_class() if env is None else env, dict(cell.env))
     summary = evaluate(
         EvalConfig(
             task=spec.name,
@@ -133,7 +129,7 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> None:
             groups=cell.groups,
             trials=cell.trials,
             seed=cell.seed,
-            env=env,
+            env=cell.evaluated_env(root),  # outcomes, not the training reward
         ),
         out=folder / "eval",
         progress=progress,
