@@ -25,6 +25,8 @@ from peg_in_hole.envs.registry import system_config, task
 from peg_in_hole.experiments.archive import resolve_archive
 from peg_in_hole.experiments.backends import check_backend
 from peg_in_hole.experiments.bundling import bundle_run
+from peg_in_hole.experiments.conditions import NAME as CONDITIONS
+from peg_in_hole.experiments.conditions import reproduce_conditions
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
@@ -246,7 +248,9 @@ def reproduce_command(args: argparse.Namespace) -> int:
     check_writable(out)
     check_writable(cells)
     check_writable(archive)
-    report = reproduce(
+    # the conditions table reports the cells its env refuses and runs the rest
+    run = reproduce_conditions if spec.name == CONDITIONS else reproduce
+    report = run(
         spec,
         out,
         quick=args.quick,

@@ -16,6 +16,7 @@ from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
+from peg_in_hole.experiments.conditions import conditions
 from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
@@ -358,5 +359,6 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "table9": table9,
     "table10": table10,
     "grid": grid,
+    "conditions": conditions,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""
