@@ -226,11 +226,13 @@ class FaceProbe:
         limit = cfg.contact_n
         per_step = cfg.descent_mm * 1e-3 * cfg.touch_ticks / cfg.control.ticks_per_step
         hit = False
+        # the free-air reading, once: a move to the point came first and set it
+        b = (np.zeros(6) if self._base is None else self._base)[:3].tolist()
+        ax = axis.tolist()
 
         def halt(sample: tuple[float, ...]) -> bool:
             nonlocal hit
-            b = self._base if self._base is not None else np.zeros(6)
-            push = sum((sample[i] - b[i]) * axis[i] for i in range(3))
+            push = sum((sample[i] - b[i]) * ax[i] for i in range(3))
             hit = hit or push > limit
             return hit
 
