@@ -36,6 +36,8 @@ def _coerce(value: Any, current: Any, key: str) -> Any:
         return value
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
+    if current == () and isinstance(value, (list, tuple)):  # a list of any length
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
     if isinstance(current, tuple):
         if not isinstance(value, (list, tuple)) or len(value) != len(current):
             raise ValueError(f"{key} must be a list of {len(current)} values, got {value!r}")

@@ -16,6 +16,7 @@ import numpy as np
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.envs.handoff import HandoffInsertionEnv
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.envs.mixture import ConditionMixture, TrainingConditions
 from peg_in_hole.envs.registry import task, task_of
 
 
@@ -37,6 +38,14 @@ def make_env(config: Any, render_mode: str | None = None) -> Any:
     env = HandoffInsertionEnv(config, render_mode=render_mode)
     env.driver = make_policy(task("search"), config.search_policy, env.search)
     return env
+
+
+def make_mixed_env(config: Any, conditions: TrainingConditions) -> Any:
+    """The env of ``config``, or with ``conditions`` that mix parts or materials, one env per
+    condition drawn at each reset (:class:`~peg_in_hole.envs.mixture.ConditionMixture`)."""
+    if not conditions.mixed:
+        return make_env(config)
+    return ConditionMixture(conditions.configs(config), make_env)
 
 
 class TimeFeature(gym.Wrapper):

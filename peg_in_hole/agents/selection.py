@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from peg_in_hole.agents.checkpoints import frozen_copy, save_checkpoint, save_policy
 from peg_in_hole.agents.curves import write_curves
-from peg_in_hole.agents.environments import make_env
+from peg_in_hole.agents.environments import make_mixed_env
 from peg_in_hole.agents.episodes import run_episode, selection_score
 from peg_in_hole.agents.policies import ModelPolicy
 from peg_in_hole.envs.registry import step_seconds
@@ -73,7 +73,7 @@ def _score(result: dict[str, Any]) -> tuple[float, float, float]:
 def callbacks(
     cfg: Any, out: Path, venv: Any, progress: bool, clock: Callable[[], float]
 ) -> list[Any]:
-    eval_env = make_env(cfg.env)
+    eval_env = make_mixed_env(cfg.env, cfg.conditions)
     seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None

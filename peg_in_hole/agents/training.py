@@ -47,11 +47,12 @@ from peg_in_hole.agents.checkpoints import (
     wall_so_far,
 )
 from peg_in_hole.agents.curves import write_curves
-from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_env
+from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_mixed_env
 from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, derived, flatten, override
 from peg_in_hole.control.tickloop import available, requested_loop
+from peg_in_hole.envs.mixture import TrainingConditions
 from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
 from peg_in_hole.io import read_json, write_json
 from peg_in_hole.locks import locked
@@ -85,6 +86,8 @@ class TrainConfig:
     """Parallel environments, one subprocess each (1: in this process)."""
     env: Any = field(default_factory=_default_env)
     """The training environment's config, of a task of the registry (it picks the task)."""
+    conditions: TrainingConditions = field(default_factory=TrainingConditions)
+    """Parts and materials drawn per episode (training and model selection) beside ``env``."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
@@ -123,17 +126,12 @@ class TrainConfig:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
-        for name in (
-            "timesteps",
-            "n_envs",
-            "eval_every",
-            "eval_episodes",
-            "checkpoint_every",
-        ):
+        for name in ("timesteps", "n_envs", "eval_every", "eval_episodes", "checkpoint_every"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
         self.extractor.validate()
+        self.conditions.validate()
         if self.time_limit not in TIME_LIMITS:
             raise ValueError(f"time_limit must be one of {TIME_LIMITS}, got {self.time_limit!r}")
         if not isinstance(self.torch_threads, int) or self.torch_threads < 0:
@@ -160,19 +158,19 @@ class TrainConfig:
                 )
 
 
-def _make_env(cfg: Any, time_limit: str) -> Any:
-    task_of(cfg)  # refuse a config of no task here, not in a subprocess
+def _make_env(cfg: TrainConfig) -> Any:
+    task_of(cfg.env)  # refuse a config of no task here, not in a subprocess
 
     def build() -> Any:
-        env = make_env(cfg)
-        return StepLimitEnds(env) if time_limit == "terminal" else env
+        env = make_mixed_env(cfg.env, cfg.conditions)
+        return StepLimitEnds(env) if cfg.time_limit == "terminal" else env
 
     return build
 
 
 def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     """The training environments: subprocesses, episode monitor, normalization."""
-    fns = [_make_env(cfg.env, cfg.time_limit) for _ in range(cfg.n_envs)]
+    fns = [_make_env(cfg) for _ in range(cfg.n_envs)]
     venv: Any = (
         SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
     )
