@@ -13,7 +13,7 @@ with nothing randomized, and the cylinder at 1.0, 0.5, 0.3 and 0.1 mm with rando
 Prints the training's wall time (all its segments, from the run's own clock), its environment
 steps and each evaluation. Target (issue 15): <= 60 minutes of wall time on this 2-core machine,
 the transfer from the nominal policy counted. ``--feel-search`` runs every evaluation with the
-search by feel before the first step (``task.feel_search``, peg_in_hole/control/feel.py);
+search by feel before the first step (``task.feel_after=0``, peg_in_hole/control/feel.py);
 ``--set KEY=VALUE`` adds env keys to every evaluation (the contacts solved to 1e-10 m above).
 """
 
@@ -46,12 +46,11 @@ def evaluate_cases(
     policy: str, feel_search: bool = False, extra: dict[str, Any] | None = None
 ) -> list[tuple[str, dict[str, Any]]]:
     """The insertion ``policy`` on every case, 5x50 of seed 2024; with ``feel_search``, each
-    episode feels for the mouth first (``task.feel_search``); ``extra``: env keys for all."""
+    episode feels for the mouth first (``task.feel_after=0``); ``extra``: env keys for all."""
     rows = []
     for label, keys in CASES.items():
-        env = override(
-            InsertionEnvConfig(), {**keys, "task.feel_search": feel_search, **(extra or {})}
-        )
+        walk = 0 if feel_search else None
+        env = override(InsertionEnvConfig(), {**keys, "task.feel_after": walk, **(extra or {})})
         rows.append(
             (label, evaluate(EvalConfig(policy=policy, seed=2024, env=env), progress=False))
         )
@@ -68,7 +67,7 @@ def main() -> None:
     parser.add_argument(
         "--feel-search",
         action="store_true",
-        help="feel for the mouth before each episode (task.feel_search) in the evaluations",
+        help="feel for the mouth before each episode (task.feel_after=0) in the evaluations",
     )
     parser.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="an env key, every case"

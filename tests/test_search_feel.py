@@ -9,6 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from peg_in_hole.config import override
 from peg_in_hole.control.feel import centre_of_pressure
+from peg_in_hole.envs.insertion import InsertionEnv
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.experiments.trials import load_trials
@@ -37,12 +38,22 @@ def test_the_centre_of_pressure_is_read_in_the_frame_of_a_tilted_peg() -> None:
     [
         ("task.feel_after", -1, "task.feel_after"),
         ("task.feel_after", 1.5, "task.feel_after"),
+        ("task.feel_after", 0, "task.feel_after"),  # before the first step: the insertion's
+        ("task.feel_after", True, "task.feel_after"),
         ("task.feel.first_step_mm", -2.0, "feel.first_step_mm"),
     ],
 )
 def test_a_bad_setting_names_its_field(key: str, value: float, named: str) -> None:
     with pytest.raises(ValueError, match=named):
         SearchEnv(**{**FAST, key: value})
+
+
+def test_one_trigger_walks_the_insertion_before_its_first_step() -> None:
+    assert InsertionEnv().feeler is None
+    assert InsertionEnv(**{"task.feel_after": 0}).feeler is not None
+    for value in (1, 0.0, False):
+        with pytest.raises(ValueError, match=r"task\.feel_after"):
+            InsertionEnv(**{"task.feel_after": value})
 
 
 def test_off_by_default_the_search_runs_as_before() -> None:

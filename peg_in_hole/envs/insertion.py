@@ -83,15 +83,14 @@ class InsertionTaskConfig:
     base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
     ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
     Its time counts in the episode's."""
-    feel_search: bool = False
-    """Feel for the mouth before the first step (:mod:`peg_in_hole.control.feel`): lower the
-    peg onto the believed axis and step it towards the hole along the moments it reads until
-    it drops in; the episode then starts there, its lateral position counted from where the
-    peg entered. For a hole that is not quite where the robot believes it
-    (``randomize.hole_shift_mm``) and a fit tighter than that error; its time and its peaks
-    count in the episode's."""
+    feel_after: int | None = None
+    """The walk by feel's trigger (the search's too); here None (never) or 0: feel for the mouth
+    before the first step (:mod:`peg_in_hole.control.feel`), lower the peg onto the believed axis
+    and step it towards the hole along the moments it reads till it drops in; the episode starts
+    there, its lateral position counted from where the peg entered. For a hole not quite where
+    the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode."""
     feel: FeelConfig = field(default_factory=FeelConfig)
-    """How the mouth is felt for (with ``feel_search``)."""
+    """How the mouth is felt for (with ``feel_after``)."""
     handoff_axis_n: float = 0.0
     """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
     from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
@@ -123,6 +122,8 @@ class InsertionTaskConfig:
             if not (math.isfinite(value) and (value >= 0 if least == 0.0 else value > 0)):
                 bound = ">= 0" if least == 0.0 else "> 0"
                 raise ValueError(f"task.{name} must be a finite number {bound}, got {value!r}")
+        if self.feel_after is not None and (type(self.feel_after) is not int or self.feel_after):
+            raise ValueError(f"task.feel_after must be null or 0 here, got {self.feel_after!r}")
         self.feel.validate()
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
@@ -259,7 +260,7 @@ class InsertionEnv(MujocoTaskEnv):
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None
-        if task.feel_search:
+        if task.feel_after is not None:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
 
     # ------------------------------------------------------------------ helpers

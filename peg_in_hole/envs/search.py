@@ -79,10 +79,10 @@ class SearchEnv(MujocoTaskEnv):
     |d_y| > ``range_y_mm``, a failure); on the force/torque limit (the paper's
     150 N and 3 N·m on the wrench averaged over 15 ms, ``control.safety``, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
-    With ``task.feel_after`` K > 0, step K of a search that has not ended goes on by feel
-    (:class:`~peg_in_hole.control.feel.FeelSearch`, from where the peg is) and ends the episode:
-    a success if the peg dropped in, else a failure; ``info["feel_search"]`` holds its outcome
-    and its time counts in ``time_s``.
+    With ``task.feel_after`` K (None: never), step K of a search that has not ended goes on by
+    feel (:class:`~peg_in_hole.control.feel.FeelSearch`, from where the peg is) and ends the
+    episode: a success if the peg dropped in, else a failure; ``info["feel_search"]`` holds its
+    outcome and its time counts in ``time_s``.
 
     **Info.** Every reward term; ``offset_mm`` (true d_x, d_y, d_z of the tip from the mouth:
     ground truth for scoring the detector), ``in_mouth`` (ground truth: tip ``in_mouth_mm``
@@ -166,7 +166,7 @@ class SearchEnv(MujocoTaskEnv):
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None
-        if task.feel_after:
+        if task.feel_after is not None:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
         self._start = np.zeros(3)  # hole frame, m: where the search began
         self._step, self._feel_s = 0, 0.0  # policy steps; simulated time felt for, s

@@ -95,11 +95,13 @@ class SearchTaskConfig:
     level (:mod:`peg_in_hole.vision.rectify`): the masks are mapped through the homography of
     the measured face plane between the camera and the camera turned with the measured tilt,
     so the mouth appears where the policy learned to look for it."""
-    feel_after: int = 0
-    """After this many steps of the policy without a drop, the search goes on by feel
-    (:class:`~peg_in_hole.control.feel.FeelSearch` from where the peg is, in the episode's
-    hole frame): the centre of pressure of the crescent the peg rests on points away from the
-    mouth. The step ends the episode, a success if the peg dropped in; 0: never."""
+    feel_after: int | None = None
+    """The walk by feel's trigger, the insertion's too: after this many steps of the policy
+    without a drop, the search goes on by feel (:class:`~peg_in_hole.control.feel.FeelSearch`
+    from where the peg is, in the episode's hole frame): the centre of pressure of the
+    crescent the peg rests on points away from the mouth. The step ends the episode, a success
+    if the peg dropped in; None: never. The search walks after at least one step (0, before
+    the first, is the insertion's)."""
     feel: FeelConfig = field(default_factory=search_feel)
     """How the search by feel walks (with ``feel_after``)."""
     keep_to_offsets: bool = False
@@ -147,10 +149,16 @@ class SearchTaskConfig:
                 raise ValueError(f"task.{name} must be a finite number > 0, got {value!r}")
         if self.offset_x_mm >= self.range_x_mm or self.offset_y_mm >= self.range_y_mm:
             raise ValueError("task.offset_x_mm and offset_y_mm must be inside the search range")
-        for name in ("max_steps", "settle_steps", "feel_after"):
+        for name in ("max_steps", "settle_steps"):
             value, least = getattr(self, name), 1 if name == "max_steps" else 0
             if not isinstance(value, int) or value < least:
                 raise ValueError(f"task.{name} must be an integer >= {least}, got {value!r}")
+        walk = self.feel_after
+        if walk is not None and (not isinstance(walk, int) or isinstance(walk, bool) or walk < 1):
+            raise ValueError(
+                "task.feel_after must be null (never) or an integer >= 1 (the search walks "
+                f"after its policy's steps; 0 is the insertion's), got {walk!r}"
+            )
         self.feel.validate()
         if self.observation not in OBS_MODES:
             raise ValueError(

@@ -2,7 +2,7 @@
 
 ``peg-in-hole reproduce grid``: for each of four policies (the shipped robust PPO policy,
 trained from ``ROBUST_TRAINING``; the shipped nominal PPO policy; adaptive impedance; the PI
-force law alone after a search by feel, ``task.feel_search``), 50
+force law alone after a search by feel, ``task.feel_after=0``), 50
 insertions of the evaluation seed at each value of each axis, everything else nominal:
 
 - the clearance, 1.0 down to 0.05 mm;
@@ -54,7 +54,7 @@ POLICIES: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("PPO robust (shipped)", "robust", {}),
     ("PPO nominal (shipped)", "bundled", {}),
     ("adaptive impedance", "impedance", {}),
-    ("PI force law alone, felt for", "zero", {"task.feel_search": True}),
+    ("PI force law alone, felt for", "zero", {"task.feel_after": 0}),
 )
 """The grid's policies: label, policy name, the env keys the policy runs with (the force law
 alone after a search by feel is the tight fits' specialist, robustness.md)."""

@@ -36,7 +36,7 @@ FELT_POLICIES = (
     ("PI force law alone, felt for", "zero"),
 )
 """The rows added where the hole is not where the robot believes it (randomized): the episode
-feels for the mouth first (``task.feel_search``, :mod:`peg_in_hole.control.feel`), then the
+feels for the mouth first (``task.feel_after=0``, :mod:`peg_in_hole.control.feel`), then the
 robust policy inserts, or the PI force law alone with no policy motion."""
 
 
@@ -63,7 +63,7 @@ def _case_cells(
 ) -> tuple[Cell, ...]:
     groups, trials = (2, 10) if quick else (5, 50)
     extra = randomize_keys() if randomized else {}
-    felt = {"task.feel_search": True}
+    felt = {"task.feel_after": 0}
     rows: list[tuple[str, str, dict[str, Any]]] = [
         (label, policy, {}) for label, policy in POLICIES
     ]
