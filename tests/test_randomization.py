@@ -300,6 +300,17 @@ def test_a_touch_off_from_the_truth_starts_where_the_measured_one_does() -> None
         SearchEnv(task__touch_off_from_truth=True)
 
 
+def test_each_tasks_touch_off_is_one_config_for_its_tool_and_a_bad_one_names_its_key() -> None:
+    from peg_in_hole.control.touchoff import TouchOffConfig
+    from peg_in_hole.envs.search import SearchEnv, SearchTaskConfig
+
+    assert InsertionTaskConfig().touch == TouchOffConfig()  # the rigid tool: 0.5 mm a step
+    assert SearchTaskConfig().touch == TouchOffConfig(descent_mm=4.0)  # the tool float
+    for env, key in ((InsertionEnv, "task.touch.descent_mm"), (SearchEnv, "task.touch.lift_mm")):
+        with pytest.raises(ValueError, match=rf"^{re.escape(key)} must be a finite number > 0"):
+            env(**{"task.touch_off": True, key: 0.0})
+
+
 def test_every_selection_evaluation_is_logged(tmp_path) -> None:
     from peg_in_hole.agents.selection import selection_history, steps_to_selection
 

@@ -110,35 +110,27 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         """Holds the pose while the sensor is zeroed (:meth:`zero_sensor_at_start`)."""
 
     def make_probe(
-        self,
-        clearance_mm: float,
-        from_truth: bool = False,
-        descent_mm: float = 0.0,
-        lift_mm: float = 2.0,
+        self, config: TouchOffConfig, clearance_mm: float, from_truth: bool = False
     ) -> None:
         """Measure the hole's axis at every reset (a touch-off, :mod:`peg_in_hole.control.
-        touchoff`) with the tolerances of the randomized ranges; ``clearance_mm``: the
-        scene's; ``from_truth``: take the true axis instead of touching (a training
-        shortcut, :meth:`FaceProbe.run`'s ``given_normal``); ``descent_mm`` and ``lift_mm``:
-        :class:`TouchOffConfig`'s (a descent of 0: the tool's own, below)."""
+        touchoff`, as ``config``, the task's ``task.touch``) with the tolerances of the
+        randomized ranges; ``clearance_mm``: the scene's; ``from_truth``: take the true axis
+        instead of touching (a training shortcut, :meth:`FaceProbe.run`'s ``given_normal``)."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
-        # A tool float takes the impact of a guarded move (peaks of about 14 N at 4 mm a step,
-        # against 70 N for a rigid tool at 1 mm): the floating tool touches off eight times as
-        # fast.
-        floating = self.scene.tool.stiffness_n_per_m > 0
-        descent = descent_mm or (4.0 if floating else 0.5)
-        self.probe = FaceProbe(self.controller, TouchOffConfig(descent_mm=descent, lift_mm=lift_mm))
+        self.probe = FaceProbe(self.controller, config)
         self.probe_from_truth = from_truth
-        r, p = self.randomize_config, self.scene.peg
+        r, p, h = self.randomize_config, self.scene.peg, self.scene.hole
         self._probe_at = probe_geometry(
             p.shape,
             p.size_mm,
             max(clearance_mm, r.clearance_mm[1]),
-            self.scene.hole.wall_mm,
+            h.wall_mm,
             max(abs(v) for v in r.hole_shift_mm),
             r.hole_tilt_deg,
             self.probe.config,
+            h.chamfer_mm,
+            h.edge_radius_mm,
         )
 
     def zero_sensor_at_start(self) -> None:

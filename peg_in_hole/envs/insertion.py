@@ -13,7 +13,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control import ControlConfig, StepLog
 from peg_in_hole.control.feel import FeelConfig, FeelSearch, axis_from_chamfer
 from peg_in_hole.control.safety import refuse_search_only
-from peg_in_hole.control.touchoff import tilt_slope
+from peg_in_hole.control.touchoff import TouchOffConfig, tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
@@ -70,13 +70,11 @@ class InsertionTaskConfig:
     three guarded touches of the top face around the mouth) and insert along it: the
     observation, the actions and the start pose then count in the measured frame. For a hole
     whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
-    touch_off_descent_mm: float = 0.0
-    """The touch-off's descent in one policy step, mm (``TouchOffConfig.descent_mm``; 0: the
-    tool's own, 0.5 mm for this task's rigid tool). A rigid tool meets the face harder the faster
-    it comes: 0.5 mm a step gave touches of 41 N p95 on aluminium, 0.1 mm about 10 N."""
-    touch_off_lift_mm: float = 2.0
-    """Height above the highest the face can be at a touch point where each descent starts, mm
-    (``TouchOffConfig.lift_mm``): with a slow descent, a lower start keeps the touch-off short."""
+    touch: TouchOffConfig = field(default_factory=TouchOffConfig)
+    """How the touch-off touches (with ``touch_off``): the rigid tool's 0.5 mm a step from 2 mm
+    above the face. A rigid tool meets the face harder the faster it comes: 0.5 mm a step gave
+    touches of 41 N p95 on aluminium, 0.1 mm about 10 N (``touch.descent_mm``), and with a slow
+    descent a lower start (``touch.lift_mm``) keeps the touch-off short."""
     zero_sensor: bool = False
     """Zero the F/T sensor at each reset, the peg held still in free air above the face,
     before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
@@ -117,11 +115,10 @@ class InsertionTaskConfig:
             raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
         if not isinstance(self.max_steps, int) or self.max_steps < 1:
             raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
-        for name, least in (("touch_off_descent_mm", 0.0), ("touch_off_lift_mm", None)):
-            value = getattr(self, name)  # descent 0: the tool's own; the lift must be > 0
-            if not (math.isfinite(value) and (value >= 0 if least == 0.0 else value > 0)):
-                bound = ">= 0" if least == 0.0 else "> 0"
-                raise ValueError(f"task.{name} must be a finite number {bound}, got {value!r}")
+        try:
+            self.touch.validate()
+        except ValueError as err:  # TouchOffConfig names its fields touch_off.*
+            raise ValueError(f"task.touch.{str(err).removeprefix('touch_off.')}") from None
         if self.feel_after is not None and (type(self.feel_after) is not int or self.feel_after):
             raise ValueError(f"task.feel_after must be null or 0 here, got {self.feel_after!r}")
         self.feel.validate()
@@ -252,11 +249,7 @@ class InsertionEnv(MujocoTaskEnv):
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
         if task.touch_off:
-            self.make_probe(
-                config.scene.hole.clearance_mm,
-                descent_mm=task.touch_off_descent_mm,
-                lift_mm=task.touch_off_lift_mm,
-            )
+            self.make_probe(task.touch, config.scene.hole.clearance_mm)
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None

@@ -162,7 +162,7 @@ class SearchEnv(MujocoTaskEnv):
         """Lift of the first pose over the believed face: the most a tilt within the
         randomized range can raise the face under the peg (0 with no tilt range)."""
         if task.touch_off:
-            self.make_probe(config.scene.hole.clearance_mm, task.touch_off_from_truth)
+            self.make_probe(task.touch, config.scene.hole.clearance_mm, task.touch_off_from_truth)
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None

@@ -9,6 +9,7 @@ from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
 from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.control.safety import SafetyConfig
+from peg_in_hole.control.touchoff import TouchOffConfig
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
 from peg_in_hole.rewards.terms import check_step_limit
@@ -75,6 +76,10 @@ class SearchTaskConfig:
     :mod:`peg_in_hole.control.touchoff`) and search in the measured face plane with the tool
     along the measured axis: the way to a hole whose tilt is not known
     (``randomize.hole_tilt_deg``). Its time counts in the episode's."""
+    touch: TouchOffConfig = field(default_factory=lambda: TouchOffConfig(descent_mm=4.0))
+    """How the touch-off touches (with ``touch_off``): 4 mm a step from 2 mm above the face, eight
+    times the rigid tool's speed, as the tool float takes the impact of a guarded move (peaks of
+    about 14 N at 4 mm a step, against 70 N for a rigid tool at 1 mm)."""
     touch_off_from_truth: bool = False
     """With ``touch_off``: skip the three touches and take the simulator's true axis as the
     measured one (the touch-off measures it within 0.06°), the moves to the start made all
@@ -153,6 +158,10 @@ class SearchTaskConfig:
             value, least = getattr(self, name), 1 if name == "max_steps" else 0
             if not isinstance(value, int) or value < least:
                 raise ValueError(f"task.{name} must be an integer >= {least}, got {value!r}")
+        try:
+            self.touch.validate()
+        except ValueError as err:  # TouchOffConfig names its fields touch_off.*
+            raise ValueError(f"task.touch.{str(err).removeprefix('touch_off.')}") from None
         walk = self.feel_after
         if walk is not None and (not isinstance(walk, int) or isinstance(walk, bool) or walk < 1):
             raise ValueError(

@@ -47,8 +47,8 @@ sensor is zeroed in free air on the way down (``feel.tare``). Chosen on developm
 and 78 (docs/robustness.md, "A triangle on one vertex")."""
 TOUCHED_SLOWLY = {
     **TOUCHED_AND_TARED,
-    "task.touch_off_descent_mm": 0.1,
-    "task.touch_off_lift_mm": 0.5,
+    "task.touch.descent_mm": 0.1,
+    "task.touch.lift_mm": 0.5,
 }
 """The same with a slow touch-off: 0.1 mm a step from 0.5 mm above the face, so the rigid
 tool's touches of aluminium peak near 10 N instead of 40 N (chosen on development seed 77)."""
