@@ -166,3 +166,24 @@ def test_the_v1_ids_run_the_robust_system_and_the_v0_ids_the_paper_s() -> None:
         env = gym.make(env_id)  # (the sensor tared at every reset included)
         check_env(env.unwrapped, skip_render_check=True)
         env.close()
+
+
+def test_each_system_ships_a_policy_of_every_task_it_names() -> None:
+    for name, sys_ in SYSTEMS.items():
+        for task_name, policy in sys_.policies.items():
+            spec = task(task_name)
+            assert policy == "bundled" or policy in spec.shipped, (name, task_name, policy)
+            assert spec.shipped_model(policy).is_file(), (name, task_name, policy)
+
+
+def test_bundled_stands_for_what_the_config_s_system_ships() -> None:
+    from peg_in_hole.envs.registry import shipped_policy
+
+    for task_name in ("insertion", "assembly-insertion"):
+        spec = task(task_name)
+        robust = system_config(task_name, "robust", {})
+        expected = SYSTEMS["robust"].policies.get(task_name, "bundled")
+        assert shipped_policy(spec, robust) == expected
+        assert shipped_policy(spec, system_config(task_name, "paper", {})) == "bundled"
+        custom = system_config(task_name, "robust", {"scene.contact.ccd_tolerance": 1e-6})
+        assert system_of(custom).startswith("custom") and shipped_policy(spec, custom) == "bundled"

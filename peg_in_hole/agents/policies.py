@@ -26,7 +26,7 @@ from peg_in_hole.agents.algorithms import ALGORITHMS, model_class
 from peg_in_hole.agents.checkpoints import load_normalizer
 from peg_in_hole.control.impedance import AdaptiveImpedance, ImpedanceConfig
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
-from peg_in_hole.envs.registry import TaskSpec, task
+from peg_in_hole.envs.registry import TaskSpec, shipped_policy, task
 
 
 @runtime_checkable
@@ -235,14 +235,22 @@ def make_policy(
     A staged task (``spec.stages``) takes ``A+B``: A on its first stage's env, B on its second's
     (``bundled`` alone: each stage's shipped policy); a single model file is one policy on the
     whole task (the unphased ablation)."""
+    config = getattr(env, "config", None)
     if spec.stages and (name == "bundled" or "+" in name):
         parts = ("bundled", "bundled") if name == "bundled" else tuple(name.split("+", 1))
+        # ``bundled``: what the assembly's system ships for each stage
+        parts = tuple(
+            shipped_policy(task(stage), config) if part == "bundled" and config else part
+            for stage, part in zip(spec.stages, parts, strict=True)
+        )
         stage_envs = (env.search, env.insertion)
         policies = [
             make_policy(task(stage), part, stage_env, algo, configs, unnormalized)
             for stage, part, stage_env in zip(spec.stages, parts, stage_envs, strict=True)
         ]
         return StagedPolicy(*policies)
+    if name == "bundled" and type(config) is spec.config_class:
+        name = shipped_policy(spec, config)  # the one the env's system ships for this task
     if name in spec.aliases:
         other, alias = spec.aliases[name]
         return make_policy(task(other), alias, env, algo, configs, unnormalized)

@@ -25,7 +25,7 @@ from peg_in_hole.deploy.onnxpolicy import (
 )
 from peg_in_hole.envs.assembly import AssemblyEnvConfig
 from peg_in_hole.envs.features import maps_to_dict
-from peg_in_hole.envs.registry import system_config, task
+from peg_in_hole.envs.registry import shipped_policy, system_config, task
 from peg_in_hole.io import atomic_path, read_json
 from peg_in_hole.systems import DEFAULT_SYSTEM
 from peg_in_hole.vision.unet import SHIPPED
@@ -54,7 +54,7 @@ def export_assembly(
     int8: tuple[str, ...] = (),
     kept: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Write ``search.onnx`` and ``insertion.onnx`` (each stage's shipped policy, or the model
+    """Write ``search.onnx`` and ``insertion.onnx`` (what the system of ``config`` ships for each stage, or the model
     files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
     ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
     bounds, from ``config``, default :func:`deployed_config`), with which the decision process
@@ -80,12 +80,13 @@ def export_assembly(
         problem = graph_problem(out / f"{stage}.onnx", info)
         if problem:
             raise ValueError(f"{out / f'{stage}.onnx'} cannot be kept: it {problem}")
+    config = config or deployed_config()
     policies = {
-        stage: _stage_policy(stage, (sources or {}).get(stage))
+        stage: _stage_policy(stage, (sources or {}).get(stage), config)
         for stage in STAGE_TASKS
         if stage not in kept
     }
-    maps = (config or deployed_config()).feature_maps()
+    maps = config.feature_maps()
     manifest: dict[str, Any] = {
         "format": GRAPH_FORMAT,
         "stages": {},
@@ -121,18 +122,19 @@ def export_assembly(
     return manifest
 
 
-def _stage_policy(stage: str, source: str | None) -> tuple[Path, ModelPolicy]:
-    """The model file a stage runs (default: its task's shipped one) and the loaded model; a
-    ``ValueError`` naming ``--stage`` for a file that is not a model, or a model of another
-    stage (its observation or action space is not the stage task's)."""
+def _stage_policy(stage: str, source: str | None, config: Any) -> tuple[Path, ModelPolicy]:
+    """The model file a stage runs (default: the one the system of ``config`` ships for it)
+    and the loaded model; a ``ValueError`` naming ``--stage`` for a file that is not a model,
+    or a model of another stage (its observation or action space is not the stage task's)."""
     spec = task(STAGE_TASKS[stage])
-    path = Path(source or spec.bundled_model)
+    shipped = spec.shipped_model(shipped_policy(spec, config))
+    path = Path(source or shipped)
     try:
         policy = ModelPolicy.load(path)
     except ValueError as err:
         raise ValueError(f"--{stage}: {err}") from None
-    if source is not None and path.resolve() != spec.bundled_model.resolve():
-        reference = ModelPolicy.load(spec.bundled_model).model  # its spaces: the task env's
+    if source is not None and path.resolve() != shipped.resolve():
+        reference = ModelPolicy.load(shipped).model  # its spaces: the task env's
         for name in ("observation_space", "action_space"):
             mine, theirs = getattr(policy.model, name), getattr(reference, name)
             if mine != theirs:

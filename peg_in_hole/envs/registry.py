@@ -33,7 +33,7 @@ from peg_in_hole.envs.scoring import (
     search_trial_fields,
 )
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
-from peg_in_hole.systems import DEFAULT_SYSTEM
+from peg_in_hole.systems import DEFAULT_SYSTEM, SYSTEMS
 from peg_in_hole.systems import system as get_system
 
 POLICY_DIR = Path(__file__).resolve().parent.parent / "policies"
@@ -264,6 +264,14 @@ def system_of(env_config: Any) -> str:
     return "paper" if not held else "custom: " + ", ".join(held)
 
 
+def shipped_policy(spec: TaskSpec, env_config: Any) -> str:
+    """The policy ``bundled`` stands for in ``spec``'s task under the system ``env_config``
+    runs (:attr:`~peg_in_hole.systems.System.policies`; a custom method: the task's own
+    shipped policy)."""
+    name = system_of(env_config)
+    return get_system(name).policies.get(spec.name, "bundled") if name in SYSTEMS else "bundled"
+
+
 def _same(a: Any, b: Any) -> bool:
     return bool(json.dumps(a, default=list) == json.dumps(b, default=list))
 
@@ -331,6 +339,7 @@ __all__ = [
     "default_rewards",
     "make_system_env",
     "register_envs",
+    "shipped_policy",
     "step_seconds",
     "system_config",
     "system_of",

@@ -103,12 +103,13 @@ def _plain(value: Any) -> Any:
 
 
 def bundled_digest() -> str:
-    """Hash of every shipped model file (what a ``bundled`` or ``nominal`` policy runs)."""
+    """Hash of every shipped model file (what a ``bundled`` or ``nominal`` policy runs: a task's
+    own, or another its system ships for it)."""
     digest = hashlib.sha256()
-    for spec in TASKS.values():
-        if spec.bundled:
-            model = spec.bundled_model
-            digest.update(model.read_bytes() if model.is_file() else b"missing")
+    models = [spec.bundled_model for spec in TASKS.values() if spec.bundled]
+    models += [spec.shipped_model(name) for spec in TASKS.values() for name in spec.shipped]
+    for model in dict.fromkeys(models):
+        digest.update(model.read_bytes() if model.is_file() else b"missing")
     return digest.hexdigest()[:16]
 
 
