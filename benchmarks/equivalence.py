@@ -106,7 +106,7 @@ ROLLOUTS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "search yield": (
         SEARCH,
-        {"task.observation": "force", "control.safety.yield_at_halt": True},
+        {"task.observation": "force", "control.guard.yield_at_halt": True},
     ),
 }
 """Rollout cases: env id and dotted config keys (today's layout)."""
@@ -114,7 +114,7 @@ ROLLOUTS: dict[str, tuple[str, dict[str, Any]]] = {
 LEGACY_KEYS = {
     "scene.tool.stiffness_n_per_m": "tool.stiffness_n_per_m",
     "scene.tool.damping_ratio": "tool.damping_ratio",
-    "control.safety.yield_at_halt": "safety.yield_at_halt",
+    "control.guard.yield_at_halt": "safety.yield_at_halt",
 }
 """Where the keys above lived before the redesign (for capturing the reference)."""
 

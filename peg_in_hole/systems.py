@@ -79,8 +79,9 @@ class System:
     name: str
     summary: str
     skills: tuple[Skill, ...] = ()
-    policies: Mapping[str, str] = field(default_factory=lambda: {"search": "bundled"})
-    """The shipped policy each learned stage runs (the registry's ``bundled`` ones)."""
+    policies: Mapping[str, str] = field(default_factory=dict)
+    """The shipped policy ``bundled`` stands for in a task under this system: task name →
+    one of that task's shipped names (a task left out: its own shipped policy)."""
 
     def keys(self, task: str) -> dict[str, Any]:
         """The dotted keys of ``task``'s config that put this system's skills in it."""
@@ -137,8 +138,8 @@ ROBUST_SKILLS = (
         "search",
         {
             "control.force.desired_wrench": GENTLE_PRESS,
-            "control.safety.guard_lateral_n": 20.0,
-            "control.safety.yield_at_halt": True,
+            "control.guard.lateral_n": 20.0,
+            "control.guard.yield_at_halt": True,
         },
     ),
     Skill(

@@ -22,10 +22,10 @@ from peg_in_hole.control import (
     ComplianceController,
     ControlConfig,
     ForceControlConfig,
+    LimitsConfig,
     MujocoArm,
     PIForceController,
     ResolvedRateIK,
-    SafetyConfig,
 )
 from peg_in_hole.sim import SceneConfig, build_model
 
@@ -220,8 +220,8 @@ def test_the_raw_limit_stops_the_step_at_the_tick_that_passed_it() -> None:
     assert arm.calls.count("advance") == arm.calls.count("command") == 8
 
 
-def test_the_torque_limit_uses_the_safety_config() -> None:
-    config = ControlConfig(safety=SafetyConfig(max_torque_nm=0.5))
+def test_the_torque_limit_uses_the_limits_config() -> None:
+    config = ControlConfig(limits=LimitsConfig(max_torque_nm=0.5))
     readings: list[Reading] = [PRESS] * 3 + [(0.0, 0.0, 25.0, 0.3, 0.4, 0.1)] * 5  # |M| = 0.51 N·m
     controller, _ = scripted(readings, config)
     log = controller.step(np.zeros(6))

@@ -1,4 +1,5 @@
-"""The control layer's safety: the per-tick monitor's golden cases and the config's refusals."""
+"""The control layer's safety: the per-tick monitor's golden cases, the raw limits apart from
+the search's guards, and the configs' refusals."""
 
 from __future__ import annotations
 
@@ -8,13 +9,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from peg_in_hole.control import ControlConfig, SafetyConfig, SafetyMonitor
+from peg_in_hole.control import ControlConfig, GuardConfig, LimitsConfig, SafetyMonitor
 
 Z = np.array([0.0, 0.0, 1.0])
-SEARCH = SafetyConfig(
-    max_force_n=600.0, max_torque_nm=12.0, average_samples=3, guard_lateral_n=30.0
-)
-"""The search's settings: averaged over 3 readings, a 30 N guard."""
+SEARCH = GuardConfig(average_samples=3, lateral_n=30.0)
+"""The search's guards: averaged over 3 readings, a 30 N guarded move."""
 DROP = {"threshold_n": 18.75, "halt_samples": 3, "floor_n": 6.25}
 """The search's drop halt at 25 N desired: 0.75 and 0.25 of it, 3 readings running."""
 
@@ -80,7 +79,7 @@ CASES = [
         [True, True],
         False,
     ),
-    ("guard off", replace(SEARCH, guard_lateral_n=0.0), DROP, [w(25.0, fx=500.0)], [False], False),
+    ("guard off", replace(SEARCH, lateral_n=0.0), DROP, [w(25.0, fx=500.0)], [False], False),
     (
         "averaged: a single spike does not trip",
         SEARCH,
@@ -117,7 +116,7 @@ CASES = [
     ids=[case[0] for case in CASES],
 )
 def test_watch_golden_cases(
-    config: SafetyConfig,
+    config: GuardConfig,
     drop: dict[str, float],
     readings: list[tuple[float, ...]],
     expected: list[bool],
@@ -155,37 +154,44 @@ def test_yield_normal_follows_the_config() -> None:
     np.testing.assert_array_equal(yielding.yield_normal, Z)
 
 
-def test_control_config_holds_the_raw_limits() -> None:
+def test_control_config_holds_the_raw_limits_apart_from_the_guards() -> None:
     config = ControlConfig()
-    assert config.safety == SafetyConfig()
-    assert (config.safety.max_force_n, config.safety.max_torque_nm) == (150.0, 3.0)
-    assert not hasattr(config, "max_force_n")
+    assert config.limits == LimitsConfig() and config.guard == GuardConfig()
+    assert (config.limits.max_force_n, config.limits.max_torque_nm) == (150.0, 3.0)
+    assert not hasattr(config, "max_force_n") and not hasattr(config, "safety")
+    off = GuardConfig()
+    assert (off.average_samples, off.lateral_n, off.yield_at_halt) == (0, 0.0, False)
 
 
 @pytest.mark.parametrize(
-    ("field", "value"),
+    ("part", "field", "value"),
     [
-        ("max_force_n", 0.0),
-        ("max_force_n", math.nan),
-        ("max_torque_nm", -3.0),
-        ("average_samples", -1),
-        ("average_samples", 2.5),
-        ("average_max_force_n", math.inf),
-        ("average_max_torque_nm", 0.0),
-        ("guard_lateral_n", -1.0),
-        ("guard_lateral_n", math.nan),
-        ("yield_at_halt", 1),
+        ("limits", "max_force_n", 0.0),
+        ("limits", "max_force_n", math.nan),
+        ("limits", "max_torque_nm", -3.0),
+        ("guard", "average_samples", -1),
+        ("guard", "average_samples", 2.5),
+        ("guard", "average_max_force_n", math.inf),
+        ("guard", "average_max_torque_nm", 0.0),
+        ("guard", "lateral_n", -1.0),
+        ("guard", "lateral_n", math.nan),
+        ("guard", "yield_at_halt", 1),
     ],
 )
-def test_invalid_config_is_refused_with_the_field_named(field: str, value: object) -> None:
-    config = replace(SafetyConfig(), **{field: value})  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match=rf"^control\.safety\.{field} ") as refused:
+def test_invalid_config_is_refused_with_the_field_named(
+    part: str, field: str, value: object
+) -> None:
+    default = getattr(ControlConfig(), part)
+    config = replace(default, **{field: value})
+    named = rf"^control\.{part}\.{field} "
+    with pytest.raises(ValueError, match=named) as refused:
         config.validate()
     assert "\n" not in str(refused.value)
-    with pytest.raises(ValueError, match=rf"^control\.safety\.{field} "):
-        ControlConfig(safety=config).validate()
-    with pytest.raises(ValueError, match=rf"^control\.safety\.{field} "):
-        SafetyMonitor(config, Z)
+    with pytest.raises(ValueError, match=named):
+        ControlConfig(**{part: config}).validate()
+    if part == "guard":
+        with pytest.raises(ValueError, match=named):
+            SafetyMonitor(config, Z)
 
 
 def test_halt_samples_must_be_a_count() -> None:
@@ -196,9 +202,9 @@ def test_halt_samples_must_be_a_count() -> None:
 @pytest.mark.parametrize(
     ("key", "value"),
     [
-        ("control.safety.guard_lateral_n", 20.0),
-        ("control.safety.average_samples", 3),
-        ("control.safety.yield_at_halt", True),
+        ("control.guard.lateral_n", 20.0),
+        ("control.guard.average_samples", 3),
+        ("control.guard.yield_at_halt", True),
     ],
 )
 def test_the_insertion_refuses_what_only_the_searchs_moves_use(key: str, value: object) -> None:
@@ -206,8 +212,8 @@ def test_the_insertion_refuses_what_only_the_searchs_moves_use(key: str, value: 
     from peg_in_hole.envs.insertion import InsertionEnv
 
     name = key.rsplit(".", 1)[1]
-    with pytest.raises(ValueError, match=rf"control\.safety\.{name} only acts on the search"):
+    with pytest.raises(ValueError, match=rf"control\.guard\.{name} only acts on the search"):
         InsertionEnv(**{key: value})
-    with pytest.raises(ValueError, match=rf"control\.safety\.{name} only acts on the search"):
+    with pytest.raises(ValueError, match=rf"control\.guard\.{name} only acts on the search"):
         AssemblyEnv(**{f"insertion.{key}": value})
     AssemblyEnv(**{f"search.{key}": value}).close()  # the search's own: taken

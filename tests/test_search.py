@@ -135,7 +135,7 @@ def test_spiral_baseline_runs_the_protocol_and_scores_the_detector() -> None:
 
 
 def test_motion_stops_on_the_force_signal_and_safety_ignores_one_spike() -> None:
-    env = SearchEnv(**{"task.observation": "force", "control.safety.guard_lateral_n": 0.0})
+    env = SearchEnv(**{"task.observation": "force", "control.guard.lateral_n": 0.0})
     env.reset(seed=0)
     monitor = env.monitor
     watch = monitor.watch
@@ -187,7 +187,7 @@ def test_the_guard_stops_the_motion_on_a_lateral_force_without_ending_the_episod
 def test_yielding_at_the_halt_moves_the_target_in_the_plane_only() -> None:
     nominal = {}
     for yielding in (False, True):
-        env = SearchEnv(**{"task.observation": "force", "control.safety.yield_at_halt": yielding})
+        env = SearchEnv(**{"task.observation": "force", "control.guard.yield_at_halt": yielding})
         env.reset(seed=0, options={"offset_mm": (4.0, 1.0)})
         _, _, terminated, _, info = env.step(np.array([-0.4, -0.1], dtype=np.float32))
         assert terminated and info["is_success"]

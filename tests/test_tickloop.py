@@ -81,7 +81,7 @@ def test_compiled_and_python_loops_give_the_same_bits(changes: dict[str, Any]) -
 
 
 def test_a_safety_trip_stops_both_loops_at_the_same_tick() -> None:
-    changes = {"control.safety.max_force_n": 40.0}
+    changes = {"control.limits.max_force_n": 40.0}
     fast = _episode_logs(True, changes, 12)
     slow = _episode_logs(False, changes, 12)
     tripped = [i for i, log in enumerate(fast) if log.safety_tripped]
@@ -209,8 +209,8 @@ def test_the_loop_sees_each_value_where_the_layout_puts_it() -> None:
     assert param("weight") == ctl.sensor.weight
     assert param("com") == ctl.sensor.com
     assert param("bias") == list(cfg.sensor.bias)
-    assert param("max_force_sq") == [cfg.safety.max_force_n**2]
-    assert param("max_torque_sq") == [cfg.safety.max_torque_nm**2]
+    assert param("max_force_sq") == [cfg.limits.max_force_n**2]
+    assert param("max_torque_sq") == [cfg.limits.max_torque_nm**2]
     # The state after the step is what the controller took back.
     assert state("output") == ctl.force.displacement
     assert state("integral") == ctl.force.integral.tolist()

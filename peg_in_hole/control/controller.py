@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.backend import ArmBackend, MujocoArm
 from peg_in_hole.control.force import ForceControlConfig, PIForceController
 from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
-from peg_in_hole.control.safety import SafetyConfig
+from peg_in_hole.control.safety import GuardConfig, LimitsConfig
 from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig
 from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.control.tickloop import CompiledTicks, available
@@ -45,8 +45,11 @@ class ControlConfig:
     """Control tick, s."""
     ramp: bool = False
     """Spread actions with the linear ramp of Eq. 21 instead of equal shares (Eq. 1)."""
-    safety: SafetyConfig = field(default_factory=SafetyConfig)
-    """The raw F/T limits and the per-tick monitor's settings."""
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    """The raw F/T limits: a reading past one cuts the step short and ends the episode."""
+    guard: GuardConfig = field(default_factory=GuardConfig)
+    """The search's guards on its motion (the averaged monitor, the guarded move, the yield at
+    a halt; :class:`~peg_in_hole.control.safety.SafetyMonitor`), off by default."""
     force: ForceControlConfig = field(default_factory=ForceControlConfig)
     """The PI force law."""
     sensor: SensorConfig = field(default_factory=SensorConfig)
@@ -61,7 +64,8 @@ class ControlConfig:
             )
         if not (math.isfinite(self.tick_s) and self.tick_s > 0):
             raise ValueError(f"control.tick_s must be a finite number > 0, got {self.tick_s!r}")
-        self.safety.validate()
+        self.limits.validate()
+        self.guard.validate()
         self.force.validate()
         self.sensor.validate()
         if self.sensor.rate_hz * self.tick_s < 1.0:
@@ -112,7 +116,7 @@ class ComplianceController:
         self.nominal = np.zeros(6)  # policy's target: tip position m, rotation vector rad (world)
         self._prev_action = np.zeros(6)
         self.record_penetration = False  # StepLog.penetration_m (a MujocoArm) costs a little
-        limits = config.safety
+        limits = config.limits
         self._f2 = limits.max_force_n**2
         self._m2 = limits.max_torque_nm**2
         self._compiled: CompiledTicks | None = None

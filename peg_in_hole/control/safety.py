@@ -1,15 +1,17 @@
-"""Safety in the control layer: raw F/T limits, an averaged monitor, a guarded move, drop halts.
+"""Safety in the control layer: raw F/T limits, and the search's guards on its motion.
 
-Two levels act on the F/T readings, tick by tick:
+Two configs, two levels acting on the F/T readings tick by tick:
 
-- **Raw limits** (``max_force_n``, ``max_torque_nm``): ``ComplianceController.step`` cuts the
-  step short at the first reading past either and flags it (``StepLog.safety_tripped``), in
-  either tick loop.
-- **A monitor** (:class:`SafetyMonitor`, the step's ``halt`` callback): the mean of the last
-  ``average_samples`` readings against its own limits (:attr:`SafetyMonitor.tripped`), a
-  guarded move on the force across the tool axis, and the search's drop halt (the normal force
-  below a threshold for some readings running, or below a floor once). When it fires, the rest
-  of the step's motion is dropped (the force law goes on).
+- **Raw limits** (:class:`LimitsConfig`, ``control.limits``: ``max_force_n``,
+  ``max_torque_nm``): ``ComplianceController.step`` cuts the step short at the first reading
+  past either and flags it (``StepLog.safety_tripped``), in either tick loop; the episode ends.
+- **Guards** (:class:`GuardConfig`, ``control.guard``), which a :class:`SafetyMonitor` (the
+  step's ``halt`` callback) applies to the search's moves: the mean of the last
+  ``average_samples`` readings against its own limits (:attr:`SafetyMonitor.tripped`, a
+  failure too), a guarded move on the force across the tool axis (``lateral_n``), the yield
+  at a halt, and the search's drop halt (the normal force below a threshold for some readings
+  running, or below a floor once). When it fires, the rest of the step's motion is dropped
+  (the force law goes on).
 
 A task builds one monitor and, each step::
 
@@ -31,23 +33,39 @@ Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class SafetyConfig:
-    """Force/torque limits of the control layer and the per-tick monitor's settings."""
+class LimitsConfig:
+    """The raw force/torque limits of the control layer: a reading past one ends the episode."""
 
     max_force_n: float = 150.0
     """Safety limit on |F|, N; above it the step is cut short and flagged."""
     max_torque_nm: float = 3.0
     """Safety limit on |M|, N·m."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        for name in ("max_force_n", "max_torque_nm"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"control.limits.{name} must be a finite number > 0, got {value!r}"
+                )
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """The guards on the search's motion (:class:`SafetyMonitor`): an averaged monitor, a
+    guarded move and a yield at a halt; all off by default (the insertion runs without them)."""
+
     average_samples: int = 0
     """Readings averaged by the monitor, at 200 Hz (3: 15 ms); 0: no averaged monitor (the
     search uses 3). Sliding the peg across the face gives single-sample spikes (the contact
     solver's stick-slip) that a raw limit takes for a collision; F/T safety on a real cell acts
     on the filtered signal."""
     average_max_force_n: float = 150.0
-    """Limit on |F| of the average, N (the paper's limit)."""
+    """Limit on |F| of the average, N (the paper's limit); past it the episode ends."""
     average_max_torque_nm: float = 3.0
     """Limit on |M| of the average, N·m."""
-    guard_lateral_n: float = 0.0
+    lateral_n: float = 0.0
     """A guarded move: the step's motion stops when one reading's contact force across the
     tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
     rest); 0: off (the search uses 30). A peg whose leading edge has dipped into the mouth
@@ -60,30 +78,22 @@ class SafetyConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in (
-            "max_force_n",
-            "max_torque_nm",
-            "average_max_force_n",
-            "average_max_torque_nm",
-        ):
+        for name in ("average_max_force_n", "average_max_torque_nm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(
-                    f"control.safety.{name} must be a finite number > 0, got {value!r}"
-                )
+                raise ValueError(f"control.guard.{name} must be a finite number > 0, got {value!r}")
         samples = self.average_samples
         if not isinstance(samples, int) or isinstance(samples, bool) or samples < 0:
             raise ValueError(
-                f"control.safety.average_samples must be an integer >= 0, got {samples!r}"
+                f"control.guard.average_samples must be an integer >= 0, got {samples!r}"
             )
-        if not (math.isfinite(self.guard_lateral_n) and self.guard_lateral_n >= 0):
+        if not (math.isfinite(self.lateral_n) and self.lateral_n >= 0):
             raise ValueError(
-                "control.safety.guard_lateral_n must be a finite number >= 0, "
-                f"got {self.guard_lateral_n!r}"
+                f"control.guard.lateral_n must be a finite number >= 0, got {self.lateral_n!r}"
             )
         if not isinstance(self.yield_at_halt, bool):
             raise ValueError(
-                f"control.safety.yield_at_halt must be true or false, got {self.yield_at_halt!r}"
+                f"control.guard.yield_at_halt must be true or false, got {self.yield_at_halt!r}"
             )
 
 
@@ -97,7 +107,7 @@ class SafetyMonitor:
 
     def __init__(
         self,
-        config: SafetyConfig,
+        config: GuardConfig,
         axis: Array,
         *,
         threshold_n: float = -math.inf,
@@ -115,7 +125,7 @@ class SafetyMonitor:
         self._window = config.average_samples
         self._f2 = config.average_max_force_n**2
         self._m2 = config.average_max_torque_nm**2
-        guard = config.guard_lateral_n
+        guard = config.lateral_n
         self._guard2 = guard**2 if guard else math.inf
         self._recent: deque[tuple[float, ...]] = deque(maxlen=self._window)
         self._low = 0
@@ -161,15 +171,15 @@ class SafetyMonitor:
         return self.tripped or self._guarded or self._low >= self._need
 
 
-def refuse_search_only(safety: SafetyConfig) -> None:
-    """The averaged monitor, the guarded move and the yield at a halt watch the search's moves
-    (:class:`~peg_in_hole.control.safety.SafetyMonitor`); the insertion's steps run without
+def refuse_search_only(guard: GuardConfig) -> None:
+    """The guards (``control.guard``: the averaged monitor, the guarded move, the yield at a
+    halt) watch the search's moves (:class:`SafetyMonitor`); the insertion's steps run without
     them, so a setting of one here would change nothing: refuse it in one clear line."""
-    neutral = SafetyConfig()
-    for name in ("average_samples", "guard_lateral_n", "yield_at_halt"):
-        value, off = getattr(safety, name), getattr(neutral, name)
+    neutral = GuardConfig()
+    for name in ("average_samples", "lateral_n", "yield_at_halt"):
+        value, off = getattr(guard, name), getattr(neutral, name)
         if value != off:
             raise ValueError(
-                f"control.safety.{name} only acts on the search's moves; the insertion's must "
+                f"control.guard.{name} only acts on the search's moves; the insertion's must "
                 f"be {off!r}, got {value!r}"
             )

@@ -149,7 +149,7 @@ class InsertionEnvConfig:
         self.scene.validate()
         self.control.validate()
         self.task.validate()
-        refuse_search_only(self.control.safety)
+        refuse_search_only(self.control.guard)
         if self.scene.hole.depth_mm < self.task.success_depth_mm:
             raise ValueError(
                 f"scene.hole.depth_mm ({self.scene.hole.depth_mm}) must be at least "

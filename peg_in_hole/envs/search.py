@@ -75,9 +75,9 @@ class SearchEnv(MujocoTaskEnv):
     read below that threshold ``detector.halt_samples`` times running, or once below
     ``detector.halt_at_once_fraction`` of the desired force, so the peg is not dragged across
     the mouth; it also stops when the force across the tool axis passes
-    ``control.safety.guard_lateral_n``); on leaving the search range (|d_x| > ``range_x_mm`` or
+    ``control.guard.lateral_n``); on leaving the search range (|d_x| > ``range_x_mm`` or
     |d_y| > ``range_y_mm``, a failure); on the force/torque limit (the paper's
-    150 N and 3 N·m on the wrench averaged over 15 ms, ``control.safety``, a failure);
+    150 N and 3 N·m on the wrench averaged over 15 ms, ``control.guard``, a failure);
     on a diverging simulation (``info["sim_unstable"]``). Truncated at ``max_steps`` (20).
     With ``task.feel_after`` K (None: never), step K of a search that has not ended goes on by
     feel (:class:`~peg_in_hole.control.feel.FeelSearch`, from where the peg is) and ends the
@@ -149,13 +149,13 @@ class SearchEnv(MujocoTaskEnv):
         axis = self.hole_rot[:, 2].copy()
         desired = config.control.force.desired_wrench[2]
         self.monitor = SafetyMonitor(
-            config.control.safety,
+            config.control.guard,
             axis,
             threshold_n=self.detector.threshold_n,
             halt_samples=config.detector.halt_samples,
             floor_n=config.detector.halt_at_once_fraction * desired,
         )
-        self._yield_normal = axis if config.control.safety.yield_at_halt else None
+        self._yield_normal = axis if config.control.guard.yield_at_halt else None
         self._q_home = self.home(self.mouth + self.hole_rot @ np.array([0, 0, 1e-3]))
         reach = math.hypot(task.offset_x_mm, task.offset_y_mm) + config.scene.peg.size_mm / 2
         self._start_lift_mm = tilt_slope(config.randomize.hole_tilt_deg) * reach
@@ -242,7 +242,7 @@ class SearchEnv(MujocoTaskEnv):
         if touch is not None:  # watch, yield and press along the measured axis
             axis = self.hole_rot[:, 2].copy()
             self.monitor.set_axis(axis)
-            self._yield_normal = axis if self.config.control.safety.yield_at_halt else None
+            self._yield_normal = axis if self.config.control.guard.yield_at_halt else None
         for _ in range(t.settle_steps):
             self.controller.step(np.zeros(6))
         if self.views is not None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field, replace
 from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
 from peg_in_hole.control.feel import FeelConfig
-from peg_in_hole.control.safety import SafetyConfig
+from peg_in_hole.control.safety import GuardConfig, LimitsConfig
 from peg_in_hole.control.touchoff import TouchOffConfig
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.rewards import SearchReward, SearchRewardConfig
@@ -218,13 +218,9 @@ def search_control() -> ControlConfig:
     # arm's 8-9 N): a peg dipped into the mouth catches the far rim and would push on.
     return ControlConfig(
         force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
-        safety=SafetyConfig(
-            max_force_n=600.0,
-            max_torque_nm=12.0,
-            average_samples=3,
-            average_max_force_n=150.0,
-            average_max_torque_nm=3.0,
-            guard_lateral_n=30.0,
+        limits=LimitsConfig(max_force_n=600.0, max_torque_nm=12.0),
+        guard=GuardConfig(
+            average_samples=3, average_max_force_n=150.0, average_max_torque_nm=3.0, lateral_n=30.0
         ),
     )
 

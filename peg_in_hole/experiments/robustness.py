@@ -140,7 +140,7 @@ TILT_DEG = 10.0
 """Table 9's hole tilt range, degrees (the paper tilts about x only; here about x and y)."""
 
 
-ACCURATE = {"scene.contact.ccd_tolerance": 1e-10, "search.control.safety.yield_at_halt": True}
+ACCURATE = {"scene.contact.ccd_tolerance": 1e-10, "search.control.guard.yield_at_halt": True}
 """Table 9's last two rows: the convex collision search run to 1e-10 m (at MuJoCo's 1e-6 it
 can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis), and the
 search's target moved onto the tip when a drop halts the motion (the peg falling in is not
@@ -168,10 +168,10 @@ reset, as a real cell does (``task.zero_sensor``: a bias of 0.5 N across the axi
 centre of pressure the search by feel reads by 3 mm), and the insertion pressing with 10 N.
 Chosen on development seeds 80 and 81 (docs/robustness.md)."""
 GUARD_N = 20.0
-RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.safety.guard_lateral_n": GUARD_N}
+RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.guard.lateral_n": GUARD_N}
 """Table 9's guarded rows: :data:`RANDOMIZED` with the search's moves stopped once the force
 across the tool axis passes 20 N instead of 30 N (the guarded move of
-:class:`~peg_in_hole.control.safety.SafetyConfig`). Chosen on development seeds 80, 81 and 82
+:class:`~peg_in_hole.control.safety.GuardConfig`). Chosen on development seeds 80, 81 and 82
 (docs/robustness.md)."""
 ORIGIN = {"insertion.task.handoff_axis_n": 1.0, "insertion.task.recentre_depth_mm": 1.5}
 RANDOMIZED_ORIGIN = {**RANDOMIZED_GUARDED, **ORIGIN}
