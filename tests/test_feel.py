@@ -15,7 +15,7 @@ TRIANGLE_IN_NYLON = {
     "scene.hole.clearance_mm": 0.3,
     "scene.peg.shape": "triangle",
     "scene.contact.material": "nylon",
-    "task.feel_search": True,
+    "task.feel_after": 0,
 }
 """Table 8's triangle in nylon at 0.3 mm, randomized, felt for first."""
 
@@ -42,11 +42,11 @@ def test_a_bad_setting_names_its_field(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=f"feel.{field}"):
         FeelConfig(**{field: value}).validate()
     with pytest.raises(ValueError, match=f"feel.{field}"):
-        InsertionEnv(**{"task.feel_search": True, f"task.feel.{field}": value})
+        InsertionEnv(**{"task.feel_after": 0, f"task.feel.{field}": value})
 
 
 def test_off_by_default_the_episode_starts_as_before() -> None:
-    plain, explicit = InsertionEnv(), InsertionEnv(**{"task.feel_search": False})
+    plain, explicit = InsertionEnv(), InsertionEnv(**{"task.feel_after": None})
     a, info_a = plain.reset(seed=5)
     b, info_b = explicit.reset(seed=5)
     assert np.array_equal(a, b)
@@ -60,7 +60,7 @@ def test_a_peg_on_the_rim_is_felt_into_the_mouth(shift: tuple[float, float]) -> 
     env = InsertionEnv(
         **{
             "scene.hole.clearance_mm": 0.3,
-            "task.feel_search": True,
+            "task.feel_after": 0,
             "randomize.hole_shift_mm": shift,  # x and y each drawn in this range
         }
     )
@@ -82,7 +82,7 @@ def test_a_peg_on_the_rim_is_felt_into_the_mouth(shift: tuple[float, float]) -> 
 
 
 def test_with_no_error_the_peg_drops_in_without_reading() -> None:
-    env = InsertionEnv(**{"scene.hole.clearance_mm": 0.3, "task.feel_search": True})
+    env = InsertionEnv(**{"scene.hole.clearance_mm": 0.3, "task.feel_after": 0})
     _, info = env.reset(seed=3)
     assert info["feel_search"]["found"] and info["feel_search"]["readings"] == 0
     assert info["feel_search"]["max_force_n"] < 1.0  # it never touched the face
@@ -93,7 +93,7 @@ def test_the_tare_reads_the_sensors_offset_in_free_air(tare: bool) -> None:
     env = InsertionEnv(
         **{
             "scene.hole.clearance_mm": 0.3,
-            "task.feel_search": True,
+            "task.feel_after": 0,
             "task.feel.tare": tare,
             "randomize.hole_shift_mm": (0.25, 0.25),
             "randomize.ft_force_bias_n": (0.4, 0.4),  # the same 0.4 N on each sensor axis
@@ -130,8 +130,8 @@ def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
 
 
 def test_a_slow_touch_off_meets_the_face_gently() -> None:
-    # The insertion's tool is rigid: at the default 0.5 mm a step each touch of aluminium
-    # peaks at 20-40 N; at 0.1 mm a step, started 0.5 mm above the face, below 12 N.
+    # The insertion's tool is rigid: at the default 0.5 mm a step the touches of aluminium
+    # peak at 17-45 N; at 0.1 mm a step, started 0.5 mm above the face, below 12 N.
     keys = {
         **randomize_keys(),
         "scene.hole.clearance_mm": 0.5,
@@ -139,17 +139,19 @@ def test_a_slow_touch_off_meets_the_face_gently() -> None:
         "scene.contact.material": "aluminium_6061",
         "task.touch_off": True,
     }
-    gentle = {**keys, "task.touch_off_descent_mm": 0.1, "task.touch_off_lift_mm": 0.5}
+    gentle = {**keys, "task.touch.descent_mm": 0.1, "task.touch.lift_mm": 0.5}
+    fast, slow = InsertionEnv(**keys), InsertionEnv(**gentle)
+    peaks = []
     for seed in trial_seeds(11, 3):
-        fast = InsertionEnv(**keys).reset(seed=seed)[1]["touch_off"]
-        slow = InsertionEnv(**gentle).reset(seed=seed)[1]["touch_off"]
-        assert fast["max_force_n"] > 20.0 and slow["max_force_n"] < 12.0
-        assert slow["axis_error_deg"] < 0.05
+        hard = fast.reset(seed=seed)[1]["touch_off"]
+        soft = slow.reset(seed=seed)[1]["touch_off"]
+        assert hard["max_force_n"] > 15.0 and soft["max_force_n"] < 12.0
+        assert soft["axis_error_deg"] < 0.05
+        peaks.append(hard["max_force_n"])
+    assert max(peaks) > 40.0
 
 
-@pytest.mark.parametrize(
-    ("field", "value"), [("touch_off_descent_mm", -0.1), ("touch_off_lift_mm", 0.0)]
-)
+@pytest.mark.parametrize(("field", "value"), [("touch.descent_mm", -0.1), ("touch.lift_mm", 0.0)])
 def test_a_bad_touch_off_setting_names_its_field(field: str, value: float) -> None:
     with pytest.raises(ValueError, match=f"task.{field}"):
         InsertionEnv(**{"task.touch_off": True, f"task.{field}": value})

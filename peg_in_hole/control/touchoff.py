@@ -26,7 +26,9 @@ from peg_in_hole.control.controller import ComplianceController, ControlConfig
 from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import quat_from_rotvec
 from peg_in_hole.control.steplog import StepLog
-from peg_in_hole.sim.shapes import outline
+from peg_in_hole.sim.scene import hole_quat
+from peg_in_hole.sim.shapes import clearing_distance, face_start, inside, outline, separation
+from peg_in_hole.sim.shapes import shape as shape_of
 
 Array = NDArray[np.float64]
 
@@ -38,7 +40,8 @@ class TouchOffConfig:
     points: int = 3
     """Touch points, evenly around the mouth (three fix a plane)."""
     clearance_mm: float = 1.0
-    """Gap kept between the peg's footprint and the hole's outline at a touch point, mm."""
+    """Gap kept between the peg's footprint and the hole's outline at a touch point (a
+    polygon's also to the face's outer edge), mm."""
     descent_mm: float = 0.5
     """Speed of the guarded move, as its descent in one policy step, mm (0.5: 4 mm/s at 8 Hz).
     The impact of a rigid tool on the face grows with the speed: peaks of about 30 N at 0.5 mm
@@ -168,8 +171,6 @@ class FaceProbe:
         goal = mouth + rotation @ hole_rot @ end
         # Straight to the start, turning on the way: the peg's lowest point above the face's
         # plane changes linearly along the move, clear of it at both ends.
-        # Straight to the start, turning on the way: the peg's lowest point above the face's
-        # plane changes linearly along the move, clear of it at both ends.
         t, f = self._move_to(probe, goal, rotvec)
         time_s, peak = time_s + t, max(peak, f)
         log = self._step(probe, goal, rotvec)  # a step at rest: the arm catches up with it
@@ -259,22 +260,93 @@ def probe_geometry(
     shift_mm: float,
     tilt_deg: tuple[float, float],
     config: TouchOffConfig,
+    chamfer_mm: float = 0.0,
+    edge_radius_mm: float = 0.0,
 ) -> tuple[float, float]:
     """Where a touch-off touches (distance from the believed axis, m) and the most the face
     can stand above its believed plane under the peg there (m), from the part's shape and size,
-    the widest clearance, the wall, and the largest hole position error and tilt the cell
-    allows (the tolerances are known, the tilt is not); one clear error when the peg's
-    footprint there does not fit on the top face."""
+    the widest clearance, the wall, the mouth's chamfer and its round, and the largest hole
+    position error and tilt the cell allows (the tolerances are known, the tilt is not); one
+    clear error when the peg's footprint there does not fit on the top face.
+
+    A round peg touches at its circumradius beyond the hole's (the chamfer inside the gap); a
+    polygon touches as close to the mouth as its footprint, in the believed frame, keeps
+    ``config.clearance_mm`` plus the position error clear of the flat face's edges at every
+    tilt of the range, as the face seen along the believed axis (:func:`_face_map`) has them."""
+    if shape_of(shape).sides is not None:
+        return _polygon_geometry(
+            shape,
+            size_mm,
+            clearance_mm,
+            wall_mm,
+            shift_mm,
+            tilt_deg,
+            config,
+            face_start(chamfer_mm, edge_radius_mm),
+        )
     hole_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3, clearance_mm * 0.5e-3))
     peg_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3))
     shift = math.sqrt(2) * shift_mm * 1e-3
     radius = hole_r + peg_r + config.clearance_mm * 1e-3 + shift
     if radius + peg_r > hole_r + wall_mm * 1e-3 - shift:
-        raise ValueError(
-            f"task.touch_off: a {shape} peg of {size_mm} mm does not fit on the hole's "
-            f"{wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
-        )
+        raise _no_fit(shape, size_mm, wall_mm)
     return radius, tilt_slope(tilt_deg) * (radius + peg_r)
+
+
+def _no_fit(shape: str, size_mm: float, wall_mm: float) -> ValueError:
+    return ValueError(
+        f"task.touch_off: a {shape} peg of {size_mm} mm does not fit on the hole's "
+        f"{wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
+    )
+
+
+def _polygon_geometry(
+    shape: str,
+    size_mm: float,
+    clearance_mm: float,
+    wall_mm: float,
+    shift_mm: float,
+    tilt_deg: tuple[float, float],
+    config: TouchOffConfig,
+    face_mm: float,
+) -> tuple[float, float]:
+    """:func:`probe_geometry` of a polygon peg, the face beginning ``face_mm`` beyond the
+    hole's outline: the least distance from the axis at which the peg's footprint, at each of
+    the touch points (evenly around the mouth from +x), clears the mouth's edge and stays on
+    the face by the margin."""
+    peg = np.array(outline(shape, size_mm * 1e-3))
+    mouth = np.array(outline(shape, size_mm * 1e-3, (clearance_mm * 0.5 + face_mm) * 1e-3))
+    rim = np.array(outline(shape, size_mm * 1e-3, wall_mm * 1e-3))  # at the tightest fit
+    shift = math.sqrt(2) * shift_mm * 1e-3
+    margin = config.clearance_mm * 1e-3 + shift
+    phi = 2.0 * math.pi * np.arange(config.points) / config.points
+    ways = np.stack([np.cos(phi), np.sin(phi)], axis=1)  # (points, 2)
+    faces = [(mouth @ m.T, rim @ m.T) for m in map(_face_map, _tilt_samples(tilt_deg))]
+    radius = max(clearing_distance(hole, peg, u, margin) for hole, _ in faces for u in ways)
+    feet = [peg + radius * u for u in ways]
+    slack = min(
+        min(separation(hole, foot), inside(edge, foot)) for hole, edge in faces for foot in feet
+    )
+    if slack < margin - 1e-9:
+        raise _no_fit(shape, size_mm, wall_mm)
+    reach = max(float(np.linalg.norm(foot, axis=1).max()) for foot in feet) + shift
+    return radius, tilt_slope(tilt_deg) * reach
+
+
+def _tilt_samples(tilt_deg: tuple[float, float]) -> list[tuple[float, float]]:
+    """The tilts (about x, about y) a range's extremes and its zero make, degrees."""
+    lo, hi = tilt_deg
+    values = sorted({lo, hi, *([0.0] if lo < 0.0 < hi else [])})
+    return [(a, b) for a in values for b in values]
+
+
+def _face_map(tilt: tuple[float, float]) -> Array:
+    """The (2, 2) map that takes a point of a face tilted by ``tilt`` (its own frame) to where
+    it lies seen along the believed, untilted axis."""
+    flat = np.zeros(9)
+    mujoco.mju_quat2Mat(flat, hole_quat(tilt))
+    out: Array = flat.reshape(3, 3)[:2, :2]
+    return out
 
 
 def _peak(wrench: Array, torque: bool = False) -> float:

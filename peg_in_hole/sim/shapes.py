@@ -1,4 +1,5 @@
-"""Peg shapes (one registry) and the convex pieces of the hole around them.
+"""Peg shapes (one registry), the convex pieces of the hole around them, and the plane geometry
+of convex outlines (separation, containment) that puts a touch-off's footprint on the face.
 
 All lengths in metres. The hole's frame has its origin at the mouth centre and z out of the
 hole; the hole runs from z = 0 down to z = −depth. The hole's outline is the peg's outline grown
@@ -16,6 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
+import numpy as np
+from numpy.typing import NDArray
 
 from peg_in_hole.sim.rounding import written_all
 
@@ -24,6 +27,9 @@ _ROUND_TANGENT = math.tan(math.pi / 8)
 the edge."""
 ROUND_FACETS = 6
 """Flat facets of a rounded edge (7.5° each)."""
+
+Polygon = NDArray[np.float64]
+"""A polygon's vertices (n, 2), counter-clockwise, or points or vectors of the plane."""
 
 PegGeom = Callable[["Shape", mujoco.MjSpec, mujoco.MjsBody, float, float], mujoco.MjsGeom]
 """Adds a shape's peg geom to a body: (shape, spec, body, size, length) → the geom."""
@@ -277,6 +283,12 @@ def hole_pieces(
     return pieces
 
 
+def face_start(chamfer: float, edge_radius: float = 0.0) -> float:
+    """How far out from the hole's outline the flat top face begins: past the chamfer and the
+    round of its edge (any length unit, the arguments'; 0 for a sharp edge)."""
+    return chamfer + edge_radius * _ROUND_TANGENT
+
+
 def _edge(chamfer: float, radius: float) -> list[tuple[float, float]]:
     """The collar's cross-section (outward distance, z) from the top face down onto the
     chamfer: the sharp edge (chamfer, 0), or a round of ``radius`` in ROUND_FACETS facets."""
@@ -285,3 +297,36 @@ def _edge(chamfer: float, radius: float) -> list[tuple[float, float]]:
     cx, cz = chamfer + radius * _ROUND_TANGENT, -radius  # the round's centre
     turns = (math.pi / 2 + math.pi / 4 * k / ROUND_FACETS for k in range(ROUND_FACETS + 1))
     return [(cx + radius * math.cos(a), cz + radius * math.sin(a)) for a in turns]
+
+
+def edge_normals(polygon: Polygon) -> Polygon:
+    """The outward unit normals (n, 2) of a counter-clockwise polygon's edges."""
+    edges = np.roll(polygon, -1, axis=0) - polygon
+    out: Polygon = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    return out
+
+
+def separation(a: Polygon, b: Polygon) -> float:
+    """How far apart two convex polygons are along their best separating axis (their edges'
+    normals); negative when they overlap."""
+    axes = np.concatenate([edge_normals(a), edge_normals(b)])
+    pa, pb = a @ axes.T, b @ axes.T
+    return float(np.maximum(pb.min(0) - pa.max(0), pa.min(0) - pb.max(0)).max())
+
+
+def inside(outer: Polygon, polygon: Polygon) -> float:
+    """How far ``polygon`` stays inside the convex ``outer`` (negative: it pokes out)."""
+    n = edge_normals(outer)
+    return float(((outer * n).sum(1) - (polygon @ n.T).max(0)).min())
+
+
+def clearing_distance(hole: Polygon, peg: Polygon, way: Polygon, margin: float) -> float:
+    """The least distance along the unit ``way`` from the hole's centre at which the peg
+    (centred there) is ``margin`` clear of the hole along one of the separating axes."""
+    normals = np.concatenate([edge_normals(hole), edge_normals(peg)])
+    axes = np.concatenate([normals, -normals])
+    along = axes @ way
+    need = margin + (hole @ axes.T).max(0) - (peg @ axes.T).min(0)
+    ok = along > 1e-9
+    return max(0.0, float((need[ok] / along[ok]).min()))
