@@ -35,7 +35,7 @@ def test_the_dry_run_logs_movej_zeroing_and_one_servol_a_tick(tmp_path: Path) ->
     log = tmp_path / "stream.jsonl"
     # the paper system: its reset is the settling alone (robust touches the face off first)
     config = RunConfig(backend="ur", dry_run=True, dry_run_log=str(log), system="paper")
-    env, arm = ur_env(config)
+    env, arm = ur_env(config.env, config.system, config.ur, config.dry_run_log)
     try:
         env.reset(seed=5)
         start = np.array(arm.joints())

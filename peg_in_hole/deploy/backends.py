@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -19,13 +19,10 @@ from peg_in_hole.control.ik import ArmKinematics
 from peg_in_hole.deploy.artifacts import deployed_config
 from peg_in_hole.deploy.clock import PacedArm, TickClock
 from peg_in_hole.deploy.onnxpolicy import OnnxSegmenter
-from peg_in_hole.deploy.ur import DryRunRobot, URArm, connect_robot
+from peg_in_hole.deploy.ur import DryRunRobot, URArm, URConfig, connect_robot
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.sim import names
 from peg_in_hole.systems import DEFAULT_SYSTEM
-
-if TYPE_CHECKING:
-    from peg_in_hole.deploy.run import RunConfig
 
 
 def deployed_env(
@@ -86,17 +83,23 @@ def _pace(env: AssemblyEnv, arm: Any) -> PacedArm:
     return paced
 
 
-def ur_env(config: RunConfig) -> tuple[AssemblyEnv, PacedArm]:
-    """The assembly's control side on a UR arm (ur_rtde, or the dry run's logging stand-in):
-    the model is the arm's kinematic twin, mirrored from the measured joints."""
-    env = deployed_env(config.env, config.system)
+def ur_env(
+    changes: tuple[tuple[str, Any], ...],
+    system: str,
+    ur_config: URConfig,
+    dry_run_log: str | None = None,
+) -> tuple[AssemblyEnv, PacedArm]:
+    """The assembly's control side on a UR arm (ur_rtde, or with ``dry_run_log`` the dry
+    run's logging stand-in): the model is the arm's kinematic twin, mirrored from the measured
+    joints. ``changes`` and ``system`` make the assembly config as :func:`deployed_env`."""
+    env = deployed_env(changes, system)
     model, data = env.model, env.data
     mujoco.mj_kinematics(model, data)
     base_body = model.body(names.LINK_BODIES[0]).parentid[0]
     base = (data.xpos[base_body].copy(), data.xmat[base_body].reshape(3, 3).copy())
-    ur = replace(config.ur, tick_s=env.search.controller.config.tick_s)
-    if config.dry_run:
-        robot = DryRunRobot(ArmKinematics(model), base, Path(config.dry_run_log))
+    ur = replace(ur_config, tick_s=env.search.controller.config.tick_s)
+    if dry_run_log is not None:
+        robot = DryRunRobot(ArmKinematics(model), base, Path(dry_run_log))
         control, receive = robot, robot
     else:
         control, receive = connect_robot(ur)

@@ -4,15 +4,12 @@ time, each per stage), with the link's counts and every trial's record."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from peg_in_hole.deploy.clock import lateness_report, stats
 from peg_in_hole.deploy.link import KEPT_REASONS
-
-if TYPE_CHECKING:
-    from peg_in_hole.deploy.control import ControlLoop
 
 LEGS = ("to_decision", "decide", "to_control", "held")
 """The legs of a round trip: the observation from its send until the decision process has it
@@ -34,9 +31,10 @@ def trip_legs(fields: dict[str, Any], sent: float, usable: float) -> dict[str, f
     }
 
 
-def run_report(loop: ControlLoop, aborted: str | None = None) -> dict[str, Any]:
+def run_report(loop: Any, aborted: str | None = None) -> dict[str, Any]:
     """Success, times, deadline misses and the timing statistics of ``loop``'s run so far
-    (``aborted``: why it stopped early, or None)."""
+    (a :class:`~peg_in_hole.deploy.control.ControlLoop`, which calls this with itself: its
+    records, link, clock and timings; ``aborted``: why it stopped early, or None)."""
     records = loop.records
     counts = loop.link.counts
     ms = [1e3 * v for v in loop.round_trip_s]

@@ -111,7 +111,8 @@ def control_main(config: RunConfig, secret: str, out: Any, stop: Any) -> None:
             if config.backend == "sim":
                 env, arm = sim_env(config.env, config.system)
             else:
-                env, arm = ur_env(config)
+                log = config.dry_run_log if config.dry_run else None
+                env, arm = ur_env(config.env, config.system, config.ur, log)
             loop = ControlLoop(
                 config.control,
                 env,
