@@ -311,6 +311,27 @@ def test_each_tasks_touch_off_is_one_config_for_its_tool_and_a_bad_one_names_its
             env(**{"task.touch_off": True, key: 0.0})
 
 
+def test_the_robots_belief_of_where_the_hole_is_its_own_never_the_randomizers() -> None:
+    from peg_in_hole.envs.search import SearchEnv
+
+    def probe_at(**keys: object) -> tuple[float, float]:
+        return InsertionEnv(**{"task.touch_off": True, **keys})._probe_at
+
+    world = {"randomize.hole_shift_mm": (-2.0, 2.0)}  # the world's error: the robot never reads it
+    assert probe_at(**world) == probe_at() != probe_at(**{"task.hole_tolerance_mm": 1.0})
+    kept = {"task.observation": "force", "task.keep_to_offsets": True}
+    for keys, box in (
+        ({}, (20.3, 5.3)),
+        (world, (20.3, 5.3)),
+        ({"task.hole_tolerance_mm": 0.0}, (20.0, 5.0)),
+    ):
+        env = SearchEnv(**kept, **keys)
+        np.testing.assert_allclose(env._box_m * 1e3, box)
+        env.close()
+    with pytest.raises(ValueError, match=r"^task\.hole_tolerance_mm must be"):
+        InsertionEnv(**{"task.hole_tolerance_mm": -0.1})
+
+
 def test_every_selection_evaluation_is_logged(tmp_path) -> None:
     from peg_in_hole.agents.selection import selection_history, steps_to_selection
 

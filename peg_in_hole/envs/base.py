@@ -110,12 +110,17 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
         """Holds the pose while the sensor is zeroed (:meth:`zero_sensor_at_start`)."""
 
     def make_probe(
-        self, config: TouchOffConfig, clearance_mm: float, from_truth: bool = False
+        self,
+        config: TouchOffConfig,
+        clearance_mm: float,
+        tolerance_mm: float,
+        from_truth: bool = False,
     ) -> None:
         """Measure the hole's axis at every reset (a touch-off, :mod:`peg_in_hole.control.
-        touchoff`, as ``config``, the task's ``task.touch``) with the tolerances of the
-        randomized ranges; ``clearance_mm``: the scene's; ``from_truth``: take the true axis
-        instead of touching (a training shortcut, :meth:`FaceProbe.run`'s ``given_normal``)."""
+        touchoff`, as ``config``, the task's ``task.touch``); ``clearance_mm``: the scene's;
+        ``tolerance_mm``: how far the robot believes the hole may lie from its nominal position
+        (the task's ``hole_tolerance_mm``); ``from_truth``: take the true axis instead of
+        touching (a training shortcut, :meth:`FaceProbe.run`'s ``given_normal``)."""
         if self._share is not None:
             raise ValueError("task.touch_off: a stage that takes over measures nothing")
         self.probe = FaceProbe(self.controller, config)
@@ -126,7 +131,7 @@ class MujocoTaskEnv(gym.Env[np.ndarray, np.ndarray]):
             p.size_mm,
             max(clearance_mm, r.clearance_mm[1]),
             h.wall_mm,
-            max(abs(v) for v in r.hole_shift_mm),
+            tolerance_mm,
             r.hole_tilt_deg,
             self.probe.config,
             h.chamfer_mm,

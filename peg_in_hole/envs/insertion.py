@@ -70,6 +70,10 @@ class InsertionTaskConfig:
     three guarded touches of the top face around the mouth) and insert along it: the
     observation, the actions and the start pose then count in the measured frame. For a hole
     whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
+    hole_tolerance_mm: float = 0.3
+    """How far the robot believes the hole may lie from its nominal position, on x and on y,
+    ±mm (the cell's position tolerance; the world's error, ``randomize.hole_shift_mm``, is
+    never read): the touch-off's points keep clear of a mouth anywhere within it."""
     touch: TouchOffConfig = field(default_factory=TouchOffConfig)
     """How the touch-off touches (with ``touch_off``): the rigid tool's 0.5 mm a step from 2 mm
     above the face. A rigid tool meets the face harder the faster it comes: 0.5 mm a step gave
@@ -107,7 +111,7 @@ class InsertionTaskConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         names = ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg")
-        for name in (*names, "recentre_depth_mm", "handoff_axis_n"):
+        for name in (*names, "recentre_depth_mm", "handoff_axis_n", "hole_tolerance_mm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
@@ -249,7 +253,7 @@ class InsertionEnv(MujocoTaskEnv):
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
         if task.touch_off:
-            self.make_probe(task.touch, config.scene.hole.clearance_mm)
+            self.make_probe(task.touch, config.scene.hole.clearance_mm, task.hole_tolerance_mm)
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None

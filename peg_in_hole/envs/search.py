@@ -140,9 +140,8 @@ class SearchEnv(MujocoTaskEnv):
         self.last_raw = np.zeros(12)
         """The raw observation (mm, deg, N, N·m) behind the last observation returned."""
         self._step_m = task.max_translation_mm * 1e-3
-        tolerance = max(abs(v) for v in config.randomize.hole_shift_mm)
         self._box_m = (
-            (np.array([task.offset_x_mm, task.offset_y_mm]) + tolerance) * 1e-3
+            (np.array([task.offset_x_mm, task.offset_y_mm]) + task.hole_tolerance_mm) * 1e-3
             if task.keep_to_offsets
             else None
         )
@@ -162,7 +161,8 @@ class SearchEnv(MujocoTaskEnv):
         """Lift of the first pose over the believed face: the most a tilt within the
         randomized range can raise the face under the peg (0 with no tilt range)."""
         if task.touch_off:
-            self.make_probe(task.touch, config.scene.hole.clearance_mm, task.touch_off_from_truth)
+            clearance, tolerance = config.scene.hole.clearance_mm, task.hole_tolerance_mm
+            self.make_probe(task.touch, clearance, tolerance, task.touch_off_from_truth)
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None

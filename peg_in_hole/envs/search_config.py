@@ -109,13 +109,18 @@ class SearchTaskConfig:
     the first, is the insertion's)."""
     feel: FeelConfig = field(default_factory=search_feel)
     """How the search by feel walks (with ``feel_after``)."""
+    hole_tolerance_mm: float = 0.3
+    """How far the robot believes the hole may lie from its nominal position, on x and on y,
+    ±mm: the cell's position tolerance (0.3, ``--randomize``'s range of the world's error,
+    ``randomize.hole_shift_mm``, which the robot never reads). The touch-off's points keep
+    clear of a mouth anywhere within it, and ``keep_to_offsets``' box holds it."""
     keep_to_offsets: bool = False
     """Clip each of the policy's moves so that the peg stays within the start's offsets of
-    where it started (``offset_x_mm`` on x, ``offset_y_mm`` on y, plus the hole's position
-    tolerance ``randomize.hole_shift_mm``; in the episode's hole frame): the hole lies in
-    that box, and clipping a point onto a box that holds the hole never takes it farther from
-    the hole. A policy that walks away, misled by its views, then stops at the box's edge
-    instead of leaving the search range (docs/robustness.md)."""
+    where it started (``offset_x_mm`` on x, ``offset_y_mm`` on y, plus ``hole_tolerance_mm``;
+    in the episode's hole frame): the hole lies in that box, and clipping a point onto a box
+    that holds the hole never takes it farther from the hole. A policy that walks away,
+    misled by its views, then stops at the box's edge instead of leaving the search range
+    (docs/robustness.md)."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
@@ -144,7 +149,8 @@ class SearchTaskConfig:
 
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
-        for name in ("offset_x_mm", "offset_y_mm", "start_gap_mm", "in_mouth_mm"):
+        names = ("offset_x_mm", "offset_y_mm", "start_gap_mm", "in_mouth_mm", "hole_tolerance_mm")
+        for name in names:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
