@@ -135,7 +135,8 @@ def test_each_trial_records_the_walk_and_the_summary_counts_them(tmp_path) -> No
 
 
 def test_kept_to_the_offsets_the_peg_stops_at_the_box_that_holds_the_hole() -> None:
-    keys = {**FAST, "task.offset_x_mm": 3.0}  # the hole lies within 3 mm of the start on x
+    # the hole lies within 3 mm of the start on x, and the robot allows for no more
+    keys = {**FAST, "task.offset_x_mm": 3.0, "task.hole_tolerance_mm": 0.0}
     plain, kept = SearchEnv(**keys), SearchEnv(**{**keys, "task.keep_to_offsets": True})
     reached = []
     for env in (plain, kept):

@@ -48,8 +48,7 @@ class ControlConfig:
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     """The raw F/T limits: a reading past one cuts the step short and ends the episode."""
     guard: GuardConfig = field(default_factory=GuardConfig)
-    """The search's guards on its motion (the averaged monitor, the guarded move, the yield at
-    a halt; :class:`~peg_in_hole.control.safety.SafetyMonitor`), off by default."""
+    """The search's guards on its motion (:class:`~peg_in_hole.control.safety.SafetyMonitor`)."""
     force: ForceControlConfig = field(default_factory=ForceControlConfig)
     """The PI force law."""
     sensor: SensorConfig = field(default_factory=SensorConfig)
@@ -117,8 +116,7 @@ class ComplianceController:
         self._prev_action = np.zeros(6)
         self.record_penetration = False  # StepLog.penetration_m (a MujocoArm) costs a little
         limits = config.limits
-        self._f2 = limits.max_force_n**2
-        self._m2 = limits.max_torque_nm**2
+        self._f2, self._m2 = limits.max_force_n**2, limits.max_torque_nm**2
         self._compiled: CompiledTicks | None = None
         if (
             available()
