@@ -276,19 +276,32 @@ def test_bundle_refuses_a_worse_model_unless_forced(
 def test_bundle_refuses_a_run_of_the_time_feature_before_evaluating_it(tmp_path: Path) -> None:
     run = tmp_path / "run"
     run.mkdir()
-    config = as_dict(override(TrainConfig(), {"env.task.time_feature": True}))
+    config = as_dict(override(TrainConfig(), {"time_feature": True}))
     (run / "config.json").write_text(json.dumps({"task": "insertion", "config": config}))
-    with pytest.raises(ValueError, match=r"task\.time_feature=true: only policies of the 12-entry"):
+    with pytest.raises(ValueError, match=r"time_feature=true: only policies of the 12-entry"):
         bundle_run(run, seed=0, command="test", dest=tmp_path / "ship")
     assert not (tmp_path / "ship").exists()
 
 
 def test_the_time_feature_outside_the_insertion_task_is_refused_in_one_line() -> None:
-    cfg = override(
-        default_train_config("assembly-insertion"), {"env.insertion.task.time_feature": True}
-    )
-    with pytest.raises(ValueError, match=r"insertion\.task\.time_feature: the assembly-insertion"):
-        make_env(cfg.env)
+    cfg = override(default_train_config("assembly-insertion"), {"time_feature": True})
+    with pytest.raises(ValueError, match=r"time_feature is for the insertion task alone"):
+        cfg.validate()
+    with pytest.raises(ValueError, match=r"time_feature: the assembly-insertion task keeps"):
+        make_env(cfg.env, time_feature=True)
+
+
+def test_the_time_feature_is_the_training_config_s_and_the_env_config_has_none() -> None:
+    from peg_in_hole.envs.insertion import InsertionEnvConfig
+
+    with pytest.raises(ValueError, match=r"unknown config key 'task\.time_feature'"):
+        override(InsertionEnvConfig(), {"task.time_feature": True})
+    cfg = override(default_train_config("insertion"), {"time_feature": True})
+    cfg.validate()
+    env = make_env(cfg.env, time_feature=cfg.time_feature)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (13,) and obs[-1] == 1.0
+    env.close()
 
 
 def test_a_cell_without_its_training_record_says_so_instead_of_never(tmp_path: Path) -> None:

@@ -188,22 +188,22 @@ def test_an_amended_chosen_trial_trains_on_its_seed_and_replaces_it_only_if_it_r
     )
     report = tune(cfg, tmp_path)
     chosen = report["best"]
-    amended = amend(cfg, tmp_path, report, {"env.task.time_feature": True})
+    amended = amend(cfg, tmp_path, report, {"time_feature": True})
     run = tmp_path / f"trial_{chosen['number']:03d}_amended"
     config = json.loads((run / "config.json").read_text())["config"]
     assert config["seed"] == TUNING_SEED_BASE + chosen["number"]  # the chosen trial's seed
-    assert config["timesteps"] == 64 and config["env"]["task"]["time_feature"] is True
+    assert config["timesteps"] == 64 and config["time_feature"] is True
     assert config["ppo"]["n_steps"] == chosen["changes"]["ppo.n_steps"]  # its settings kept
     entry = amended["all"][-1]
-    assert entry["amended"] == {"env.task.time_feature": True}
+    assert entry["amended"] == {"time_feature": True}
     assert entry["success"] == run_scores(run)["success"]
     higher = rank(entry) > rank(chosen)
     assert amended["amendment"]["kept"] is higher
     assert amended["best"] == (entry if higher else chosen)  # a tie keeps the search's choice
-    assert "chosen, amended: `env.task.time_feature=True`" in format_study(amended, "tune")
+    assert "chosen, amended: `time_feature=True`" in format_study(amended, "tune")
     # again: the finished run is read back, not trained a second time
     stamp = (run / "result.json").stat().st_mtime_ns
-    assert amend(cfg, tmp_path, report, {"env.task.time_feature": True}) == amended
+    assert amend(cfg, tmp_path, report, {"time_feature": True}) == amended
     assert (run / "result.json").stat().st_mtime_ns == stamp
     with pytest.raises(ValueError, match="at least one KEY=VALUE"):
         amend(cfg, tmp_path, report, {})

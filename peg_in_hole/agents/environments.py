@@ -20,18 +20,17 @@ from peg_in_hole.envs.mixture import ConditionMixture, TrainingConditions
 from peg_in_hole.envs.registry import task, task_of
 
 
-def make_env(config: Any, render_mode: str | None = None) -> Any:
-    """The env of the task ``config`` belongs to (see :func:`~peg_in_hole.envs.registry.task_of`)."""
+def make_env(config: Any, render_mode: str | None = None, time_feature: bool = False) -> Any:
+    """The env of the task ``config`` belongs to (see :func:`~peg_in_hole.envs.registry.task_of`);
+    ``time_feature``: the insertion's observation with the fraction of its step limit left
+    (:class:`TimeFeature`, a learner's aid that a policy trained with it is evaluated with)."""
     spec = task_of(config)
-    inner = getattr(
-        getattr(getattr(config, "insertion", None), "task", None), "time_feature", False
-    )
-    if inner:
+    if time_feature and spec.env_class is not InsertionEnv:
         raise ValueError(
-            f"insertion.task.time_feature: the {spec.name} task keeps the 12-entry observation; "
-            "the time feature is for the insertion task alone (task.time_feature)"
+            f"time_feature: the {spec.name} task keeps its observation; the time feature is "
+            "for the insertion task alone"
         )
-    if spec.env_class is InsertionEnv and config.task.time_feature:
+    if time_feature:
         return TimeFeature(InsertionEnv(config, render_mode=render_mode), config.task.max_steps)
     if spec.env_class is not HandoffInsertionEnv:
         return spec.env_class(config, render_mode=render_mode)
@@ -40,12 +39,14 @@ def make_env(config: Any, render_mode: str | None = None) -> Any:
     return env
 
 
-def make_mixed_env(config: Any, conditions: TrainingConditions) -> Any:
+def make_mixed_env(config: Any, conditions: TrainingConditions, time_feature: bool = False) -> Any:
     """The env of ``config``, or with ``conditions`` that mix parts or materials, one env per
     condition drawn at each reset (:class:`~peg_in_hole.envs.mixture.ConditionMixture`)."""
     if not conditions.mixed:
-        return make_env(config)
-    return ConditionMixture(conditions.configs(config), make_env)
+        return make_env(config, time_feature=time_feature)
+    return ConditionMixture(
+        conditions.configs(config), lambda c: make_env(c, time_feature=time_feature)
+    )
 
 
 class TimeFeature(gym.Wrapper):

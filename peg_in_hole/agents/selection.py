@@ -73,7 +73,7 @@ def _score(result: dict[str, Any]) -> tuple[float, float, float]:
 def callbacks(
     cfg: Any, out: Path, venv: Any, progress: bool, clock: Callable[[], float]
 ) -> list[Any]:
-    eval_env = make_mixed_env(cfg.env, cfg.conditions)
+    eval_env = make_mixed_env(cfg.env, cfg.conditions, cfg.time_feature)
     seeds = [cfg.eval_seed + i for i in range(cfg.eval_episodes)]
     previous = out / "best" / "eval.json"
     best_score = _score(json.loads(previous.read_text())) if previous.is_file() else None

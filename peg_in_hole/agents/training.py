@@ -88,6 +88,9 @@ class TrainConfig:
     """The training environment's config, of a task of the registry (it picks the task)."""
     conditions: TrainingConditions = field(default_factory=TrainingConditions)
     """Parts and materials drawn per episode (training and model selection) beside ``env``."""
+    time_feature: bool = False
+    """The insertion's observation with 1 − k/max_steps appended (``make_env``'s), so a value
+    can tell early from late in an episode; the trained policy is evaluated with it."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyperparameters."""
     off_policy: OffPolicyConfig = field(default_factory=OffPolicyConfig)
@@ -147,7 +150,8 @@ class TrainConfig:
                 f"ppo.batch_size ({self.ppo.batch_size}) must not exceed a rollout, ppo.n_steps "
                 f"x n_envs ({self.ppo.n_steps} x {self.n_envs})"
             )
-        task_of(self.env)  # a config of no task is refused by name
+        if task_of(self.env).name != "insertion" and self.time_feature:  # no task: refused
+            raise ValueError("time_feature is for the insertion task alone (its observation)")
         self.env.validate()  # its keys are named as in the env config (env.KEY here)
         if self.init_log_std is not None:
             if not self.init_from or self.algo != "ppo":
@@ -162,7 +166,7 @@ def _make_env(cfg: TrainConfig) -> Any:
     task_of(cfg.env)  # refuse a config of no task here, not in a subprocess
 
     def build() -> Any:
-        env = make_mixed_env(cfg.env, cfg.conditions)
+        env = make_mixed_env(cfg.env, cfg.conditions, cfg.time_feature)
         return StepLimitEnds(env) if cfg.time_limit == "terminal" else env
 
     return build

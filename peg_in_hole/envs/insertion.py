@@ -60,11 +60,6 @@ class InsertionTaskConfig:
     """Upper normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
     end_on_force_limit: bool = True
     """End the episode as a failure when |F| or |M| passes the control layer's safety limit."""
-    time_feature: bool = False
-    """Append the fraction of the step limit left, 1 − k/max_steps, to the observation (a 13th
-    entry in [0, 1]; :class:`~peg_in_hole.agents.environments.TimeFeature`, added where
-    :func:`~peg_in_hole.agents.environments.make_env` builds the env). The reward depends on
-    the step count k, which the 12 entries do not hold; off by default (the paper's Eq. 25)."""
     touch_off: bool = False
     """Measure the hole's axis before each episode (:mod:`peg_in_hole.control.touchoff`:
     three guarded touches of the top face around the mouth) and insert along it: the

@@ -43,11 +43,12 @@ def bundle_run(
     if not config_file.is_file():
         raise ValueError(f"{config_file} is missing: is {run} a training run folder?")
     name = read_json(config_file, "the run's config").get("task", "insertion")
-    trained = load_train_config(config_file, {}, task_name=task(name).name).env
+    run_config = load_train_config(config_file, {}, task_name=task(name).name)
+    trained = run_config.env
     spec = task_of(trained)
-    if getattr(getattr(trained, "task", None), "time_feature", False):
+    if run_config.time_feature:
         raise ValueError(
-            f"{run} trained with task.time_feature=true: only policies of the 12-entry "
+            f"{run} trained with time_feature=true: only policies of the 12-entry "
             "observation (Eq. 25) are shipped, which the bundled envs and the decision process build"
         )
     if shipped_as is not None and shipped_as not in spec.shipped:

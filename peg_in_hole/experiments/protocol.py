@@ -60,6 +60,9 @@ class EvalConfig:
     unnormalized: bool = False
     """Run a model file whose ``vecnormalize.pkl`` is missing on raw observations, on purpose
     (without it a missing normalizer is an error)."""
+    time_feature: bool = False
+    """The insertion's observation with the time feature, for a model trained with it
+    (``TrainConfig.time_feature``)."""
 
     def __post_init__(self) -> None:
         spec = task(self.task)
@@ -111,7 +114,7 @@ def _record_trials(
     if video is not None and not all(0 <= k < total for k in video_trials):
         raise ValueError(f"video trials must be in 0..{total - 1}, got {list(video_trials)}")
     spec = task(cfg.task)
-    env = make_env(cfg.env)
+    env = make_env(cfg.env, time_feature=cfg.time_feature)
     configs = {"spiral": cfg.spiral, "impedance": cfg.impedance}
     policy = make_policy(spec, cfg.policy, env, cfg.algo, configs, cfg.unnormalized)
     if isinstance(policy, StagedPolicy):  # its insertion policy never looks at the cameras

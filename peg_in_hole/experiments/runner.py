@@ -130,6 +130,7 @@ def _compute(cell: Cell, folder: Path, progress: bool) -> None:
             trials=cell.trials,
             seed=cell.seed,
             env=cell.evaluated_env(root),  # outcomes, not the training reward
+            time_feature=cell.train is not None and cell.train.time_feature,
         ),
         out=folder / "eval",
         progress=progress,
