@@ -156,6 +156,14 @@ ROBUST_SKILLS = (
         {"task.feel_after": 4},
     ),
     Skill(
+        "feel_entry",
+        "an insertion that begins the episode (no search before it) first walks by feel into "
+        "the mouth, and inserts from where the peg entered (after a hand-off the search has "
+        "found it)",
+        "insertion",
+        {"task.feel_after": 0},
+    ),
+    Skill(
         "handoff_origin",
         "at the hand-off the insertion counts its lateral position from the axis the chamfer's "
         "push points to, and from the tip again once it is 1.5 mm in the bore",

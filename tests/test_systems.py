@@ -22,6 +22,7 @@ SKILL_TESTS = {
     "gentle_press": "tests/test_safety.py",
     "kept_box": "tests/test_search_feel.py",
     "feel_walk": "tests/test_search_feel.py",
+    "feel_entry": "tests/test_feel_entry.py",
     "handoff_origin": "tests/test_origin.py",
     "soft_insert": "tests/test_force_control.py",
 }

@@ -239,8 +239,11 @@ def reproduce_command(args: argparse.Namespace) -> int:
         else Path("runs") / "reproduce" / (spec.name + ("_quick" if args.quick else ""))
     )
     if args.quick:
+        budgets = sorted({f"{c.groups}x{c.trials}" for c in spec.cells})
+        trained = any(c.train is not None for c in spec.cells)
         print(
-            "--quick: budgets shrunk (12,000 steps per training, 2x10 trials); not the paper's protocol"
+            f"--quick: budgets shrunk ({'12,000 steps per training, ' if trained else ''}"
+            f"{', '.join(budgets)} trials a cell); not the paper's protocol"
         )
     cells = Path(args.cells) if args.cells else Path("runs") / "reproduce"
     # A quick run's cells are not results: they are cached, never archived.

@@ -225,7 +225,9 @@ class FaceProbe:
         travelled."""
         cfg, fine = self.config, self.fine
         limit = cfg.contact_n
-        per_step = cfg.descent_mm * 1e-3 * cfg.touch_ticks / cfg.control.ticks_per_step
+        # the speed is the descent in one of the task's policy steps, however long the moves' steps
+        policy_ticks = self.task_controller.config.ticks_per_step
+        per_step = cfg.descent_mm * 1e-3 * cfg.touch_ticks / policy_ticks
         hit = False
         # the free-air reading, once: a move to the point came first and set it
         b = (np.zeros(6) if self._base is None else self._base)[:3].tolist()

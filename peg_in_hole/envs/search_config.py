@@ -39,6 +39,16 @@ def search_feel() -> FeelConfig:
     return FeelConfig(first_step_mm=2.0, max_steps=30)
 
 
+FLOAT_TOUCH = TouchOffConfig(
+    descent_mm=4.0,
+    lift_mm=1.0,
+    control=ControlConfig(ticks_per_step=20, force=ForceControlConfig(ki=(0.0,) * 6)),
+)
+"""The search's touch-off, on the tool float: descents at 4 mm a policy step (eight times the
+rigid tool's: the float takes the impact, peaks of about 14 N against 70 N for a rigid tool at
+1 mm) from 1 mm above the face, and moves between the points of 20 ticks (100 ms)."""
+
+
 @dataclass(frozen=True)
 class SearchTaskConfig:
     """The search MDP: start, end, action scale, observation."""
@@ -76,10 +86,8 @@ class SearchTaskConfig:
     :mod:`peg_in_hole.control.touchoff`) and search in the measured face plane with the tool
     along the measured axis: the way to a hole whose tilt is not known
     (``randomize.hole_tilt_deg``). Its time counts in the episode's."""
-    touch: TouchOffConfig = field(default_factory=lambda: TouchOffConfig(descent_mm=4.0))
-    """How the touch-off touches (with ``touch_off``): 4 mm a step from 2 mm above the face, eight
-    times the rigid tool's speed, as the tool float takes the impact of a guarded move (peaks of
-    about 14 N at 4 mm a step, against 70 N for a rigid tool at 1 mm)."""
+    touch: TouchOffConfig = field(default_factory=lambda: FLOAT_TOUCH)
+    """How the touch-off touches (with ``touch_off``): :data:`FLOAT_TOUCH`."""
     touch_off_from_truth: bool = False
     """With ``touch_off``: skip the three touches and take the simulator's true axis as the
     measured one (the touch-off measures it within 0.06°), the moves to the start made all

@@ -21,6 +21,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.robustness import as_made
 from peg_in_hole.io import save_figure
 
 
@@ -67,7 +68,7 @@ def grid(quick: bool = False) -> Spec:
     for axis, (_, values, keys) in AXES.items():
         for value in values:
             for label, policy, own in POLICIES:
-                env = tuple(sorted({**keys(value), **own}.items()))
+                env = tuple(sorted(as_made({**keys(value), **own}).items()))
                 name = _label(axis, value, label)
                 cells.append(Cell(name, None, policy, 1, trials, task="insertion", env=env))
     return Spec(

@@ -40,6 +40,21 @@ feels for the mouth first (``task.feel_after=0``, :mod:`peg_in_hole.control.feel
 robust policy inserts, or the PI force law alone with no policy motion."""
 
 
+def as_made(env: dict[str, Any]) -> dict[str, Any]:
+    """A touched-off row's env keys with the touch-off these tables were made with: the robot's
+    belief of the hole's position read from the randomizer's shift (none without one), and the
+    search's touch-off from 2 mm above the face in 125 ms moves (today: 1 mm, 100 ms)."""
+    out = dict(env)
+    shift = out.get("randomize.hole_shift_mm", (0.0, 0.0))
+    for stage in ("", "search.", "insertion."):
+        if out.get(stage + "task.touch_off") or out.get(stage + "task.keep_to_offsets"):
+            out.setdefault(stage + "task.hole_tolerance_mm", max(abs(v) for v in shift))
+    if out.get("search.task.touch_off"):
+        out.setdefault("search.task.touch.lift_mm", 2.0)
+        out.setdefault("search.task.touch.control.ticks_per_step", 25)
+    return out
+
+
 TOUCHED_AND_TARED = {"task.touch_off": True, "task.feel.tare": True}
 """Table 8's last rows: before the search by feel, the face is touched off (the peg's end then
 lies parallel to it, so a polygon rests along its overhanging edge, not on one vertex) and the
@@ -88,7 +103,7 @@ def _case_cells(
             groups,
             trials,
             task="insertion",
-            env=tuple(sorted({**keys, **extra, **changes}.items())),
+            env=tuple(sorted(as_made({**keys, **extra, **changes}).items())),
         )
         for block in blocks
         for case, keys in cases.items()
@@ -260,7 +275,15 @@ def table9(quick: bool = False) -> Spec:
         ),
     )
     cells = tuple(
-        Cell(label, None, policy, groups, trials, task="assembly", env=tuple(sorted(keys.items())))
+        Cell(
+            label,
+            None,
+            policy,
+            groups,
+            trials,
+            task="assembly",
+            env=tuple(sorted(as_made(keys).items())),
+        )
         for label, policy, keys in rows
     )
     return Spec(
@@ -299,6 +322,7 @@ __all__ = [
     "TOUCHED_AND_TARED",
     "TOUCHED_CASES",
     "TOUCHED_SLOWLY",
+    "as_made",
     "table8",
     "table9",
     "table10",
