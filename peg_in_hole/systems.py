@@ -185,6 +185,8 @@ SYSTEMS: dict[str, System] = {
         "touch-off, sensor zero, rectified views, the learned search kept to its box and "
         "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N",
         ROBUST_SKILLS,
+        # one insertion policy, trained across shapes, fits and materials, for both tasks
+        policies={"insertion": "conditions", "assembly-insertion": "conditions"},
     ),
     "paper": System(
         "paper",

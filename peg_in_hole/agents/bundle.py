@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from peg_in_hole.agents.algorithms import model_class
+from peg_in_hole.agents.training import load_train_config
+from peg_in_hole.envs.registry import system_of
 from peg_in_hole.io import atomic_path, write_json
 from peg_in_hole.provenance import provenance
 
@@ -95,6 +97,15 @@ def bundle_policy(
         "training_git": config["git"],
         "training_versions": config["versions"],
         "train_config": config["config"],
+        # the method and the world it was trained in, and where
+        "system": system_of(
+            load_train_config(run / "config.json", {}, config.get("task", "insertion")).env
+        ),
+        "trained_conditions": {
+            "conditions": config["config"].get("conditions"),
+            "randomize": config["config"]["env"].get("randomize"),
+        },
+        "training_machine": config.get("machine"),
         "evaluation": _results(evaluation),
         "evaluation_env": evaluation["config"]["env"],
         **{name: _results(e) for name, e in (extra or {}).items()},

@@ -132,9 +132,11 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-Insertion-v0",
         env_class=InsertionEnv,
         config_class=InsertionEnvConfig,
-        policies=("bundled", "robust", "zero", "scripted", "impedance"),
+        policies=("bundled", "robust", "conditions", "zero", "scripted", "impedance"),
         bundled="insertion_ppo",
-        shipped={"robust": "insertion_robust_ppo"},
+        # robust: the nominal policy fine-tuned on randomized cylinders; conditions: trained
+        # from scratch across shapes, fits and materials behind the walk by feel
+        shipped={"robust": "insertion_robust_ppo", "conditions": "insertion_conditions_ppo"},
         # The success completion term keeps Eq. 11 from paying more for hovering than for success.
         train_overrides={"env.reward.success_completion": True},
     ),
@@ -193,8 +195,9 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-AssemblyInsertion-v0",
         env_class=HandoffInsertionEnv,
         config_class=HandoffInsertionConfig,
-        policies=("bundled", "nominal", "zero", "scripted", "impedance"),
+        policies=("bundled", "nominal", "conditions", "zero", "scripted", "impedance"),
         bundled="assembly_insertion_ppo",
+        shipped={"conditions": "insertion_conditions_ppo"},
         # The insertion policy trained on the nominal insertion scene, not on hand-offs.
         aliases={"nominal": ("insertion", "bundled")},
         bundled_env={"search.task.masks": "unet"},
