@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import typing
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -93,8 +94,16 @@ def _get_path(cfg: Any, key: str) -> Any:
 def _replace_path(cfg: Any, path: list[str], value: Any, key: str) -> Any:
     head, *rest = path
     current = getattr(cfg, head)
+    if not rest and value in (None, "null") and _optional(cfg, head):
+        return dataclasses.replace(cfg, **{head: None})  # a field that may be None: off
     new = _replace_path(current, rest, value, key) if rest else _coerce(value, current, key)
     return dataclasses.replace(cfg, **{head: new})
+
+
+def _optional(cfg: Any, name: str) -> bool:
+    """Whether the dataclass field ``name`` of ``cfg`` is annotated to allow None."""
+    hint = typing.get_type_hints(type(cfg)).get(name)
+    return hint is not None and type(None) in typing.get_args(hint)
 
 
 def parse_assignments(pairs: Iterable[str]) -> dict[str, str]:

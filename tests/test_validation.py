@@ -375,3 +375,12 @@ def test_resume_refuses_another_task_fewer_steps_and_a_corrupt_state(
 
     (tmp_path / "last" / "state.json").write_text(json.dumps({"num_timesteps": done}))
     assert train(more, tmp_path, resume=True, progress=False)["num_timesteps"] == 128
+
+
+def test_null_turns_off_a_field_that_may_be_none_and_is_refused_elsewhere() -> None:
+    from peg_in_hole.envs.registry import system_config
+
+    assert system_config("search", "robust", {}).task.feel_after == 4
+    assert system_config("search", "robust", {"task.feel_after": "null"}).task.feel_after is None
+    with pytest.raises(ValueError, match=r"task\.offset_mm must be a float, got None"):
+        system_config("insertion", "robust", {"task.offset_mm": "null"})

@@ -276,15 +276,9 @@ def probe_geometry(
     ``config.clearance_mm`` plus the position error clear of the flat face's edges at every
     tilt of the range, as the face seen along the believed axis (:func:`_face_map`) has them."""
     if shape_of(shape).sides is not None:
+        face = face_start(chamfer_mm, edge_radius_mm)
         return _polygon_geometry(
-            shape,
-            size_mm,
-            clearance_mm,
-            wall_mm,
-            shift_mm,
-            tilt_deg,
-            config,
-            face_start(chamfer_mm, edge_radius_mm),
+            shape, size_mm, clearance_mm, wall_mm, shift_mm, tilt_deg, config, face
         )
     hole_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3, clearance_mm * 0.5e-3))
     peg_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3))
