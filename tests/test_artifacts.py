@@ -237,3 +237,24 @@ def test_a_model_of_the_other_stage_is_refused_in_one_line(
     assert code == 2 and len(err) == 1
     assert err[0].startswith(f"error: --insertion {search} is not an insertion model")
     assert not out.exists()  # refused before anything was written
+
+
+def test_a_folder_follows_what_the_system_ships_and_keeps_a_chosen_file(tmp_path: Path) -> None:
+    from peg_in_hole.deploy.artifacts import ensure_onnx, read_manifest, stage_model
+
+    other = task("assembly-insertion").bundled_model  # an insertion model robust does not ship
+    assert stage_model("insertion").resolve() != other.resolve()
+    chosen = tmp_path / "chosen"
+    export_assembly(chosen, {"insertion": str(other)})
+    ensure_onnx(chosen)
+    stages = read_manifest(chosen)["stages"]
+    assert stages["insertion"]["chosen"] and Path(stages["insertion"]["source"]) == other
+    assert not stages["search"]["chosen"]
+    # the same folder as an export of another system's default: made again from today's
+    manifest = json.loads((chosen / "manifest.json").read_text())
+    manifest["stages"]["insertion"]["chosen"] = False
+    (chosen / "manifest.json").write_text(json.dumps(manifest))
+    ensure_onnx(chosen)
+    insertion = read_manifest(chosen)["stages"]["insertion"]
+    assert Path(insertion["source"]).resolve() == stage_model("insertion").resolve()
+    assert not insertion["chosen"]

@@ -15,7 +15,7 @@ import pytest
 
 from peg_in_hole.agents.policies import ModelPolicy, make_policy
 from peg_in_hole.config import override
-from peg_in_hole.deploy.artifacts import STAGE_TASKS, load_assembly
+from peg_in_hole.deploy.artifacts import STAGE_TASKS, load_assembly, stage_model
 from peg_in_hole.deploy.decision import ObservationBuilder, serve
 from peg_in_hole.deploy.messages import Channel, ConnectionClosedError, ProtocolError
 from peg_in_hole.deploy.onnxpolicy import OnnxPolicy, OnnxSegmenter
@@ -26,8 +26,8 @@ from peg_in_hole.vision.unet import Segmenter
 
 def test_onnx_actions_equal_the_sb3_models_within_1e5(onnx_dir: Path) -> None:
     rng = np.random.default_rng(0)
-    for stage, name in STAGE_TASKS.items():
-        reference = ModelPolicy.load(task(name).bundled_model)
+    for stage in STAGE_TASKS:  # what the deployed system ships for each stage
+        reference = ModelPolicy.load(stage_model(stage))
         exported = OnnxPolicy(onnx_dir / f"{stage}.onnx")
         for _ in range(20):
             features = rng.uniform(-1.5, 1.5, 12).astype(np.float32)  # past the clip too

@@ -305,7 +305,9 @@ def test_each_tasks_touch_off_is_one_config_for_its_tool_and_a_bad_one_names_its
     from peg_in_hole.envs.search import SearchEnv, SearchTaskConfig
 
     assert InsertionTaskConfig().touch == TouchOffConfig()  # the rigid tool: 0.5 mm a step
-    assert SearchTaskConfig().touch == TouchOffConfig(descent_mm=4.0)  # the tool float
+    float_touch = SearchTaskConfig().touch  # the tool float: 8x the speed, from 1 mm, 100 ms moves
+    assert (float_touch.descent_mm, float_touch.lift_mm) == (4.0, 1.0)
+    assert float_touch.control.ticks_per_step == 20 and float_touch.touch_ticks == 5
     for env, key in ((InsertionEnv, "task.touch.descent_mm"), (SearchEnv, "task.touch.lift_mm")):
         with pytest.raises(ValueError, match=rf"^{re.escape(key)} must be a finite number > 0"):
             env(**{"task.touch_off": True, key: 0.0})

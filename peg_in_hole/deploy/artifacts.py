@@ -105,6 +105,8 @@ def export_assembly(
                 quantize_graph(graph)
             manifest["stages"][stage] = {
                 "source": str(source),
+                # a file given for the stage, not what the system ships for it
+                "chosen": stage in (sources or {}),
                 "source_sha256": _sha(source),
                 "onnx": f"{stage}.onnx",
                 "onnx_sha256": _sha(graph),
@@ -126,8 +128,7 @@ def _stage_policy(stage: str, source: str | None, config: Any) -> tuple[Path, Mo
     """The model file a stage runs (default: the one the system of ``config`` ships for it)
     and the loaded model; a ``ValueError`` naming ``--stage`` for a file that is not a model,
     or a model of another stage (its observation or action space is not the stage task's)."""
-    spec = task(STAGE_TASKS[stage])
-    shipped = spec.shipped_model(shipped_policy(spec, config))
+    shipped = stage_model(stage, config)
     path = Path(source or shipped)
     try:
         policy = ModelPolicy.load(path)
@@ -146,6 +147,13 @@ def _stage_policy(stage: str, source: str | None, config: Any) -> tuple[Path, Mo
                     f"{theirs} (a {other} model, or one of another observation mode?)"
                 )
     return path, policy
+
+
+def stage_model(stage: str, config: Any = None) -> Path:
+    """The model file the system of ``config`` (default: :func:`deployed_config`'s) ships for
+    ``stage``."""
+    spec = task(STAGE_TASKS[stage])
+    return spec.shipped_model(shipped_policy(spec, config or deployed_config()))
 
 
 def _sha(path: Path) -> str:
@@ -206,7 +214,7 @@ def export_command_line(
     for stage, info in manifest.get("stages", {}).items():
         source = (models or {}).get(stage) or str(info.get("source", ""))
         if stage in STAGE_TASKS and source:
-            if Path(source).resolve() != task(STAGE_TASKS[stage]).bundled_model.resolve():
+            if (models or {}).get(stage) or info.get("chosen"):
                 words.append(f"--{stage} {source}")
             if info.get("int8"):
                 words.append(f"--int8 {stage}")
@@ -265,7 +273,7 @@ def ensure_onnx(
     sources: dict[str, str] = {}
     kept: dict[str, dict[str, Any]] = {}
     int8: list[str] = []
-    for stage, task_name in STAGE_TASKS.items():
+    for stage in STAGE_TASKS:
         info = written["stages"].get(stage)
         if info is None:  # a manifest without the stage: its shipped policy
             current = False
@@ -274,10 +282,11 @@ def ensure_onnx(
             int8.append(stage)
         graph = folder / f"{stage}.onnx"
         problem = graph_problem(graph, info)
+        if not info.get("chosen"):  # what the system ships now, wherever it was exported from
+            shipped = stage_model(stage, config)
+            current = current and problem is None and info.get("source_sha256") == _sha(shipped)
+            continue
         source = Path(str(info.get("source", "")))
-        shipped = task(task_name).bundled_model
-        if not source.is_file() and info.get("source_sha256") == _sha(shipped):
-            source = shipped  # the shipped model, since moved (another checkout)
         if source.is_file():
             sources[stage] = str(source)
             current = current and problem is None and info.get("source_sha256") == _sha(source)
