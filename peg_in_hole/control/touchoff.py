@@ -275,45 +275,44 @@ def probe_geometry(
     polygon touches as close to the mouth as its footprint, in the believed frame, keeps
     ``config.clearance_mm`` plus the position error clear of the flat face's edges at every
     tilt of the range, as the face seen along the believed axis (:func:`_face_map`) has them."""
+    size, shift = size_mm * 1e-3, math.sqrt(2) * shift_mm * 1e-3
     if shape_of(shape).sides is not None:
-        face = face_start(chamfer_mm, edge_radius_mm)
-        return _polygon_geometry(
-            shape, size_mm, clearance_mm, wall_mm, shift_mm, tilt_deg, config, face
+        mouth_grow = (clearance_mm * 0.5 + face_start(chamfer_mm, edge_radius_mm)) * 1e-3
+        placed = _polygon_geometry(
+            np.array(outline(shape, size)),
+            np.array(outline(shape, size, mouth_grow)),
+            np.array(outline(shape, size, wall_mm * 1e-3)),  # the face's edge, tightest fit
+            shift,
+            tilt_deg,
+            config,
         )
-    hole_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3, clearance_mm * 0.5e-3))
-    peg_r = max(math.hypot(*v) for v in outline(shape, size_mm * 1e-3))
-    shift = math.sqrt(2) * shift_mm * 1e-3
-    radius = hole_r + peg_r + config.clearance_mm * 1e-3 + shift
-    if radius + peg_r > hole_r + wall_mm * 1e-3 - shift:
-        raise _no_fit(shape, size_mm, wall_mm)
-    return radius, tilt_slope(tilt_deg) * (radius + peg_r)
-
-
-def _no_fit(shape: str, size_mm: float, wall_mm: float) -> ValueError:
-    return ValueError(
-        f"task.touch_off: a {shape} peg of {size_mm} mm does not fit on the hole's "
-        f"{wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
-    )
+    else:
+        hole_r = max(math.hypot(*v) for v in outline(shape, size, clearance_mm * 0.5e-3))
+        peg_r = max(math.hypot(*v) for v in outline(shape, size))
+        radius = hole_r + peg_r + config.clearance_mm * 1e-3 + shift
+        fits = radius + peg_r <= hole_r + wall_mm * 1e-3 - shift
+        placed = (radius, tilt_slope(tilt_deg) * (radius + peg_r)) if fits else None
+    if placed is None:
+        raise ValueError(
+            f"task.touch_off: a {shape} peg of {size_mm} mm does not fit on the hole's "
+            f"{wall_mm} mm wall beside the mouth (scene.hole.wall_mm)"
+        )
+    return placed
 
 
 def _polygon_geometry(
-    shape: str,
-    size_mm: float,
-    clearance_mm: float,
-    wall_mm: float,
-    shift_mm: float,
+    peg: Array,
+    mouth: Array,
+    rim: Array,
+    shift: float,
     tilt_deg: tuple[float, float],
     config: TouchOffConfig,
-    face_mm: float,
-) -> tuple[float, float]:
-    """:func:`probe_geometry` of a polygon peg, the face beginning ``face_mm`` beyond the
-    hole's outline: the least distance from the axis at which the peg's footprint, at each of
-    the touch points (evenly around the mouth from +x), clears the mouth's edge and stays on
-    the face by the margin."""
-    peg = np.array(outline(shape, size_mm * 1e-3))
-    mouth = np.array(outline(shape, size_mm * 1e-3, (clearance_mm * 0.5 + face_mm) * 1e-3))
-    rim = np.array(outline(shape, size_mm * 1e-3, wall_mm * 1e-3))  # at the tightest fit
-    shift = math.sqrt(2) * shift_mm * 1e-3
+) -> tuple[float, float] | None:
+    """:func:`probe_geometry` of a polygon peg (its outline ``peg``; the face between the
+    outlines ``mouth`` and ``rim``; the position error ``shift``, m): the least distance from
+    the axis at which the peg's footprint, at each of the touch points (evenly around the mouth
+    from +x), clears the mouth's edge and stays on the face by the margin, and the face's rise
+    there; None where no distance does."""
     margin = config.clearance_mm * 1e-3 + shift
     phi = 2.0 * math.pi * np.arange(config.points) / config.points
     ways = np.stack([np.cos(phi), np.sin(phi)], axis=1)  # (points, 2)
@@ -324,7 +323,7 @@ def _polygon_geometry(
         min(separation(hole, foot), inside(edge, foot)) for hole, edge in faces for foot in feet
     )
     if slack < margin - 1e-9:
-        raise _no_fit(shape, size_mm, wall_mm)
+        return None
     reach = max(float(np.linalg.norm(foot, axis=1).max()) for foot in feet) + shift
     return radius, tilt_slope(tilt_deg) * reach
 

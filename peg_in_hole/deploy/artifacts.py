@@ -54,9 +54,9 @@ def export_assembly(
     int8: tuple[str, ...] = (),
     kept: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Write ``search.onnx`` and ``insertion.onnx`` (what the system of ``config`` ships for each stage, or the model
-    files in ``sources``), ``unet.onnx`` (the shipped segmenter) and ``manifest.json`` into
-    ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
+    """Write ``search.onnx`` and ``insertion.onnx`` (what the system of ``config`` ships for each
+    stage, or the model files in ``sources``), ``unet.onnx`` (the shipped segmenter) and
+    ``manifest.json`` into ``out``; returns the manifest. The manifest also holds each stage's feature map (Eq. 25's
     bounds, from ``config``, default :func:`deployed_config`), with which the decision process
     builds the observations from the control process's measurements. The stages named in
     ``int8`` have their matrix products' weights stored as int8 (:func:`quantize_graph`); the
