@@ -7,7 +7,7 @@ settings that put it in a task's MDP. Two ship:
   views rectified onto it, the learned search kept to the box that holds the hole, with a
   guarded move and a gentle press, going on by feel when the views do not find the mouth, the
   hand-off counting from the axis the chamfer points to, the learned insertion recentred in
-  the bore pressing 10 N, and contacts solved to 1e-10 m;
+  the bore pressing 10 N and yielding across its axis, and contacts solved to 1e-10 m;
 - ``paper``: the paper's nominal method (the learned search on the U-Net's masks handing over
   to the learned insertion at 25 N), which reproduces Tables 4, 5, 6 and 11.
 
@@ -105,6 +105,10 @@ GENTLE_PRESS = (0.0, 0.0, 15.0, 0.0, 0.0, 0.0)
 """The search's desired wrench in ``robust``: N, N·m, tool frame (the paper presses 25 N)."""
 SOFT_INSERT = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
 """The insertion's desired wrench in ``robust``."""
+YIELDING_KI = (8e-4, 8e-4, 4e-4, 0.02, 0.02, 0.02)
+"""The insertion's PI gains in ``robust``: across the axis four times the paper's (2e-4
+m/(N·s)), so the force law backs the peg off a wall the policy pushes it into faster than the
+push comes (0.8 mm a step, 32 µm a tick, met at about 10 N instead of 40 N)."""
 
 ROBUST_SKILLS = (
     Skill(
@@ -176,6 +180,13 @@ ROBUST_SKILLS = (
         "insertion",
         {"control.force.desired_wrench": SOFT_INSERT},
     ),
+    Skill(
+        "yielding_insert",
+        "the insertion's force law yields across the axis four times as fast as the paper's, "
+        "so a push into the bore's wall is met with a quarter of the force",
+        "insertion",
+        {"control.force.ki": YIELDING_KI},
+    ),
 )
 """``robust``'s skills besides the learned search and insertion, in the order they act."""
 
@@ -183,7 +194,8 @@ SYSTEMS: dict[str, System] = {
     "robust": System(
         "robust",
         "touch-off, sensor zero, rectified views, the learned search kept to its box and "
-        "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N",
+        "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N "
+        "yielding across its axis",
         ROBUST_SKILLS,
         # one insertion policy, trained across shapes, fits and materials, for both tasks
         policies={"insertion": "conditions", "assembly-insertion": "conditions"},

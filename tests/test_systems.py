@@ -25,6 +25,7 @@ SKILL_TESTS = {
     "feel_entry": "tests/test_feel_entry.py",
     "handoff_origin": "tests/test_origin.py",
     "soft_insert": "tests/test_force_control.py",
+    "yielding_insert": "tests/test_yielding_insert.py",
 }
 """Where each of ``robust``'s skills is shown to do what it says."""
 
