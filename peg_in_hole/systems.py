@@ -7,7 +7,8 @@ settings that put it in a task's MDP. Two ship:
   views rectified onto it, the learned search kept to the box that holds the hole, with a
   guarded move and a gentle press, going on by feel when the views do not find the mouth, the
   hand-off counting from the axis the chamfer points to, the learned insertion recentred in
-  the bore pressing 10 N and yielding across its axis, and contacts solved to 1e-10 m;
+  the bore pressing 10 N, yielding across its axis and lowered fast once past the entry, and
+  contacts solved to 1e-10 m;
 - ``paper``: the paper's nominal method (the learned search on the U-Net's masks handing over
   to the learned insertion at 25 N), which reproduces Tables 4, 5, 6 and 11.
 
@@ -181,6 +182,13 @@ ROBUST_SKILLS = (
         {"control.force.desired_wrench": SOFT_INSERT},
     ),
     Skill(
+        "fast_bore",
+        "past the entry (1.5 mm into the bore) the insertion's force law lowers the peg five "
+        "times as fast as the paper's, so the rest of the bore takes half the steps",
+        "insertion",
+        {"task.bore_depth_mm": 1.5},
+    ),
+    Skill(
         "yielding_insert",
         "the insertion's force law yields across the axis four times as fast as the paper's, "
         "so a push into the bore's wall is met with a quarter of the force",
@@ -195,7 +203,7 @@ SYSTEMS: dict[str, System] = {
         "robust",
         "touch-off, sensor zero, rectified views, the learned search kept to its box and "
         "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N "
-        "yielding across its axis",
+        "yielding across its axis and quick down the bore",
         ROBUST_SKILLS,
         # one insertion policy, trained across shapes, fits and materials, for both tasks
         policies={"insertion": "conditions", "assembly-insertion": "conditions"},

@@ -26,6 +26,7 @@ SKILL_TESTS = {
     "handoff_origin": "tests/test_origin.py",
     "soft_insert": "tests/test_force_control.py",
     "yielding_insert": "tests/test_yielding_insert.py",
+    "fast_bore": "tests/test_fast_bore.py",
 }
 """Where each of ``robust``'s skills is shown to do what it says."""
 

@@ -90,6 +90,8 @@ def test_scene_values_out_of_range_are_refused(key: str, value: Any, named: str)
         ("control.ticks_per_step", 0),
         ("randomize.hole_tilt_deg", (-1000.0, 1000.0)),
         ("randomize.friction_scale", (math.nan, 1.0)),
+        ("task.bore_depth_mm", -1.0),
+        ("task.bore_axial", (2e-3, 0.0)),
     ],
 )
 def test_env_values_out_of_range_are_refused(key: str, value: Any) -> None:

@@ -142,6 +142,17 @@ class PIForceController:
         self.displacement[:] = output
         self._change[:] = change
 
+    def set_axis_gain(
+        self, axis: int, ki: float | None = None, max_step: float | None = None
+    ) -> None:
+        """Run ``axis`` (0–5) with another K_i (K_p follows by ρ) and largest change per tick;
+        None: the config's. The integral and the displacement carry on."""
+        c = self.config
+        ki = float(c.ki[axis]) if ki is None else float(ki)
+        self._ki[axis], self._kp[axis] = ki, c.rho * ki
+        self._max_step[axis] = float(c.max_step[axis] if max_step is None else max_step)
+        self._build_axes()
+
     def set_desired(self, wrench: Vec6) -> None:
         """Change the desired wrench (six values, world axes)."""
         self._desired = [float(v) for v in wrench]

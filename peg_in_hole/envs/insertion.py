@@ -3,168 +3,19 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from peg_in_hole.config import override
-from peg_in_hole.control import ControlConfig, StepLog
-from peg_in_hole.control.feel import FeelConfig, FeelSearch, axis_from_chamfer
-from peg_in_hole.control.safety import refuse_search_only
-from peg_in_hole.control.touchoff import TouchOffConfig, tilt_slope
+from peg_in_hole.control import StepLog
+from peg_in_hole.control.feel import FeelSearch, axis_from_chamfer
+from peg_in_hole.control.touchoff import tilt_slope
 from peg_in_hole.envs.base import MujocoTaskEnv
-from peg_in_hole.envs.features import FeatureMap
-from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
-from peg_in_hole.rewards.terms import check_step_limit
-from peg_in_hole.sim import SceneConfig
-from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
-
-OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
-"""The 12 observation entries (Eq. 23), in order."""
-
-
-@dataclass(frozen=True)
-class InsertionTaskConfig:
-    """The insertion MDP: start, end, action scale and observation bounds."""
-
-    offset_mm: float = 1.0
-    """Start offset of the tip from the hole axis, uniform in (−offset, +offset) on x and y, mm."""
-    start_height_mm: float = 1.0
-    """Start height of the tip above the mouth, mm."""
-    success_depth_mm: float = 10.0
-    """Depth of the tip below the mouth that counts as success, mm."""
-    max_steps: int = 30
-    """Step limit k_in^m; the env truncates there."""
-    max_translation_mm: float = 0.8
-    """Largest translation of one action on each axis, mm (paper: Δz ≤ 0.8 mm)."""
-    max_rotation_deg: float = 0.5
-    """Largest rotation of one action about each axis, degrees."""
-    obs_low: tuple[float, ...] = (
-        -3.0,
-        -3.0,
-        -12.0,
-        -5.0,
-        -5.0,
-        -5.0,
-        -50.0,
-        -50.0,
-        -20.0,
-        -2.0,
-        -2.0,
-        -2.0,
-    )
-    """Lower normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
-    obs_high: tuple[float, ...] = (3.0, 3.0, 3.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
-    """Upper normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
-    end_on_force_limit: bool = True
-    """End the episode as a failure when |F| or |M| passes the control layer's safety limit."""
-    touch_off: bool = False
-    """Measure the hole's axis before each episode (:mod:`peg_in_hole.control.touchoff`:
-    three guarded touches of the top face around the mouth) and insert along it: the
-    observation, the actions and the start pose then count in the measured frame. For a hole
-    whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
-    hole_tolerance_mm: float = 0.3
-    """How far the robot believes the hole may lie from its nominal position, on x and on y,
-    ±mm (the cell's position tolerance; the world's error, ``randomize.hole_shift_mm``, is
-    never read): the touch-off's points keep clear of a mouth anywhere within it."""
-    touch: TouchOffConfig = field(default_factory=TouchOffConfig)
-    """How the touch-off touches (with ``touch_off``): the rigid tool's 0.5 mm a step from 2 mm
-    above the face. A rigid tool meets the face harder the faster it comes: 0.5 mm a step gave
-    touches of 41 N p95 on aluminium, 0.1 mm about 10 N (``touch.descent_mm``), and with a slow
-    descent a lower start (``touch.lift_mm``) keeps the touch-off short."""
-    zero_sensor: bool = False
-    """Zero the F/T sensor at each reset, the peg held still in free air above the face,
-    before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
-    base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
-    ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
-    Its time counts in the episode's."""
-    feel_after: int | None = None
-    """The walk by feel's trigger (the search's too); here None (never) or 0: feel for the mouth
-    before the first step (:mod:`peg_in_hole.control.feel`), lower the peg onto the believed axis
-    and step it towards the hole along the moments it reads till it drops in; the episode starts
-    there, its lateral position counted from where the peg entered. For a hole not quite where
-    the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode."""
-    feel: FeelConfig = field(default_factory=FeelConfig)
-    """How the mouth is felt for (with ``feel_after``)."""
-    handoff_axis_n: float = 0.0
-    """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
-    from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
-    axis_from_chamfer`, the hole's clearance and chamfer as designed) where that push is at least
-    this many newtons, N; 0: from the tip, where the search left it."""
-    recentre_depth_mm: float = 0.0
-    """Once the tip is this far below the mouth's plane (past the chamfer, in the bore), count
-    the lateral position from where it is then, mm; 0: never. In the bore the axis lies within
-    the clearance of the tip, so the origin the policy steers to can be reached; counted from a
-    search's hand-off in the chamfer, up to 1 mm off the axis, it lies in the wall."""
-
-    def feature_map(self) -> FeatureMap:
-        """Eq. 25 on the raw observation (all 12 entries)."""
-        return FeatureMap(self.obs_low, self.obs_high)
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        names = ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg")
-        for name in (*names, "recentre_depth_mm", "handoff_axis_n", "hole_tolerance_mm"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
-        if not (math.isfinite(self.success_depth_mm) and self.success_depth_mm > 0):
-            raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
-        if not isinstance(self.max_steps, int) or self.max_steps < 1:
-            raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
-        try:
-            self.touch.validate()
-        except ValueError as err:  # TouchOffConfig names its fields touch_off.*
-            raise ValueError(f"task.touch.{str(err).removeprefix('touch_off.')}") from None
-        if self.feel_after is not None and (type(self.feel_after) is not int or self.feel_after):
-            raise ValueError(f"task.feel_after must be null or 0 here, got {self.feel_after!r}")
-        self.feel.validate()
-        if len(self.obs_low) != 12 or len(self.obs_high) != 12:
-            raise ValueError("task.obs_low and task.obs_high must have 12 values each")
-        if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
-            raise ValueError("task.obs_high must exceed task.obs_low on every entry")
-
-
-@dataclass(frozen=True)
-class InsertionEnvConfig:
-    """Everything ``PegInHole-Insertion-v0`` is built from."""
-
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    """Robot, peg, hole, contact model."""
-    control: ControlConfig = field(default_factory=ControlConfig)
-    """Force law, interpolation, sensor, safety."""
-    reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
-    """The reward; its depth domain and step limit follow the task."""
-    task: InsertionTaskConfig = field(default_factory=InsertionTaskConfig)
-    """Start, end, action and observation of the MDP."""
-    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
-    """Per-episode physics and sensing ranges (domain randomization; all off by default,
-    ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range (no model built)."""
-        self.scene.validate()
-        self.control.validate()
-        self.task.validate()
-        refuse_search_only(self.control.guard)
-        if self.scene.hole.depth_mm < self.task.success_depth_mm:
-            raise ValueError(
-                f"scene.hole.depth_mm ({self.scene.hole.depth_mm}) must be at least "
-                f"task.success_depth_mm ({self.task.success_depth_mm})"
-            )
-        check_step_limit(
-            self.reward.max_steps, self.task.max_steps, InsertionRewardConfig().max_steps
-        )
-        InsertionReward(self.task_reward())
-        self.randomize.validate()
-
-    def task_reward(self) -> InsertionRewardConfig:
-        """The reward as the env runs it: the task's step limit and success depth."""
-        return replace(self.reward, max_steps=self.task.max_steps).with_success_depth(
-            self.task.success_depth_mm
-        )
+from peg_in_hole.envs.insertion_config import OBS_NAMES, InsertionEnvConfig, InsertionTaskConfig
+from peg_in_hole.rewards import InsertionReward
 
 
 class InsertionEnv(MujocoTaskEnv):
@@ -244,6 +95,7 @@ class InsertionEnv(MujocoTaskEnv):
         )
         self._step = 0
         self._recentre_at = 0.0  # the depth that re-counts the lateral origin, until it has
+        self._bore: bool | None = None  # the force law runs the bore's axial gain (None: unset)
         self._depth_mm = 0.0
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
@@ -303,6 +155,8 @@ class InsertionEnv(MujocoTaskEnv):
         turned = touch is not None or feel is not None
         rotvec = self.controller.tcp_pose()[1] if turned else np.zeros(3)
         raw = self._raw_obs(start, rotvec, self.controller.wrench)
+        self._bore = None
+        self._axial_gain(raw[2])
         # the first step's progress counts from the start height (in the real hole's frame)
         self._depth_mm = self._true_depth_mm(start)
         info: dict[str, Any] = {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
@@ -319,6 +173,17 @@ class InsertionEnv(MujocoTaskEnv):
             )
             info["feel_search"] = feel.record()
         return self.normalize(raw), info
+
+    def _axial_gain(self, height_mm: float) -> None:
+        """Once the tip's measured height (mm, the mouth's plane at 0) is ``task.bore_depth_mm``
+        below the mouth, the force law along z runs with ``task.bore_axial`` for the rest of the
+        episode; until then (and from a reset on) with the config's gains."""
+        depth = self.task.bore_depth_mm
+        deep = bool(self._bore) or (bool(depth) and height_mm <= -depth)
+        if deep != self._bore:
+            ki, step = self.task.bore_axial if deep else (None, None)
+            self.controller.force.set_axis_gain(2, ki, step)
+            self._bore = deep
 
     def _true_depth_mm(self, tip_world: np.ndarray) -> float:
         """The tip's depth below the mouth along this episode's real hole axis, mm (the
@@ -346,6 +211,8 @@ class InsertionEnv(MujocoTaskEnv):
         self._recentre_at = self.task.recentre_depth_mm
         self.last_log = None
         raw = self._raw_obs(pos, rotvec, self.controller.wrench)
+        self._bore = None
+        self._axial_gain(raw[2])
         self._depth_mm = self._true_depth_mm(pos)
         return self.normalize(raw), {"start_offset_mm": (0.0, 0.0), "depth_mm": self._depth_mm}
 
@@ -363,6 +230,7 @@ class InsertionEnv(MujocoTaskEnv):
             self._origin_mm[:2] += raw[:2]
             raw[:2] = 0.0
             self._recentre_at = 0.0
+        self._axial_gain(raw[2])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
         depth = self._true_depth_mm(tip) if not unstable else 0.0
         dz = depth - self._depth_mm
@@ -390,3 +258,6 @@ class InsertionEnv(MujocoTaskEnv):
         }
         reward = float(terms.total) if not unstable else 0.0
         return self.normalize(raw), reward, terminated, truncated, info
+
+
+__all__ = ["OBS_NAMES", "InsertionEnv", "InsertionEnvConfig", "InsertionTaskConfig"]

@@ -1,0 +1,173 @@
+"""The insertion stage's configuration: its MDP and what its env is built from (§3.2.3, §4.3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from peg_in_hole.control import ControlConfig
+from peg_in_hole.control.feel import FeelConfig
+from peg_in_hole.control.safety import refuse_search_only
+from peg_in_hole.control.touchoff import TouchOffConfig
+from peg_in_hole.envs.features import FeatureMap
+from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
+from peg_in_hole.rewards.terms import check_step_limit
+from peg_in_hole.sim import SceneConfig
+from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
+
+OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
+"""The 12 observation entries (Eq. 23), in order."""
+
+
+@dataclass(frozen=True)
+class InsertionTaskConfig:
+    """The insertion MDP: start, end, action scale and observation bounds."""
+
+    offset_mm: float = 1.0
+    """Start offset of the tip from the hole axis, uniform in (−offset, +offset) on x and y, mm."""
+    start_height_mm: float = 1.0
+    """Start height of the tip above the mouth, mm."""
+    success_depth_mm: float = 10.0
+    """Depth of the tip below the mouth that counts as success, mm."""
+    max_steps: int = 30
+    """Step limit k_in^m; the env truncates there."""
+    max_translation_mm: float = 0.8
+    """Largest translation of one action on each axis, mm (paper: Δz ≤ 0.8 mm)."""
+    max_rotation_deg: float = 0.5
+    """Largest rotation of one action about each axis, degrees."""
+    obs_low: tuple[float, ...] = (
+        -3.0,
+        -3.0,
+        -12.0,
+        -5.0,
+        -5.0,
+        -5.0,
+        -50.0,
+        -50.0,
+        -20.0,
+        -2.0,
+        -2.0,
+        -2.0,
+    )
+    """Lower normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
+    obs_high: tuple[float, ...] = (3.0, 3.0, 3.0, 5.0, 5.0, 5.0, 50.0, 50.0, 80.0, 2.0, 2.0, 2.0)
+    """Upper normalization bounds of the observation (Eq. 25): mm, deg, N, N·m."""
+    end_on_force_limit: bool = True
+    """End the episode as a failure when |F| or |M| passes the control layer's safety limit."""
+    touch_off: bool = False
+    """Measure the hole's axis before each episode (:mod:`peg_in_hole.control.touchoff`:
+    three guarded touches of the top face around the mouth) and insert along it: the
+    observation, the actions and the start pose then count in the measured frame. For a hole
+    whose tilt is not known (``randomize.hole_tilt_deg``); its time counts in the episode's."""
+    hole_tolerance_mm: float = 0.3
+    """How far the robot believes the hole may lie from its nominal position, on x and on y,
+    ±mm (the cell's position tolerance; the world's error, ``randomize.hole_shift_mm``, is
+    never read): the touch-off's points keep clear of a mouth anywhere within it."""
+    touch: TouchOffConfig = field(default_factory=TouchOffConfig)
+    """How the touch-off touches (with ``touch_off``): the rigid tool's 0.5 mm a step from 2 mm
+    above the face. A rigid tool meets the face harder the faster it comes: 0.5 mm a step gave
+    touches of 41 N p95 on aluminium, 0.1 mm about 10 N (``touch.descent_mm``), and with a slow
+    descent a lower start (``touch.lift_mm``) keeps the touch-off short."""
+    zero_sensor: bool = False
+    """Zero the F/T sensor at each reset, the peg held still in free air above the face,
+    before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
+    base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
+    ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
+    Its time counts in the episode's."""
+    feel_after: int | None = None
+    """The walk by feel's trigger (the search's too); here None (never) or 0: feel for the mouth
+    before the first step (:mod:`peg_in_hole.control.feel`), lower the peg onto the believed axis
+    and step it towards the hole along the moments it reads till it drops in; the episode starts
+    there, its lateral position counted from where the peg entered. For a hole not quite where
+    the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode."""
+    feel: FeelConfig = field(default_factory=FeelConfig)
+    """How the mouth is felt for (with ``feel_after``)."""
+    handoff_axis_n: float = 0.0
+    """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
+    from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
+    axis_from_chamfer`, the hole's clearance and chamfer as designed) where that push is at least
+    this many newtons, N; 0: from the tip, where the search left it."""
+    recentre_depth_mm: float = 0.0
+    """Once the tip is this far below the mouth's plane (past the chamfer, in the bore), count
+    the lateral position from where it is then, mm; 0: never. In the bore the axis lies within
+    the clearance of the tip, so the origin the policy steers to can be reached; counted from a
+    search's hand-off in the chamfer, up to 1 mm off the axis, it lies in the wall."""
+    bore_depth_mm: float = 0.0
+    """Once the tip is this far below the mouth's plane (measured, as the recentring reads it:
+    past the entry, where a tight polygon wedges if pushed fast), the force law along the axis
+    runs with ``bore_axial``'s gain and rate, so the peg goes down the bore as fast as the law
+    lets it rather than at the paper's 5 mm/s; 0: never."""
+    bore_axial: tuple[float, float] = (2e-3, 1e-4)
+    """In the bore (``bore_depth_mm``), the force law's K_i along the axis, m/(N·s), and the
+    largest change of its displacement in one tick, m (the paper's: 4e-4 and 2.5e-5)."""
+
+    def feature_map(self) -> FeatureMap:
+        """Eq. 25 on the raw observation (all 12 entries)."""
+        return FeatureMap(self.obs_low, self.obs_high)
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range."""
+        names = ("offset_mm", "start_height_mm", "max_translation_mm", "max_rotation_deg")
+        more = ("recentre_depth_mm", "bore_depth_mm", "handoff_axis_n", "hole_tolerance_mm")
+        for name in (*names, *more):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"task.{name} must be a finite number >= 0, got {value!r}")
+        if not (math.isfinite(self.success_depth_mm) and self.success_depth_mm > 0):
+            raise ValueError(f"task.success_depth_mm must be > 0, got {self.success_depth_mm!r}")
+        gain = self.bore_axial
+        if len(gain) != 2 or not all(math.isfinite(v) and v > 0 for v in gain):
+            raise ValueError(f"task.bore_axial must be two finite numbers > 0, got {gain!r}")
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise ValueError(f"task.max_steps must be an integer >= 1, got {self.max_steps!r}")
+        try:
+            self.touch.validate()
+        except ValueError as err:  # TouchOffConfig names its fields touch_off.*
+            raise ValueError(f"task.touch.{str(err).removeprefix('touch_off.')}") from None
+        if self.feel_after is not None and (type(self.feel_after) is not int or self.feel_after):
+            raise ValueError(f"task.feel_after must be null or 0 here, got {self.feel_after!r}")
+        self.feel.validate()
+        if len(self.obs_low) != 12 or len(self.obs_high) != 12:
+            raise ValueError("task.obs_low and task.obs_high must have 12 values each")
+        if any(h <= lo for lo, h in zip(self.obs_low, self.obs_high, strict=True)):
+            raise ValueError("task.obs_high must exceed task.obs_low on every entry")
+
+
+@dataclass(frozen=True)
+class InsertionEnvConfig:
+    """Everything ``PegInHole-Insertion-v0`` is built from."""
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    """Robot, peg, hole, contact model."""
+    control: ControlConfig = field(default_factory=ControlConfig)
+    """Force law, interpolation, sensor, safety."""
+    reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
+    """The reward; its depth domain and step limit follow the task."""
+    task: InsertionTaskConfig = field(default_factory=InsertionTaskConfig)
+    """Start, end, action and observation of the MDP."""
+    randomize: PhysicsRandomizationConfig = field(default_factory=PhysicsRandomizationConfig)
+    """Per-episode physics and sensing ranges (domain randomization; all off by default,
+    ``--randomize`` turns on :data:`~peg_in_hole.sim.randomize.DEFAULT_RANDOMIZATION`)."""
+
+    def validate(self) -> None:
+        """Raise one clear ``ValueError`` naming the first field out of range (no model built)."""
+        self.scene.validate()
+        self.control.validate()
+        self.task.validate()
+        refuse_search_only(self.control.guard)
+        if self.scene.hole.depth_mm < self.task.success_depth_mm:
+            raise ValueError(
+                f"scene.hole.depth_mm ({self.scene.hole.depth_mm}) must be at least "
+                f"task.success_depth_mm ({self.task.success_depth_mm})"
+            )
+        check_step_limit(
+            self.reward.max_steps, self.task.max_steps, InsertionRewardConfig().max_steps
+        )
+        InsertionReward(self.task_reward())
+        self.randomize.validate()
+
+    def task_reward(self) -> InsertionRewardConfig:
+        """The reward as the env runs it: the task's step limit and success depth."""
+        return replace(self.reward, max_steps=self.task.max_steps).with_success_depth(
+            self.task.success_depth_mm
+        )
