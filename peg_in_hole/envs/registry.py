@@ -145,10 +145,11 @@ TASKS: dict[str, TaskSpec] = {
         env_id="PegInHole-Search-v0",
         env_class=SearchEnv,
         config_class=SearchEnvConfig,
-        policies=("bundled", "small", "spiral", "zero"),
+        policies=("bundled", "small", "conditions", "spiral", "zero"),
         bundled="search_ppo",
-        # the same task with a smaller extractor: the decision step within 0.1 ms (deploy.md)
-        shipped={"small": "search_small_ppo"},
+        # small: the same task with a smaller extractor, the decision step within 0.1 ms
+        # (deploy.md); conditions: trained under robust across shapes, materials and tilts
+        shipped={"small": "search_small_ppo", "conditions": "search_conditions_ppo"},
         bundled_env={"task.masks": "unet"},
         # Eq. 4 otherwise pays more for hovering beside the mouth than for dropping in; search
         # episodes last a few steps (SHORT_EPISODES).

@@ -29,7 +29,8 @@ def bundle_run(
     (default: the task's package-data folder, or with ``shipped_as`` the folder of that named
     shipped policy of the task) with a manifest of how it was made.
 
-    The env evaluated is the run's training env with the task's default reward; a task may
+    The env evaluated is the run's training env with the task's default reward and the real
+    touch-off (``task.touch_off_from_truth`` is a training shortcut); a task may
     ask for more than one evaluation of the model (the search: with the U-Net's masks, how it
     ships, and with the simulator's). A model that evaluates worse than the one shipped now
     (lower success, or the same success at a higher p95 peak force) is refused unless
@@ -59,6 +60,8 @@ def bundle_run(
     folder = spec.bundled if shipped_as is None else spec.shipped[shipped_as]
     check_run(run)  # a selected model and finished records, before the evaluations' minutes
     env = default_rewards(trained)
+    if getattr(getattr(env, "task", None), "touch_off_from_truth", False):
+        env = override(env, {"task.touch_off_from_truth": False})  # a training shortcut only
     model = str(run / "best" / "model.zip")
     summaries: dict[str, dict[str, Any]] = {}
     for label, changes in spec.bundle_evaluations(env).items():
