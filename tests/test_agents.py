@@ -160,7 +160,10 @@ def test_bundled_policy_passes_a_short_evaluation() -> None:
 def test_tiny_search_training_and_its_model_runs_the_search_protocol(
     observation: str, tmp_path: Path
 ) -> None:
-    cfg = override(default_train_config("search"), {**TINY, "env.task.observation": observation})
+    keys = {**TINY, "env.task.observation": observation}
+    if observation == "force":  # trained on the touch-off's shortcut, which bundling drops
+        keys.update({"env.task.touch_off": True, "env.task.touch_off_from_truth": True})
+    cfg = override(default_train_config("search"), keys)
     result = train(cfg, tmp_path, progress=False)
     assert result["num_timesteps"] >= 256
     config = json.loads((tmp_path / "config.json").read_text())
@@ -185,6 +188,8 @@ def test_tiny_search_training_and_its_model_runs_the_search_protocol(
         assert (tmp_path / "ship" / "model.zip").is_file()
         assert shipped["evaluation"]["n_trials"] == 2 and shipped["wall_time_s"] > 0
         assert shipped["train_config"]["env"]["task"]["observation"] == "force"
+        assert shipped["train_config"]["env"]["task"]["touch_off_from_truth"]
+        assert not shipped["evaluation_env"]["task"]["touch_off_from_truth"]  # the real touches
         assert len(rows) == 1
 
 
