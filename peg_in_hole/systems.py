@@ -6,7 +6,8 @@ settings that put it in a task's MDP. Two ship:
 - ``robust`` (the default): the sensor zeroed in free air, the hole's face touched off and the
   views rectified onto it, the learned search kept to the box that holds the hole, with a
   guarded move and a gentle press, going on by feel when the views do not find the mouth, the
-  hand-off counting from the axis the chamfer points to, the learned insertion recentred in
+  hand-off counting from the axis the chamfer points to (and a peg still at the entry walking
+  by feel into the bore), the learned insertion recentred in
   the bore pressing 10 N, yielding across its axis and lowered fast once past the entry, and
   contacts solved to 1e-10 m;
 - ``paper``: the paper's nominal method (the learned search on the U-Net's masks handing over
@@ -180,6 +181,13 @@ ROBUST_SKILLS = (
         "the learned insertion presses 10 N instead of 25 N",
         "insertion",
         {"control.force.desired_wrench": SOFT_INSERT},
+    ),
+    Skill(
+        "entry_walk",
+        "after a hand-off, a peg still at the entry 2 steps on walks by feel from where it is "
+        "until it drops in (a polygon the chamfer holds by its edges)",
+        "insertion",
+        {"task.handoff_feel_after": 2},
     ),
     Skill(
         "fast_bore",

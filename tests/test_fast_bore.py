@@ -36,7 +36,8 @@ def test_past_the_entry_the_bore_takes_fewer_steps() -> None:
     assert fast.controller.force.axes[2][2] == paper_ki
     fast.close()
 
-    slow = InsertionEnv(system_config("insertion", "robust", {"task.bore_depth_mm": 0.0}))
+    off = {"task.bore_depth_mm": 0.0, "task.handoff_feel_after": None}  # the walk needs the depth
+    slow = InsertionEnv(system_config("insertion", "robust", off))
     slow.reset(seed=4, options=CENTRED)
     slow_steps, slow_gains = _steps_to_insert(slow)
     slow.close()

@@ -27,6 +27,7 @@ SKILL_TESTS = {
     "soft_insert": "tests/test_force_control.py",
     "yielding_insert": "tests/test_yielding_insert.py",
     "fast_bore": "tests/test_fast_bore.py",
+    "entry_walk": "tests/test_entry_walk.py",
 }
 """Where each of ``robust``'s skills is shown to do what it says."""
 

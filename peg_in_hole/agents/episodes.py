@@ -108,7 +108,9 @@ def run_episode(
         wrench = np.concatenate(wrenches)
         finite = np.isfinite(wrench).all(axis=1)
         peak = np.abs(wrench[finite]).max(axis=0) if finite.any() else np.zeros(6)
-        max_force, max_torque = float(peak[:3].max()), float(peak[3:].max())
+        # the steps' own peaks too: moves a step makes outside its tick log (a walk by feel)
+        max_force = max(float(peak[:3].max()), step_peak)
+        max_torque = max(float(peak[3:].max()), *(float(i["max_torque_nm"]) for i in infos))
         time = np.concatenate(times) - times[0][0]
         position = np.concatenate(positions)
     else:

@@ -95,6 +95,7 @@ class InsertionEnv(MujocoTaskEnv):
         )
         self._step = 0
         self._recentre_at = 0.0  # the depth that re-counts the lateral origin, until it has
+        self._walk_at: int | None = None  # the step after which a peg at the entry walks
         self._bore: bool | None = None  # the force law runs the bore's axial gain (None: unset)
         self._depth_mm = 0.0
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
@@ -104,7 +105,7 @@ class InsertionEnv(MujocoTaskEnv):
         if task.zero_sensor:
             self.zero_sensor_at_start()
         self.feeler: FeelSearch | None = None
-        if task.feel_after is not None:
+        if task.feel_after is not None or task.handoff_feel_after is not None:
             self.feeler = FeelSearch(self.controller, task.feel, self.sensor_lever_m())
 
     # ------------------------------------------------------------------ helpers
@@ -144,13 +145,16 @@ class InsertionEnv(MujocoTaskEnv):
         if touch is not None:
             start = self.controller.tcp_pose()[0]
         self._origin_mm = np.zeros(3)
-        feel = None if self.feeler is None else self.feeler.run(self.mouth, self.hole_rot)
+        feel = None
+        if self.feeler is not None and self.task.feel_after is not None:  # into the mouth first
+            feel = self.feeler.run(self.mouth, self.hole_rot)
         if feel is not None:
             start = self.controller.tcp_pose()[0]
             if feel.found:  # where the peg entered is the best estimate of the hole's axis
                 self._origin_mm = np.array([*(self.to_hole(start)[:2] * 1e3), 0.0])
         self._step = 0
         self._recentre_at = self.task.recentre_depth_mm
+        self._walk_at = None
         self.last_log = None
         turned = touch is not None or feel is not None
         rotvec = self.controller.tcp_pose()[1] if turned else np.zeros(3)
@@ -195,7 +199,10 @@ class InsertionEnv(MujocoTaskEnv):
         peg, with no reset: the physics state goes on, this stage's controller takes over
         (:meth:`~peg_in_hole.control.ComplianceController.take_over`). The lateral position
         counts from where the tip is now (after a search, the best estimate of the hole's
-        axis); the height, as always, from the mouth's plane. Returns ``reset``'s pair."""
+        axis), or from the axis the chamfer's push points to (``task.handoff_axis_n``); the
+        height, as always, from the mouth's plane. A peg still at the entry after
+        ``task.handoff_feel_after`` steps walks by feel (:meth:`step`). Returns ``reset``'s
+        pair."""
         self.controller.take_over(before.controller)
         self.follow_randomization()
         self.adopt_frame(before.hole_rot, before.aligned_quat)  # what the first stage measured
@@ -209,6 +216,8 @@ class InsertionEnv(MujocoTaskEnv):
             )
         self._step = 0
         self._recentre_at = self.task.recentre_depth_mm
+        self._walk_at = self.task.handoff_feel_after
+        self.setup_s = 0.0
         self.last_log = None
         raw = self._raw_obs(pos, rotvec, self.controller.wrench)
         self._bore = None
@@ -226,17 +235,34 @@ class InsertionEnv(MujocoTaskEnv):
         self._step += 1
         tip = log.final_pos
         raw = self._raw_obs(tip, log.final_rotvec, log.wrench[-1])
+        self._axial_gain(raw[2])
+        felt = None
+        if self._step == self._walk_at and not (self._bore or log.unstable):
+            # still at the entry: walk by feel from where the peg is till it drops in
+            assert self.feeler is not None
+            felt = self.feeler.run(self.mouth, self.hole_rot, recentre=False)
+            self.setup_s += felt.time_s
+            tip, rotvec = self.controller.tcp_pose()
+            raw = self._raw_obs(tip, rotvec, self.controller.wrench)
+            if felt.found:  # where the peg entered is the best estimate of the hole's axis
+                self._origin_mm[:2] += raw[:2]
+                raw[:2] = 0.0
+            self._axial_gain(raw[2])
         if self._recentre_at and raw[2] <= -self._recentre_at:  # in the bore: count from here
             self._origin_mm[:2] += raw[:2]
             raw[:2] = 0.0
             self._recentre_at = 0.0
-        self._axial_gain(raw[2])
         unstable = bool(log.unstable or not np.isfinite(raw).all())
         depth = self._true_depth_mm(tip) if not unstable else 0.0
         dz = depth - self._depth_mm
         self._depth_mm = depth
         peak = np.abs(log.wrench).max(axis=0) if not unstable else np.zeros(6)
         max_force, max_torque = float(peak[:3].max()), float(peak[3:].max())
+        if felt is not None:
+            max_force, max_torque = (
+                max(max_force, felt.max_force_n),
+                max(max_torque, felt.max_torque_nm),
+            )
         success = depth >= self.task.success_depth_mm and not unstable
         terms = self.reward_fn(depth, dz, max_force, max_torque, self._step, success=success)
         force_limit = log.safety_tripped and self.task.end_on_force_limit
@@ -256,6 +282,8 @@ class InsertionEnv(MujocoTaskEnv):
             "time_s": self.setup_s
             + self._step * self.controller.config.ticks_per_step * self.controller.config.tick_s,
         }
+        if felt is not None:
+            info["feel_search"] = felt.record()
         reward = float(terms.total) if not unstable else 0.0
         return self.normalize(raw), reward, terminated, truncated, info
 

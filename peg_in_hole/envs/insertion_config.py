@@ -80,8 +80,13 @@ class InsertionTaskConfig:
     and step it towards the hole along the moments it reads till it drops in; the episode starts
     there, its lateral position counted from where the peg entered. For a hole not quite where
     the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode."""
+    handoff_feel_after: int | None = None
+    """After a search's hand-off (:meth:`InsertionEnv.take_over`), a peg not yet past the entry
+    (``bore_depth_mm``) after this many steps walks by feel from where it is, in the chamfer,
+    till it drops in (a polygon the chamfer holds by its edges), and counts its lateral position
+    from there; its time and peaks count in that step's. None: never."""
     feel: FeelConfig = field(default_factory=FeelConfig)
-    """How the mouth is felt for (with ``feel_after``)."""
+    """How the mouth is felt for (with ``feel_after`` or ``handoff_feel_after``)."""
     handoff_axis_n: float = 0.0
     """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
     from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
@@ -126,6 +131,12 @@ class InsertionTaskConfig:
             raise ValueError(f"task.touch.{str(err).removeprefix('touch_off.')}") from None
         if self.feel_after is not None and (type(self.feel_after) is not int or self.feel_after):
             raise ValueError(f"task.feel_after must be null or 0 here, got {self.feel_after!r}")
+        walk = self.handoff_feel_after
+        if walk is not None and (type(walk) is not int or walk < 1 or not self.bore_depth_mm):
+            raise ValueError(
+                "task.handoff_feel_after must be null or an integer >= 1, with task.bore_depth_mm "
+                f"> 0 (the depth past the entry), got {walk!r}"
+            )
         self.feel.validate()
         if len(self.obs_low) != 12 or len(self.obs_high) != 12:
             raise ValueError("task.obs_low and task.obs_high must have 12 values each")
