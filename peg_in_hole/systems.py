@@ -213,8 +213,12 @@ SYSTEMS: dict[str, System] = {
         "walking by feel, the hand-off origin off the chamfer, the learned insertion at 10 N "
         "yielding across its axis and quick down the bore",
         ROBUST_SKILLS,
-        # one insertion policy, trained across shapes, fits and materials, for both tasks
-        policies={"insertion": "conditions", "assembly-insertion": "conditions"},
+        # one policy per stage, each trained under robust across shapes, fits and materials
+        policies={
+            "search": "conditions",
+            "insertion": "conditions",
+            "assembly-insertion": "conditions",
+        },
     ),
     "paper": System(
         "paper",

@@ -120,7 +120,8 @@ def test_a_policy_the_task_does_not_offer_is_refused_with_its_valid_ones() -> No
     spec = task("search")
     env = spec.env_class(**SMALL["search"])
     with pytest.raises(
-        ValueError, match=r"policy must be one of \('bundled', 'small', 'spiral', 'zero'\)"
+        ValueError,
+        match=r"policy must be one of \('bundled', 'small', 'conditions', 'spiral', 'zero'\)",
     ):
         make_policy(spec, "impedance", env)
     env.close()
