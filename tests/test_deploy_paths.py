@@ -98,7 +98,7 @@ def test_an_int8_search_graph_acts_near_the_float_one_and_stays_int8(tmp_path: P
         t for t in onnx.load(str(out / "search.onnx")).graph.initializer if "quantized" in t.name
     ]
     assert weights and {t.data_type for t in weights} == {onnx.TensorProto.UINT8}
-    reference = ModelPolicy.load(task("search").bundled_model)
+    reference = ModelPolicy.load(Path(manifest["stages"]["search"]["source"]))  # what it ships
     quantized = OnnxPolicy(out / "search.onnx")
     rng = np.random.default_rng(2)
     worst = 0.0

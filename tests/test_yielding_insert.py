@@ -15,9 +15,12 @@ INTO_WALL = np.array([1, 0, -0.2, 0, 0, 0], dtype=np.float32)  # 0.8 mm a step a
 
 def _wall_force(ki: tuple[float, ...] | None) -> float:
     """The mean force across the axis while the policy pushes a peg, 3 mm into the 1 mm bore,
-    on into its wall for three steps once it has met it (the robust insertion, its gains or
-    ``ki``), N."""
-    keys = {} if ki is None else {"control.force.ki": ki}
+    on into its wall once it has met it, over the last two of three steps (the robust
+    insertion, its gains or ``ki``), N."""
+    # the fast bore off, so the law along the axis is the paper's in both
+    keys: dict[str, object] = {"task.bore_depth_mm": 0.0, "task.handoff_feel_after": None}
+    if ki is not None:
+        keys["control.force.ki"] = ki
     config = system_config("insertion", "robust", keys, bundled=False)
     env = InsertionEnv(config)
     _, info = env.reset(seed=5, options={"offset_mm": (0.0, 0.0)})
@@ -26,11 +29,12 @@ def _wall_force(ki: tuple[float, ...] | None) -> float:
         assert not (terminated or truncated)
     across: list[float] = []
     env.step(INTO_WALL)  # across the gap onto the wall
-    for _ in range(3):
+    for step in range(3):
         env.step(INTO_WALL)
         assert env.last_log is not None
         force = env.hole_rot.T @ env.last_log.wrench[:, :3].T  # hole frame, (3, ticks)
-        across.extend(np.hypot(force[0], force[1]).tolist())
+        if step:  # past the step that meets the wall
+            across.extend(np.hypot(force[0], force[1]).tolist())
     env.close()
     return float(np.mean(across))
 
