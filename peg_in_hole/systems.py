@@ -191,8 +191,8 @@ ROBUST_SKILLS = (
     ),
     Skill(
         "fast_bore",
-        "past the entry (1.5 mm into the bore) the insertion's force law lowers the peg five "
-        "times as fast as the paper's, so the rest of the bore takes half the steps",
+        "past the entry (1.5 mm into the bore) the insertion's force law along the axis runs "
+        "with five times the paper's gain, so the insertion takes about half the steps",
         "insertion",
         {"task.bore_depth_mm": 1.5},
     ),
