@@ -96,7 +96,7 @@ class InsertionEnv(MujocoTaskEnv):
         self._step = 0
         self._recentre_at = 0.0  # the depth that re-counts the lateral origin, until it has
         self._walk_at: int | None = None  # the step after which a peg at the entry walks
-        self._bore: bool | None = None  # the force law runs the bore's axial gain (None: unset)
+        self._bore = False  # the force law runs the bore's axial gain
         self._depth_mm = 0.0
         self._origin_mm = np.zeros(3)  # hole frame: where lateral positions count from
         self.last_log: StepLog | None = None
@@ -159,8 +159,7 @@ class InsertionEnv(MujocoTaskEnv):
         turned = touch is not None or feel is not None
         rotvec = self.controller.tcp_pose()[1] if turned else np.zeros(3)
         raw = self._raw_obs(start, rotvec, self.controller.wrench)
-        self._bore = None
-        self._axial_gain(raw[2])
+        self._axial_gain(raw[2], start=True)
         # the first step's progress counts from the start height (in the real hole's frame)
         self._depth_mm = self._true_depth_mm(start)
         info: dict[str, Any] = {"start_offset_mm": (dx, dy), "depth_mm": self._depth_mm}
@@ -178,13 +177,13 @@ class InsertionEnv(MujocoTaskEnv):
             info["feel_search"] = feel.record()
         return self.normalize(raw), info
 
-    def _axial_gain(self, height_mm: float) -> None:
+    def _axial_gain(self, height_mm: float, start: bool = False) -> None:
         """Once the tip's measured height (mm, the mouth's plane at 0) is ``task.bore_depth_mm``
         below the mouth, the force law along z runs with ``task.bore_axial`` for the rest of the
-        episode; until then (and from a reset on) with the config's gains."""
+        episode; until then (and from the ``start`` of an episode on) with the config's gains."""
         depth = self.task.bore_depth_mm
-        deep = bool(self._bore) or (bool(depth) and height_mm <= -depth)
-        if deep != self._bore:
+        deep = (self._bore and not start) or (bool(depth) and height_mm <= -depth)
+        if start or deep != self._bore:
             ki, step = self.task.bore_axial if deep else (None, None)
             self.controller.force.set_axis_gain(2, ki, step)
             self._bore = deep
@@ -220,8 +219,7 @@ class InsertionEnv(MujocoTaskEnv):
         self.setup_s = 0.0
         self.last_log = None
         raw = self._raw_obs(pos, rotvec, self.controller.wrench)
-        self._bore = None
-        self._axial_gain(raw[2])
+        self._axial_gain(raw[2], start=True)
         self._depth_mm = self._true_depth_mm(pos)
         return self.normalize(raw), {"start_offset_mm": (0.0, 0.0), "depth_mm": self._depth_mm}
 
