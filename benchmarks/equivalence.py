@@ -53,8 +53,9 @@ import numpy as np
 import peg_in_hole
 from peg_in_hole import provenance
 from peg_in_hole.config import override
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.experiments.equivalence import SIGMAS, rates_apart, untrained_cells
-from peg_in_hole.sim import SceneConfig, build_model
+from peg_in_hole.sim import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 REFERENCE = ROOT / "benchmarks" / "reference" / "equivalence.json"
@@ -150,7 +151,9 @@ def model_fields(model: mujoco.MjModel) -> dict[str, str]:
 
 
 def _scene(changes: dict[str, Any]) -> Any:
-    return build_model(override(SceneConfig(), changes))
+    """The model of the paper system's insertion scene with ``changes`` (the reference's
+    scenes: MuJoCo's default contact tolerance)."""
+    return build_model(override(paper_config("insertion").scene, changes))
 
 
 def _make(env_id: str, changes: dict[str, Any]) -> gym.Env[Any, Any]:

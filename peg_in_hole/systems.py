@@ -13,6 +13,10 @@ settings that put it in a task's MDP. Two ship:
 - ``paper``: the paper's nominal method (the learned search on the U-Net's masks handing over
   to the learned insertion at 25 N), which reproduces Tables 4, 5, 6 and 11.
 
+Each skill's settings are the configs' defaults, so a config built with no keys runs
+``robust``; each skill also names its settings without it (``Skill.off``, the paper's), and a
+system sets those for every skill it lacks: ``paper`` lacks them all.
+
 A system is method, never scenario: the part, the fit, the material, the tilt, the
 randomization and the camera realism are the conditions a system is evaluated under, set apart
 from it (``--randomize``, ``--tilt-range``, ``--set scene.…``). A skill's settings are dotted
@@ -57,21 +61,26 @@ class Skill:
     stage: str
     """Whose config holds its settings: ``search``, ``insertion``, ``first`` or ``scene``."""
     keys: Mapping[str, Any]
-    """Its settings, dotted keys of the stage's config."""
+    """Its settings, dotted keys of the stage's config (the config's defaults)."""
+    off: Mapping[str, Any]
+    """The same keys without the skill: the paper's method."""
 
-    def keys_in(self, task: str) -> dict[str, Any]:
-        """Its settings as dotted keys of ``task``'s config (none where the task lacks its
-        stage)."""
+    def keys_in(self, task: str, on: bool = True) -> dict[str, Any]:
+        """Its settings (``on``) or the paper's values of them as dotted keys of ``task``'s
+        config (none where the task lacks its stage)."""
         if task not in TASK_STAGES:
             raise ValueError(f"task must be one of {sorted(TASK_STAGES)}, got {task!r}")
         prefix = TASK_STAGES[task].get(self.stage)
-        return {} if prefix is None else {prefix + k: v for k, v in self.keys.items()}
+        keys = self.keys if on else self.off
+        return {} if prefix is None else {prefix + k: v for k, v in keys.items()}
 
     def __post_init__(self) -> None:
         if self.stage not in STAGES:
             raise ValueError(
                 f"skill {self.name}: stage must be one of {STAGES}, got {self.stage!r}"
             )
+        if set(self.keys) != set(self.off):
+            raise ValueError(f"skill {self.name}: keys and off must set the same keys")
 
 
 @dataclass(frozen=True)
@@ -86,12 +95,14 @@ class System:
     one of that task's shipped names (a task left out: its own shipped policy)."""
 
     def keys(self, task: str) -> dict[str, Any]:
-        """The dotted keys of ``task``'s config that put this system's skills in it."""
+        """The dotted keys of ``task``'s config that make it this system's method: every
+        skill's settings, on where the system has the skill, the paper's values where not."""
         if task not in TASK_STAGES:
             raise ValueError(f"task must be one of {sorted(TASK_STAGES)}, got {task!r}")
+        mine = {skill.name for skill in self.skills}
         out: dict[str, Any] = {}
-        for skill in self.skills:
-            out.update(skill.keys_in(task))
+        for skill in ROBUST_SKILLS:
+            out.update(skill.keys_in(task, on=skill.name in mine))
         return out
 
     def skill(self, name: str) -> Skill:
@@ -103,6 +114,10 @@ class System:
         raise ValueError(f"system {self.name!r} has no skill {name!r}; its skills: {names}")
 
 
+PAPER_PRESS = (0.0, 0.0, 25.0, 0.0, 0.0, 0.0)
+"""The desired wrench of both stages in the paper (§4.3): 25 N along the tool axis."""
+PAPER_KI = (2e-4, 2e-4, 4e-4, 0.02, 0.02, 0.02)
+"""The PI force law's integral gains in the paper: m/(N·s) on forces, rad/(N·m·s) on torques."""
 GENTLE_PRESS = (0.0, 0.0, 15.0, 0.0, 0.0, 0.0)
 """The search's desired wrench in ``robust``: N, N·m, tool frame (the paper presses 25 N)."""
 SOFT_INSERT = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
@@ -118,24 +133,28 @@ ROBUST_SKILLS = (
         "contacts solved to 1e-10 m, so none ends on the wrong side of the peg's flat end",
         "scene",
         {"scene.contact.ccd_tolerance": 1e-10},
+        {"scene.contact.ccd_tolerance": 1e-6},
     ),
     Skill(
         "zero_sensor",
         "the F/T sensor tared in free air at each reset, as a real cell does",
         "first",
         {"task.zero_sensor": True},
+        {"task.zero_sensor": False},
     ),
     Skill(
         "touch_off",
         "the hole's face touched at three points before the search: its measured axis",
         "search",
         {"task.touch_off": True},
+        {"task.touch_off": False},
     ),
     Skill(
         "rectify",
         "both camera views rectified onto the measured face before segmentation",
         "search",
         {"task.view_rectification": True},
+        {"task.view_rectification": False},
     ),
     Skill(
         "gentle_press",
@@ -147,12 +166,18 @@ ROBUST_SKILLS = (
             "control.guard.lateral_n": 20.0,
             "control.guard.yield_at_halt": True,
         },
+        {
+            "control.force.desired_wrench": PAPER_PRESS,
+            "control.guard.lateral_n": 30.0,
+            "control.guard.yield_at_halt": False,
+        },
     ),
     Skill(
         "kept_box",
         "each search move clipped to the box round the start that holds the hole",
         "search",
         {"task.keep_to_offsets": True},
+        {"task.keep_to_offsets": False},
     ),
     Skill(
         "feel_walk",
@@ -160,6 +185,7 @@ ROBUST_SKILLS = (
         "(towards the centre of pressure the mouth's chamfer gives)",
         "search",
         {"task.feel_after": 4},
+        {"task.feel_after": None},
     ),
     Skill(
         "feel_entry",
@@ -168,6 +194,7 @@ ROBUST_SKILLS = (
         "found it)",
         "insertion",
         {"task.feel_after": 0},
+        {"task.feel_after": None},
     ),
     Skill(
         "handoff_origin",
@@ -175,12 +202,14 @@ ROBUST_SKILLS = (
         "push points to, and from the tip again once it is 1.5 mm in the bore",
         "insertion",
         {"task.handoff_axis_n": 1.0, "task.recentre_depth_mm": 1.5},
+        {"task.handoff_axis_n": 0.0, "task.recentre_depth_mm": 0.0},
     ),
     Skill(
         "soft_insert",
         "the learned insertion presses 10 N instead of 25 N",
         "insertion",
         {"control.force.desired_wrench": SOFT_INSERT},
+        {"control.force.desired_wrench": PAPER_PRESS},
     ),
     Skill(
         "entry_walk",
@@ -188,6 +217,7 @@ ROBUST_SKILLS = (
         "until it drops in (a polygon the chamfer holds by its edges)",
         "insertion",
         {"task.handoff_feel_after": 2},
+        {"task.handoff_feel_after": None},
     ),
     Skill(
         "fast_bore",
@@ -195,6 +225,7 @@ ROBUST_SKILLS = (
         "with five times the paper's gain, so the insertion takes about half the steps",
         "insertion",
         {"task.bore_depth_mm": 1.5},
+        {"task.bore_depth_mm": 0.0},
     ),
     Skill(
         "yielding_insert",
@@ -202,9 +233,11 @@ ROBUST_SKILLS = (
         "so a push into the bore's wall is met with a quarter of the force",
         "insertion",
         {"control.force.ki": YIELDING_KI},
+        {"control.force.ki": PAPER_KI},
     ),
 )
-"""``robust``'s skills besides the learned search and insertion, in the order they act."""
+"""Every skill a system may have, in the order they act: ``robust`` has them all (besides the
+learned search and insertion), ``paper`` none."""
 
 SYSTEMS: dict[str, System] = {
     "robust": System(

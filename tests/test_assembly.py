@@ -18,7 +18,7 @@ from peg_in_hole.cli import main
 from peg_in_hole.config import override
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.handoff import HandoffInsertionConfig, HandoffInsertionEnv
-from peg_in_hole.envs.registry import task
+from peg_in_hole.envs.registry import paper_config, task
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate, run_trials
 
 
@@ -46,7 +46,7 @@ class StraightToTheHole(BasePolicy):
 
 
 def test_the_handoff_fires_on_a_drop_into_the_mouth() -> None:
-    env = AssemblyEnv()
+    env = AssemblyEnv(paper_config("assembly"))
     obs, _ = env.reset(seed=0, options={"offset_mm": (4.0, 0.0)})
     assert obs["features"][-1] == -1.0 and env.stage == "search"
     _, _, terminated, truncated, info = env.step(_search_action(-4.0, 0.0))
@@ -61,7 +61,7 @@ def test_the_handoff_fires_on_a_drop_into_the_mouth() -> None:
 
 
 def test_the_handoff_does_not_fire_on_a_slide_across_the_face() -> None:
-    env = AssemblyEnv()
+    env = AssemblyEnv(paper_config("assembly"))
     env.reset(seed=0, options={"offset_mm": (10.0, 3.0)})
     for _ in range(4):  # away from the hole, along the face
         info = env.step(_search_action(2.0, 0.0))[4]
@@ -91,7 +91,7 @@ def test_a_false_handoff_fails_the_assembly_and_is_counted() -> None:
 
 
 def test_the_insertion_starts_from_the_searchs_final_state_without_a_reset() -> None:
-    env = AssemblyEnv()
+    env = AssemblyEnv(paper_config("assembly"))
     env.reset(seed=0, options={"offset_mm": (3.0, 1.0)})
     calls = []
     original = env.search.controller.arm.reset
@@ -122,7 +122,7 @@ def test_the_insertion_starts_from_the_searchs_final_state_without_a_reset() -> 
 
 
 def test_a_scripted_assembly_succeeds_in_one_episode() -> None:
-    env = AssemblyEnv()
+    env = AssemblyEnv(paper_config("assembly"))
     search = StraightToTheHole()
     policy = StagedPolicy(search, ScriptedInsertion(env.insertion))
     obs, info = env.reset(seed=5)
@@ -143,7 +143,7 @@ def test_a_scripted_assembly_succeeds_in_one_episode() -> None:
 
 def test_the_same_seed_gives_the_same_assembly() -> None:
     def episode() -> list[Any]:
-        env = AssemblyEnv()
+        env = AssemblyEnv(paper_config("assembly"))
         policy = make_policy(task("assembly"), "spiral+impedance", env)
         obs, _ = env.reset(seed=42)
         policy.reset()

@@ -20,6 +20,7 @@ from peg_in_hole.experiments.cells import Cell
 from peg_in_hole.experiments.records import read_record
 from peg_in_hole.experiments.runner import run_cell
 from peg_in_hole.experiments.specs import SPECS
+from peg_in_hole.systems import system
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
 
@@ -77,7 +78,9 @@ def test_an_untrained_cells_key_holds_the_env_it_is_evaluated_on(
     spec = registry.TASKS["insertion"]
     default = override(spec.config_class(), {"scene.hole.chamfer_mm": 1.0})
     monkeypatch.setitem(registry.TASKS, "insertion", replace(spec, config_class=lambda: default))
-    assert cell.evaluated_env() == override(default, {"scene.hole.clearance_mm": 0.3})
+    paper = system("paper").keys("insertion")  # an untrained cell runs the paper's method
+    expected = override(default, {**paper, "scene.hole.clearance_mm": 0.3})
+    assert cell.evaluated_env() == expected
     assert cell.key != before  # a changed default is a new cell
 
 

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from peg_in_hole.config import override
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.experiments.robustness import ACCURATE
 from peg_in_hole.sim.scene import SceneConfig, build_spec
 
@@ -83,7 +84,9 @@ def test_table9_tolerance_keeps_every_contact_on_the_face(shift_um: float) -> No
 
 
 def test_scene_carries_the_tolerance_and_names_a_bad_one() -> None:
-    assert build_spec().compile().opt.ccd_tolerance == 1e-6  # MuJoCo's default: models unchanged
+    assert build_spec().compile().opt.ccd_tolerance == 1e-10  # robust's, the default
+    paper = paper_config("insertion").scene  # MuJoCo's default
+    assert build_spec(paper).compile().opt.ccd_tolerance == 1e-6
     cfg = override(SceneConfig(), {"contact.ccd_tolerance": 1e-10})
     assert build_spec(cfg).compile().opt.ccd_tolerance == 1e-10
     with pytest.raises(ValueError, match=r"contact\.ccd_tolerance must be a finite number > 0"):

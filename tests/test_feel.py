@@ -8,6 +8,7 @@ import pytest
 from peg_in_hole.agents.episodes import trial_seeds
 from peg_in_hole.control.feel import FeelConfig, centre_of_pressure
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.sim.randomize import randomize_keys
 
 TRIANGLE_IN_NYLON = {
@@ -46,7 +47,8 @@ def test_a_bad_setting_names_its_field(field: str, value: float) -> None:
 
 
 def test_off_by_default_the_episode_starts_as_before() -> None:
-    plain, explicit = InsertionEnv(), InsertionEnv(**{"task.feel_after": None})
+    plain = InsertionEnv(paper_config("insertion"))
+    explicit = InsertionEnv(paper_config("insertion", **{"task.feel_after": None}))
     a, info_a = plain.reset(seed=5)
     b, info_b = explicit.reset(seed=5)
     assert np.array_equal(a, b)
@@ -58,11 +60,14 @@ def test_off_by_default_the_episode_starts_as_before() -> None:
 def test_a_peg_on_the_rim_is_felt_into_the_mouth(shift: tuple[float, float]) -> None:
     # 0.3 mm of diametral clearance: 0.15 mm of radial play against 0.28-0.35 mm of error
     env = InsertionEnv(
-        **{
-            "scene.hole.clearance_mm": 0.3,
-            "task.feel_after": 0,
-            "randomize.hole_shift_mm": shift,  # x and y each drawn in this range
-        }
+        paper_config(
+            "insertion",
+            **{
+                "scene.hole.clearance_mm": 0.3,
+                "task.feel_after": 0,
+                "randomize.hole_shift_mm": shift,  # x and y each drawn in this range
+            },
+        )
     )
     _, info = env.reset(seed=1)
     error = (env.true_mouth - env.mouth) @ env.hole_rot * 1e3
@@ -91,13 +96,16 @@ def test_with_no_error_the_peg_drops_in_without_reading() -> None:
 @pytest.mark.parametrize("tare", [False, True])
 def test_the_tare_reads_the_sensors_offset_in_free_air(tare: bool) -> None:
     env = InsertionEnv(
-        **{
-            "scene.hole.clearance_mm": 0.3,
-            "task.feel_after": 0,
-            "task.feel.tare": tare,
-            "randomize.hole_shift_mm": (0.25, 0.25),
-            "randomize.ft_force_bias_n": (0.4, 0.4),  # the same 0.4 N on each sensor axis
-        }
+        paper_config(
+            "insertion",
+            **{
+                "scene.hole.clearance_mm": 0.3,
+                "task.feel_after": 0,
+                "task.feel.tare": tare,
+                "randomize.hole_shift_mm": (0.25, 0.25),
+                "randomize.ft_force_bias_n": (0.4, 0.4),  # the same 0.4 N on each sensor axis
+            },
+        )
     )
     _, info = env.reset(seed=1)
     assert info["feel_search"]["found"]

@@ -14,6 +14,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control.feel import axis_from_chamfer
 from peg_in_hole.envs.assembly import AssemblyEnv, AssemblyEnvConfig
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.envs.registry import paper_config
 
 HANDOFFS = (((0.0, 3.0), (0.3, -2.2)), ((3.0, 3.0), (-2.4, -2.5)))
 """Search starts and the one move (mm) that leaves the peg in the chamfer, off the axis."""
@@ -58,7 +59,7 @@ def test_off_the_insertion_counts_from_the_tip_and_on_from_the_axis_the_chamfer_
 
 
 def _descend(depth_mm: float) -> list[np.ndarray]:
-    env = InsertionEnv(**{"task.recentre_depth_mm": depth_mm})
+    env = InsertionEnv(paper_config("insertion", **{"task.recentre_depth_mm": depth_mm}))
     env.reset(seed=3, options={"offset_mm": (0.3, -0.2)})
     down = np.array([0, 0, -1, 0, 0, 0], dtype=np.float32)
     raws = []

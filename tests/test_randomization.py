@@ -27,7 +27,7 @@ from peg_in_hole.cli.flags import randomize_changes
 from peg_in_hole.config import override
 from peg_in_hole.control import ComplianceController, ControlConfig
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig, InsertionTaskConfig
-from peg_in_hole.envs.registry import task
+from peg_in_hole.envs.registry import paper_config, task
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.sim import SceneConfig, build_model, names
 from peg_in_hole.sim.randomize import (
@@ -38,7 +38,7 @@ from peg_in_hole.sim.randomize import (
 
 
 def _env(randomize: PhysicsRandomizationConfig = DEFAULT_RANDOMIZATION) -> InsertionEnv:
-    return InsertionEnv(InsertionEnvConfig(randomize=randomize))
+    return InsertionEnv(replace(paper_config("insertion"), randomize=randomize))
 
 
 def test_the_same_seed_draws_the_same_episode_and_another_seed_another() -> None:
@@ -228,7 +228,7 @@ def test_a_clearance_draw_moves_every_wall_along_its_normal() -> None:
 
 def test_the_touch_off_measures_a_tilted_axis_and_the_episode_runs_in_it() -> None:
     ranges = replace(PhysicsRandomizationConfig(), hole_tilt_deg=(-8.0, 8.0))
-    cfg = InsertionEnvConfig(randomize=ranges, task=InsertionTaskConfig(touch_off=True))
+    cfg = replace(paper_config("insertion", **{"task.touch_off": True}), randomize=ranges)
     env = InsertionEnv(cfg)
     obs, info = env.reset(seed=5)
     touch = info["touch_off"]
@@ -297,7 +297,7 @@ def test_a_touch_off_from_the_truth_starts_where_the_measured_one_does() -> None
     measured.close()
     given.close()
     with pytest.raises(ValueError, match=r"touch_off_from_truth needs task\.touch_off"):
-        SearchEnv(task__touch_off_from_truth=True)
+        SearchEnv(paper_config("search", task__touch_off_from_truth=True))
 
 
 def test_each_tasks_touch_off_is_one_config_for_its_tool_and_a_bad_one_names_its_key() -> None:

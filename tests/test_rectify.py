@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from peg_in_hole.config import override
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.vision.rectify import BACKGROUND, plane_maps, rectify
 from peg_in_hole.vision.render import PEG
@@ -69,7 +70,7 @@ def test_rectify_reads_through_the_maps_and_fills_outside_with_background() -> N
 
 def test_view_rectification_needs_the_touch_off() -> None:
     with pytest.raises(ValueError, match=r"task\.view_rectification needs task\.touch_off"):
-        SearchEnv(override(SearchEnvConfig(), {"task.view_rectification": True}))
+        SearchEnv(paper_config("search", **{"task.view_rectification": True}))
 
 
 def test_a_rectified_search_shows_its_peg_where_the_turned_cameras_see_it() -> None:

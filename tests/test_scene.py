@@ -58,7 +58,7 @@ def test_the_models_equal_the_recorded_reference_field_by_field() -> None:
     module: Any = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     for case, changes in module.SCENES.items():
-        fields = module.model_fields(build_model(override(SceneConfig(), changes)))
+        fields = module.model_fields(module._scene(changes))
         expected = reference["models"][case]
         assert [k for k in expected if fields.get(k) != expected[k]] == [], case
 

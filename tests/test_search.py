@@ -10,13 +10,14 @@ import pytest
 from peg_in_hole.config import override
 from peg_in_hole.control.contact_state import ContactStateConfig, DropDetector
 from peg_in_hole.control.spiral import ArchimedesSpiral, SpiralConfig
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 
 
 @pytest.fixture(scope="module")
 def env() -> SearchEnv:
-    return SearchEnv(**{"task.observation": "force-position"})
+    return SearchEnv(paper_config("search", **{"task.observation": "force-position"}))
 
 
 def test_detector_needs_both_the_force_collapse_and_the_fall() -> None:

@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from peg_in_hole.config import override
 from peg_in_hole.control.feel import centre_of_pressure
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 from peg_in_hole.experiments.trials import load_trials
@@ -49,15 +50,16 @@ def test_a_bad_setting_names_its_field(key: str, value: float, named: str) -> No
 
 
 def test_one_trigger_walks_the_insertion_before_its_first_step() -> None:
-    assert InsertionEnv().feeler is None
-    assert InsertionEnv(**{"task.feel_after": 0}).feeler is not None
+    assert InsertionEnv(paper_config("insertion")).feeler is None
+    assert InsertionEnv(paper_config("insertion", **{"task.feel_after": 0})).feeler is not None
     for value in (1, 0.0, False):
         with pytest.raises(ValueError, match=r"task\.feel_after"):
             InsertionEnv(**{"task.feel_after": value})
 
 
 def test_off_by_default_the_search_runs_as_before() -> None:
-    plain, later = SearchEnv(**FAST), SearchEnv(**{**FAST, "task.feel_after": 5})
+    plain = SearchEnv(paper_config("search", **FAST))
+    later = SearchEnv(paper_config("search", **{**FAST, "task.feel_after": 5}))
     assert plain.feeler is None
     for env in (plain, later):
         env.reset(seed=4, options={"offset_mm": (6.0, -2.0)})
@@ -76,7 +78,7 @@ def _felt(env: SearchEnv, offset: tuple[float, float]) -> dict:
 
 
 def test_a_peg_millimetres_off_the_mouth_is_felt_into_it() -> None:
-    env = SearchEnv(**{**FAST, "task.feel_after": 1})
+    env = SearchEnv(paper_config("search", **{**FAST, "task.feel_after": 1}))
     # 4.5 mm off a 1 mm clearance: 30 steps of 0.1 mm would not reach; halving 2 mm steps do
     info = _felt(env, (-3.9, 2.25))
     feel = info["feel_search"]
@@ -137,7 +139,8 @@ def test_each_trial_records_the_walk_and_the_summary_counts_them(tmp_path) -> No
 def test_kept_to_the_offsets_the_peg_stops_at_the_box_that_holds_the_hole() -> None:
     # the hole lies within 3 mm of the start on x, and the robot allows for no more
     keys = {**FAST, "task.offset_x_mm": 3.0, "task.hole_tolerance_mm": 0.0}
-    plain, kept = SearchEnv(**keys), SearchEnv(**{**keys, "task.keep_to_offsets": True})
+    plain = SearchEnv(paper_config("search", **keys))
+    kept = SearchEnv(paper_config("search", **{**keys, "task.keep_to_offsets": True}))
     reached = []
     for env in (plain, kept):
         env.reset(seed=2, options={"offset_mm": (2.5, 0.0)})  # the hole 2.5 mm to -x

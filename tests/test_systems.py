@@ -34,15 +34,34 @@ SKILL_TESTS = {
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_robust_is_the_default_and_paper_is_the_nominal_config() -> None:
+def test_robust_is_the_default_and_its_method_the_configs_defaults() -> None:
     assert DEFAULT_SYSTEM == "robust" and set(SYSTEMS) == {"robust", "paper"}
     for name in ("assembly", "search", "insertion", "assembly-insertion"):
         spec = task(name)
-        nominal = as_dict(spec.config_class())
+        defaults = as_dict(spec.config_class())
+        robust = system_config(name, "robust", bundled=False)
+        # no option of the method defaults to anything but what robust runs
+        assert as_dict(robust) == defaults
+        assert system_of(spec.config_class()) == "robust"
         paper = system_config(name, "paper", bundled=False)
-        assert as_dict(paper) == nominal  # the paper's system is the task's defaults
         assert system_of(paper) == "paper"
-        assert system_of(system_config(name)) == "robust"
+
+
+def test_paper_is_every_skill_off_and_nothing_else() -> None:
+    for name in ("assembly", "search", "insertion"):
+        defaults = flatten(as_dict(task(name).config_class()))
+        paper = flatten(as_dict(system_config(name, "paper", bundled=False)))
+        changed = {k for k in defaults if _plain(defaults[k]) != _plain(paper[k])}
+        offs = {k for skill in ROBUST_SKILLS for k in skill.keys_in(name, on=False)}
+        assert changed == offs, name  # the paper's system differs only in its skills' keys
+        for skill in ROBUST_SKILLS:
+            for key, value in skill.keys_in(name, on=False).items():
+                assert _plain(paper[key]) == _plain(value), (name, skill.name, key)
+
+
+def test_a_skill_sets_the_same_keys_on_and_off() -> None:
+    with pytest.raises(ValueError, match="keys and off must set the same keys"):
+        Skill("x", "y", "search", {"task.touch_off": True}, {})
 
 
 def test_every_robust_skill_is_on_in_robust_and_off_in_paper() -> None:
@@ -100,7 +119,7 @@ def test_bad_names_are_refused_with_the_valid_ones(capsys: pytest.CaptureFixture
     with pytest.raises(ValueError, match="has no skill 'spiral'"):
         system("robust").skill("spiral")
     with pytest.raises(ValueError, match="stage must be one of"):
-        Skill("x", "y", "arm", {})
+        Skill("x", "y", "arm", {}, {})
     with pytest.raises(SystemExit):
         main(["evaluate", "assembly", "--system", "nominal"])
     assert "invalid choice: 'nominal'" in capsys.readouterr().err
@@ -124,7 +143,7 @@ def test_evaluate_records_the_system_that_ran(tmp_path: Path) -> None:
 
 
 def test_skills_are_frozen_data() -> None:
-    assert {f.name for f in fields(Skill)} == {"name", "summary", "stage", "keys"}
+    assert {f.name for f in fields(Skill)} == {"name", "summary", "stage", "keys", "off"}
 
 
 def _plain(value: object) -> object:
@@ -146,7 +165,7 @@ def test_train_learns_inside_the_system_it_is_given(tmp_path: Path) -> None:
         env = json.loads((out / "config.json").read_text())["config"]["env"]
         assert env["scene"]["contact"]["ccd_tolerance"] == (1e-10 if name == "robust" else 1e-6)
         assert env["task"]["zero_sensor"] is (name == "robust")
-    assert set_keys(InsertionEnvConfig(), {}).task.zero_sensor is False  # the task's default
+    assert set_keys(InsertionEnvConfig(), {}).task.zero_sensor is True  # robust: the default
     both = ["train", "insertion", "--system", "paper", "--config", str(tmp_path / "x.json")]
     assert main(both) == 2  # one line: give --config or --system, not both
 

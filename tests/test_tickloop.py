@@ -19,6 +19,7 @@ from peg_in_hole.config import override
 from peg_in_hole.control import tickloop
 from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.envs import InsertionEnv, InsertionEnvConfig
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.sim import names
 
 
@@ -182,7 +183,7 @@ def test_python_fills_the_layouts_the_extension_reports(
 
 
 def test_the_loop_sees_each_value_where_the_layout_puts_it() -> None:
-    env = InsertionEnv()
+    env = InsertionEnv(paper_config("insertion"))  # the config's gains on every axis
     env.reset(seed=2)
     ctl = env.controller
     compiled = ctl._compiled

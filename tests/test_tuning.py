@@ -214,7 +214,7 @@ def test_table4_s_standard_ddpg_row_trains_what_its_study_s_standard_trial_train
     assert [c.train.seed for c in cells] == list(SEEDS)
     base = {"n_envs": 1, "torch_threads": 1}
     changes = SPACES["ddpg"](optuna.trial.FixedTrial(LIBRARY_DEFAULTS["ddpg"]))
-    study = trial_config(TuneConfig(algo="ddpg", base=base), 10, changes)
+    study = trial_config(TuneConfig(system="paper", algo="ddpg", base=base), 10, changes)
     for cell in cells:
         # the table's budget and a buffer of its size; every other setting the study's
         assert cell.train.off_policy == replace(study.off_policy, buffer_size=TIMESTEPS)

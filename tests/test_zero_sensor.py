@@ -10,6 +10,7 @@ import pytest
 from peg_in_hole.control.sensing import ForceTorqueSensor
 from peg_in_hole.envs.base import ZERO_TICKS
 from peg_in_hole.envs.insertion import InsertionEnv
+from peg_in_hole.envs.registry import paper_config
 from peg_in_hole.envs.search import SearchEnv
 from peg_in_hole.sim import SceneConfig, build_model
 
@@ -37,7 +38,11 @@ def _drawn_bias(env: SearchEnv | InsertionEnv) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    "make", [lambda k: SearchEnv(**{**FAST, **k}), lambda k: InsertionEnv(**k)]
+    "make",
+    [
+        lambda k: SearchEnv(paper_config("search", **{**FAST, **k})),
+        lambda k: InsertionEnv(paper_config("insertion", **k)),
+    ],
 )
 def test_a_bias_is_zeroed_in_free_air_and_off_it_stays(make) -> None:  # type: ignore[no-untyped-def]
     plain, zeroed = make(BIAS_ONLY), make({**BIAS_ONLY, "task.zero_sensor": True})
@@ -55,7 +60,7 @@ def test_a_bias_is_zeroed_in_free_air_and_off_it_stays(make) -> None:  # type: i
 
 def test_with_noise_the_zero_is_left_with_the_mean_of_the_noise() -> None:
     noisy = {**BIAS_ONLY, "randomize.ft_force_noise_n": [0.3, 0.3], "task.zero_sensor": True}
-    env = SearchEnv(**{**FAST, **noisy})
+    env = SearchEnv(paper_config("search", **{**FAST, **noisy}))
     left = []
     for seed in range(6):
         env.reset(seed=seed)
@@ -79,8 +84,8 @@ def test_a_stage_that_takes_over_zeroes_nothing() -> None:
 def test_in_the_assembly_the_search_zeroes_the_shared_sensor() -> None:
     from peg_in_hole.envs.assembly import AssemblyEnv
 
-    env = AssemblyEnv(**BIAS_ONLY)
-    zeroed = AssemblyEnv(**{**BIAS_ONLY, "search.task.zero_sensor": True})
+    env = AssemblyEnv(paper_config("assembly", **BIAS_ONLY))
+    zeroed = AssemblyEnv(paper_config("assembly", **{**BIAS_ONLY, "search.task.zero_sensor": True}))
     env.reset(seed=5), zeroed.reset(seed=5)
     assert np.abs(env.search.controller.sensor.bias).max() > 0.1
     assert np.abs(zeroed.search.controller.sensor.bias).max() < 1e-3

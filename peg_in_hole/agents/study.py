@@ -27,6 +27,7 @@ from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import override
 from peg_in_hole.envs.registry import task
 from peg_in_hole.io import read_json, write_json
+from peg_in_hole.systems import DEFAULT_SYSTEM, system
 
 TUNING_SEED_BASE = 100
 """Trial ``k`` trains on seed ``TUNING_SEED_BASE + k`` (the tables train on seeds 1–5)."""
@@ -40,6 +41,9 @@ class TuneConfig:
 
     task: str = "insertion"
     """The task trained (its training defaults are every trial's start)."""
+    system: str = DEFAULT_SYSTEM
+    """The method every trial learns inside (:mod:`peg_in_hole.systems`; Table 4's studies:
+    ``paper``)."""
     algo: str = "ppo"
     """The algorithm tuned (one of ``ALGORITHMS``)."""
     trials: int = 20
@@ -58,6 +62,7 @@ class TuneConfig:
     def validate(self) -> None:
         """Raise one clear ``ValueError`` naming the first field out of range."""
         task(self.task)  # one clear error for an unknown task
+        system(self.system)
         if self.algo not in ALGORITHMS:
             raise ValueError(f"algo must be one of {ALGORITHMS}, got {self.algo!r}")
         for name in ("trials", "timesteps", "eval_episodes"):
@@ -85,9 +90,9 @@ class TuneConfig:
         return plain
 
 
-STUDY_SETTINGS = ("task", "algo", "timesteps", "eval_episodes", "seed", "base")
+STUDY_SETTINGS = ("task", "system", "algo", "timesteps", "eval_episodes", "seed", "base")
 """The fields of :class:`TuneConfig` that define a study: its trials are comparable only if
-they trained on the same task, algorithm, budget and base keys and were scored alike
+they trained on the same task and system, algorithm, budget and base keys and were scored alike
 (``trials``, the budget's count, may grow on a resume)."""
 STUDY_FILE = "study.json"
 """The file in a study's folder that records its :meth:`TuneConfig.settings`."""
@@ -136,7 +141,7 @@ def check_study(cfg: TuneConfig, out: Path) -> None:
 def trial_config(cfg: TuneConfig, number: int, changes: Mapping[str, Any]) -> TrainConfig:
     """The training run of trial ``number`` with the sampled ``changes``."""
     return override(
-        default_train_config(cfg.task),
+        default_train_config(cfg.task, cfg.system),
         {
             **cfg.base,
             "algo": cfg.algo,

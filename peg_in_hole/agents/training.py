@@ -53,23 +53,22 @@ from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, derived, flatten, override
 from peg_in_hole.control.tickloop import available, requested_loop
 from peg_in_hole.envs.mixture import TrainingConditions
-from peg_in_hole.envs.registry import TASKS, step_seconds, task, task_of
+from peg_in_hole.envs.registry import TASKS, step_seconds, system_config, task, task_of
 from peg_in_hole.io import read_json, write_json
 from peg_in_hole.locks import locked
 from peg_in_hole.provenance import provenance
+from peg_in_hole.systems import DEFAULT_SYSTEM
 
 DEFAULT_TASK = "insertion"
 """The task a bare ``TrainConfig()`` trains."""
 
 
-def _env_keys(name: str) -> Any:
+def train_env(name: str, system: str = DEFAULT_SYSTEM) -> Any:
+    """Task ``name``'s training env config under ``system``: the system's method with the
+    registry's training overrides of the env on top."""
     spec = task(name)
     keys = {k[4:]: v for k, v in spec.train_overrides.items() if k.startswith("env.")}
-    return override(spec.config_class(), keys)
-
-
-def _default_env() -> Any:
-    return _env_keys(DEFAULT_TASK)
+    return system_config(name, system, keys, bundled=False)
 
 
 @dataclass(frozen=True)
@@ -84,7 +83,7 @@ class TrainConfig:
     """Environment steps to train for (all environments together)."""
     n_envs: int = 2
     """Parallel environments, one subprocess each (1: in this process)."""
-    env: Any = field(default_factory=_default_env)
+    env: Any = field(default_factory=lambda: train_env(DEFAULT_TASK))
     """The training environment's config, of a task of the registry (it picks the task)."""
     conditions: TrainingConditions = field(default_factory=TrainingConditions)
     """Parts and materials drawn per episode (training and model selection) beside ``env``."""
@@ -361,10 +360,10 @@ def _model(cfg: TrainConfig, out: Path, resume: bool, venv: Any) -> Any:
     return model
 
 
-def default_train_config(name: str) -> TrainConfig:
-    """A task's training defaults: its env config with the registry's training overrides."""
-    spec = task(name)
-    return override(TrainConfig(env=spec.config_class()), spec.train_overrides)
+def default_train_config(name: str, system: str = DEFAULT_SYSTEM) -> TrainConfig:
+    """A task's training defaults under ``system``: its env with the registry's overrides."""
+    env = system_config(name, system, bundled=False)
+    return override(TrainConfig(env=env), task(name).train_overrides)
 
 
 def load_train_config(

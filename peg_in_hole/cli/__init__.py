@@ -131,6 +131,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "tune", help="tune an algorithm's hyperparameters with Optuna on an equal budget"
     )
     tune.add_argument("task", choices=tuple(TASKS), help="the task trained")
+    tune.add_argument(
+        "--system",
+        default=DEFAULT_SYSTEM,
+        choices=tuple(SYSTEMS),
+        help="the method every trial learns inside (default robust; Table 4's studies: paper)",
+    )
     tune.add_argument("--algo", default="ppo", choices=ALGORITHMS)
     tune.add_argument("--trials", type=int, default=20, help="configurations tried (default 20)")
     tune.add_argument(

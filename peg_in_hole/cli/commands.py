@@ -190,6 +190,7 @@ def bundle_command(args: argparse.Namespace) -> int:
 def tune_command(args: argparse.Namespace) -> int:
     cfg = TuneConfig(
         task=args.task,
+        system=args.system,
         algo=args.algo,
         trials=args.trials,
         timesteps=args.timesteps,

@@ -68,7 +68,7 @@ class GuardConfig:
     lateral_n: float = 0.0
     """A guarded move: the step's motion stops when one reading's contact force across the
     tool axis passes this, N (sliding friction gives about 10 N on top of the arm's 8–9 N at
-    rest); 0: off (the search uses 30). A peg whose leading edge has dipped into the mouth
+    rest); 0: off (the search stage: 20, the paper system's 30). A peg whose leading edge has dipped into the mouth
     catches the far rim, and position control in the plane would push on until the safety
     limit stops the episode."""
     yield_at_halt: bool = False

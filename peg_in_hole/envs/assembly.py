@@ -25,6 +25,7 @@ from peg_in_hole.control import ControlConfig
 from peg_in_hole.control.contact_state import ContactStateConfig
 from peg_in_hole.envs.features import FeatureMap
 from peg_in_hole.envs.insertion import InsertionEnv, InsertionEnvConfig, InsertionTaskConfig
+from peg_in_hole.envs.insertion_config import handoff_task, insertion_control
 from peg_in_hole.envs.search import (
     SearchEnv,
     SearchEnvConfig,
@@ -60,11 +61,11 @@ class SearchStageConfig:
 class InsertionStageConfig:
     """The insertion stage, from the hand-off on (its start offsets are not used)."""
 
-    control: ControlConfig = field(default_factory=ControlConfig)
+    control: ControlConfig = field(default_factory=insertion_control)
     """The 6-axis PI force law and the raw safety limits (150 N, 3 N·m)."""
     reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
     """Eq. 11-15."""
-    task: InsertionTaskConfig = field(default_factory=InsertionTaskConfig)
+    task: InsertionTaskConfig = field(default_factory=handoff_task)
     """Success depth, step limit (30), action scale, observation bounds."""
 
 
@@ -151,9 +152,9 @@ class AssemblyEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     **Arguments.** ``config``: an :class:`AssemblyEnvConfig`; ``render_mode``: None or
     "rgb_array"; any further keyword is a dotted config key (``search.task.masks="unet"``).
 
-    **Versions.** ``PegInHole-Assembly-v0``: the ``paper`` system, the paper's nominal method
-    (the config's defaults). ``PegInHole-Assembly-v1``: the ``robust`` system
-    (:mod:`peg_in_hole.systems`): the search's skills of ``PegInHole-Search-v1`` and the
+    **Versions.** ``PegInHole-Assembly-v0``: the ``paper`` system, the paper's nominal method.
+    ``PegInHole-Assembly-v1``: the ``robust`` system (:mod:`peg_in_hole.systems`), the config's
+    defaults: the search's skills of ``PegInHole-Search-v1`` and the
     insertion's of ``PegInHole-Insertion-v1``. Keywords are dotted keys on top of either.
     """
 

@@ -53,8 +53,11 @@ class InsertionEnv(MujocoTaskEnv):
     ``env.unwrapped.last_log`` is the tick-level :class:`~peg_in_hole.control.StepLog` of the
     last step.
 
-    **Versions.** ``-v0``: the ``paper`` system (the config's defaults). ``-v1``: ``robust``
-    (:mod:`peg_in_hole.systems`): a tared sensor, 1e-10 m contacts, the hand-off origin, 10 N.
+    **Versions.** ``PegInHole-Insertion-v0``: the ``paper`` system, the paper's nominal method.
+    ``PegInHole-Insertion-v1``: the ``robust`` system (:mod:`peg_in_hole.systems`), the config's
+    defaults: a tared sensor, 1e-10 m contacts, the walk by feel into the mouth, the hand-off
+    origin, 10 N, a law that yields across the axis and runs fast down the bore. Keywords are
+    dotted keys on top of either; ``InsertionEnv()`` itself is ``-v1``'s.
     """
 
     def __init__(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from peg_in_hole.control import ControlConfig
+from peg_in_hole.control import ControlConfig, ForceControlConfig
 from peg_in_hole.control.feel import FeelConfig
 from peg_in_hole.control.safety import refuse_search_only
 from peg_in_hole.control.touchoff import TouchOffConfig
@@ -68,40 +68,42 @@ class InsertionTaskConfig:
     above the face. A rigid tool meets the face harder the faster it comes: 0.5 mm a step gave
     touches of 41 N p95 on aluminium, 0.1 mm about 10 N (``touch.descent_mm``), and with a slow
     descent a lower start (``touch.lift_mm``) keeps the touch-off short."""
-    zero_sensor: bool = False
+    zero_sensor: bool = True
     """Zero the F/T sensor at each reset, the peg held still in free air above the face,
     before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
     base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
     ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
-    Its time counts in the episode's."""
-    feel_after: int | None = None
+    Its time counts in the episode's. The paper: off (False); a stage that takes over from a
+    search zeroes nothing (off there)."""
+    feel_after: int | None = 0
     """The walk by feel's trigger (the search's too); here None (never) or 0: feel for the mouth
     before the first step (:mod:`peg_in_hole.control.feel`), lower the peg onto the believed axis
     and step it towards the hole along the moments it reads till it drops in; the episode starts
     there, its lateral position counted from where the peg entered. For a hole not quite where
-    the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode."""
-    handoff_feel_after: int | None = None
+    the robot believes it (``randomize.hole_shift_mm``); its time and peaks count in the episode.
+    The paper: None."""
+    handoff_feel_after: int | None = 2
     """After a search's hand-off (:meth:`InsertionEnv.take_over`), a peg not yet past the entry
     (``bore_depth_mm``) after this many steps walks by feel from where it is, in the chamfer,
     till it drops in (a polygon the chamfer holds by its edges), and counts its lateral position
-    from there; its time and peaks count in that step's. None: never."""
+    from there; its time and peaks count in that step's. None: never (the paper)."""
     feel: FeelConfig = field(default_factory=FeelConfig)
     """How the mouth is felt for (with ``feel_after`` or ``handoff_feel_after``)."""
-    handoff_axis_n: float = 0.0
+    handoff_axis_n: float = 1.0
     """Taking over from a search (:meth:`InsertionEnv.take_over`), count the lateral position
     from the axis the chamfer's push points to (:func:`~peg_in_hole.control.feel.
     axis_from_chamfer`, the hole's clearance and chamfer as designed) where that push is at least
-    this many newtons, N; 0: from the tip, where the search left it."""
-    recentre_depth_mm: float = 0.0
+    this many newtons, N; 0: from the tip, where the search left it (the paper)."""
+    recentre_depth_mm: float = 1.5
     """Once the tip is this far below the mouth's plane (past the chamfer, in the bore), count
-    the lateral position from where it is then, mm; 0: never. In the bore the axis lies within
+    the lateral position from where it is then, mm; 0: never (the paper). In the bore the axis lies within
     the clearance of the tip, so the origin the policy steers to can be reached; counted from a
     search's hand-off in the chamfer, up to 1 mm off the axis, it lies in the wall."""
-    bore_depth_mm: float = 0.0
+    bore_depth_mm: float = 1.5
     """Once the tip is this far below the mouth's plane (measured, as the recentring reads it:
     past the entry, where a tight polygon wedges if pushed fast), the force law along the axis
     runs with ``bore_axial``'s gain and rate, so the peg goes down the bore as fast as the law
-    lets it rather than at the paper's 5 mm/s; 0: never."""
+    lets it rather than at the paper's 5 mm/s; 0: never (the paper)."""
     bore_axial: tuple[float, float] = (2e-3, 1e-4)
     """In the bore (``bore_depth_mm``), the force law's K_i along the axis, m/(N·s), and the
     largest change of its displacement in one tick, m (the paper's: 4e-4 and 2.5e-5)."""
@@ -144,13 +146,32 @@ class InsertionTaskConfig:
             raise ValueError("task.obs_high must exceed task.obs_low on every entry")
 
 
+def insertion_control() -> ControlConfig:
+    """The insertion's control layer: the 6-axis PI force law pressing 10 N along the axis (the
+    paper 25 N) and yielding across it four times as fast as the paper's law (K_i 8e-4 against
+    2e-4 m/(N·s)): the policy's push into the bore's wall, 0.8 mm a step, is met at about 10 N
+    instead of 40 N."""
+    return ControlConfig(
+        force=ForceControlConfig(
+            desired_wrench=(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
+            ki=(8e-4, 8e-4, 4e-4, 0.02, 0.02, 0.02),
+        )
+    )
+
+
+def handoff_task() -> InsertionTaskConfig:
+    """The insertion's MDP as a stage that takes over from a search: it zeroes no sensor (the
+    search did, before anything touched)."""
+    return InsertionTaskConfig(zero_sensor=False)
+
+
 @dataclass(frozen=True)
 class InsertionEnvConfig:
     """Everything ``PegInHole-Insertion-v0`` is built from."""
 
     scene: SceneConfig = field(default_factory=SceneConfig)
     """Robot, peg, hole, contact model."""
-    control: ControlConfig = field(default_factory=ControlConfig)
+    control: ControlConfig = field(default_factory=insertion_control)
     """Force law, interpolation, sensor, safety."""
     reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
     """The reward; its depth domain and step limit follow the task."""

@@ -217,11 +217,11 @@ TASKS: dict[str, TaskSpec] = {
 """Every task, by name."""
 
 ENV_IDS = tuple(spec.env_id for spec in TASKS.values() if spec.registered)
-"""The registered Gymnasium ids of the ``paper`` system (``-v0``, the tasks' defaults)."""
+"""The registered Gymnasium ids of the ``paper`` system (``-v0``)."""
 SYSTEM_VERSIONS = {"paper": "v0", "robust": "v1"}
 """The Gymnasium version of each system's envs: a change of behaviour is a new version."""
 ROBUST_ENV_IDS = tuple(i.replace("-v0", "-v1") for i in ENV_IDS)
-"""The registered Gymnasium ids of the ``robust`` system (``-v1``)."""
+"""The registered Gymnasium ids of the ``robust`` system (``-v1``, the tasks' defaults)."""
 
 
 def task(name: str) -> TaskSpec:
@@ -253,6 +253,13 @@ def system_config(
     spec = task(name)
     keys = {**get_system(system).keys(spec.name), **(spec.bundled_env if bundled else {})}
     return override(spec.config_class(), {**keys, **(changes or {})})
+
+
+def paper_config(name: str, **keys: Any) -> Any:
+    """Task ``name``'s config under the ``paper`` system (what its ``-v0`` id builds), dotted
+    ``keys`` (``__`` for ``.``) on top: the baseline a skill is measured against."""
+    changes = {k.replace("__", "."): v for k, v in keys.items()}
+    return system_config(name, "paper", changes, bundled=False)
 
 
 def system_of(env_config: Any) -> str:
@@ -309,27 +316,33 @@ def register_envs() -> None:
     every episode at the default whatever the config says).
     """
     for spec in TASKS.values():
-        if spec.registered and spec.env_id not in gymnasium.registry:
-            gymnasium.register(
-                id=spec.env_id,
-                entry_point=f"{spec.env_class.__module__}:{spec.env_class.__name__}",
-            )
-        robust = spec.env_id.replace("-v0", "-v1")
-        if spec.registered and robust not in gymnasium.registry:
-            gymnasium.register(
-                id=robust,
-                entry_point=f"{__name__}:make_system_env",
-                kwargs={"task_name": spec.name, "system": "robust"},
-            )
+        if not spec.registered:
+            continue
+        for system, version in SYSTEM_VERSIONS.items():
+            env_id = spec.env_id.replace("-v0", f"-{version}")
+            if env_id not in gymnasium.registry:
+                gymnasium.register(
+                    id=env_id,
+                    entry_point=f"{__name__}:make_system_env",
+                    kwargs={"task_name": spec.name, "system": system},
+                )
 
 
 def make_system_env(
-    task_name: str, system: str, render_mode: str | None = None, **overrides: Any
+    task_name: str,
+    system: str,
+    render_mode: str | None = None,
+    config: Any = None,
+    **overrides: Any,
 ) -> Any:
-    """Task ``task_name``'s env under ``system`` (the ``-v1`` ids: ``robust``): its config the
-    system's skills with ``overrides`` (dotted keys, ``__`` for ``.``) on top."""
+    """Task ``task_name``'s env under ``system`` (the ``-v0`` ids: ``paper``, the ``-v1`` ids:
+    ``robust``): its config the system's skills with ``overrides`` (dotted keys, ``__`` for
+    ``.``) on top; a whole ``config`` given instead is its own method."""
     changes = {k.replace("__", "."): v for k, v in overrides.items()}
-    config = system_config(task_name, system, changes, bundled=False)
+    if config is None:
+        config = system_config(task_name, system, changes, bundled=False)
+    elif changes:
+        config = override(config, changes)
     return task(task_name).env_class(config, render_mode=render_mode)
 
 
@@ -342,6 +355,7 @@ __all__ = [
     "TaskSpec",
     "default_rewards",
     "make_system_env",
+    "paper_config",
     "register_envs",
     "shipped_policy",
     "step_seconds",

@@ -92,9 +92,9 @@ class SearchEnv(MujocoTaskEnv):
     **Arguments.** ``config``: a :class:`SearchEnvConfig`; ``render_mode``: None or
     "rgb_array"; any further keyword is a dotted config key (``task.observation="force"``).
 
-    **Versions.** ``PegInHole-Search-v0``: the ``paper`` system, the paper's nominal method (the
-    config's defaults). ``PegInHole-Search-v1``: the ``robust`` system
-    (:mod:`peg_in_hole.systems`): the sensor tared at each reset, the face touched off and both
+    **Versions.** ``PegInHole-Search-v0``: the ``paper`` system, the paper's nominal method.
+    ``PegInHole-Search-v1``: the ``robust`` system (:mod:`peg_in_hole.systems`), the config's
+    defaults: the sensor tared at each reset, the face touched off and both
     views rectified onto it, a 15 N press with a guarded move at 20 N, each move kept to the box
     that holds the hole, the walk by feel after 4 steps, and contacts solved to 1e-10 m.
     Keywords are dotted keys on top of either.

@@ -75,17 +75,17 @@ class SearchTaskConfig:
     """One of MASK_SOURCES."""
     unet_weights: str = ""
     """U-Net weights for ``masks="unet"``; empty: the shipped weights."""
-    zero_sensor: bool = False
+    zero_sensor: bool = True
     """Zero the F/T sensor at each reset, the peg held still in free air above the face,
     before anything touches it (a real cell's ``zeroFtSensor``; :meth:`~peg_in_hole.envs.
     base.MujocoTaskEnv.zero_sensor_at_start`): a randomized bias (``randomize.ft_force_bias_n``,
     ``ft_torque_bias_nm``) is then left only as the noise of the readings it was taken from.
-    Its time counts in the episode's."""
-    touch_off: bool = False
+    Its time counts in the episode's. The paper: off."""
+    touch_off: bool = True
     """Measure the hole's axis at each reset (three guarded touches of the top face,
     :mod:`peg_in_hole.control.touchoff`) and search in the measured face plane with the tool
     along the measured axis: the way to a hole whose tilt is not known
-    (``randomize.hole_tilt_deg``). Its time counts in the episode's."""
+    (``randomize.hole_tilt_deg``). Its time counts in the episode's. The paper: off."""
     touch: TouchOffConfig = field(default_factory=lambda: FLOAT_TOUCH)
     """How the touch-off touches (with ``touch_off``): :data:`FLOAT_TOUCH`."""
     touch_off_from_truth: bool = False
@@ -103,17 +103,17 @@ class SearchTaskConfig:
     registration`): where a calibrated camera would show the peg at its known pose against
     where the camera shows it gives the view's offset, and the episode's masks are moved back
     by it (a camera mounted off its calibration, ``camera_realism``)."""
-    view_rectification: bool = False
+    view_rectification: bool = True
     """With ``touch_off``: show the policy each camera's view as it would be of the hole turned
     level (:mod:`peg_in_hole.vision.rectify`): the masks are mapped through the homography of
     the measured face plane between the camera and the camera turned with the measured tilt,
-    so the mouth appears where the policy learned to look for it."""
-    feel_after: int | None = None
+    so the mouth appears where the policy learned to look for it. The paper: off."""
+    feel_after: int | None = 4
     """The walk by feel's trigger, the insertion's too: after this many steps of the policy
     without a drop, the search goes on by feel (:class:`~peg_in_hole.control.feel.FeelSearch`
     from where the peg is, in the episode's hole frame): the centre of pressure of the
     crescent the peg rests on points away from the mouth. The step ends the episode, a success
-    if the peg dropped in; None: never. The search walks after at least one step (0, before
+    if the peg dropped in; None: never (the paper). The search walks after at least one step (0, before
     the first, is the insertion's)."""
     feel: FeelConfig = field(default_factory=search_feel)
     """How the search by feel walks (with ``feel_after``)."""
@@ -122,13 +122,13 @@ class SearchTaskConfig:
     ±mm: the cell's position tolerance (0.3, ``--randomize``'s range of the world's error,
     ``randomize.hole_shift_mm``, which the robot never reads). The touch-off's points keep
     clear of a mouth anywhere within it, and ``keep_to_offsets``' box holds it."""
-    keep_to_offsets: bool = False
+    keep_to_offsets: bool = True
     """Clip each of the policy's moves so that the peg stays within the start's offsets of
     where it started (``offset_x_mm`` on x, ``offset_y_mm`` on y, plus ``hole_tolerance_mm``;
     in the episode's hole frame): the hole lies in that box, and clipping a point onto a box
     that holds the hole never takes it farther from the hole. A policy that walks away,
     misled by its views, then stops at the box's edge instead of leaving the search range
-    (docs/robustness.md)."""
+    (docs/robustness.md). The paper: off."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""
@@ -229,12 +229,20 @@ def search_control() -> ControlConfig:
     # averaged over 15 ms, as on a real cell's filtered F/T signal; the raw cut-off, four times
     # them, only stops a contact that blows up (sliding readings reach 120 N and 6.8 N·m). The
     # guarded move stops a step at 30 N across the tool axis (sliding: about 10 N on top of the
-    # arm's 8-9 N): a peg dipped into the mouth catches the far rim and would push on.
+    # arm's 8-9 N): a peg dipped into the mouth catches the far rim and would push on. It
+    # presses 15 N (the paper 25 N), stops at 20 N across the axis (the paper's system 30 N)
+    # and, when a drop halts a move, moves its target onto the tip.
     return ControlConfig(
-        force=ForceControlConfig(ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
+        force=ForceControlConfig(
+            desired_wrench=(0.0, 0.0, 15.0, 0.0, 0.0, 0.0), ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)
+        ),
         limits=LimitsConfig(max_force_n=600.0, max_torque_nm=12.0),
         guard=GuardConfig(
-            average_samples=3, average_max_force_n=150.0, average_max_torque_nm=3.0, lateral_n=30.0
+            average_samples=3,
+            average_max_force_n=150.0,
+            average_max_torque_nm=3.0,
+            lateral_n=20.0,
+            yield_at_halt=True,
         ),
     )
 

@@ -13,9 +13,17 @@ from typing import Any
 
 from peg_in_hole.agents.training import TrainConfig, default_train_config
 from peg_in_hole.config import as_dict, flatten, override
-from peg_in_hole.envs.registry import TASKS, default_rewards, task, task_of
+from peg_in_hole.envs.registry import (
+    TASKS,
+    default_rewards,
+    system_config,
+    system_of,
+    task,
+    task_of,
+)
 from peg_in_hole.experiments.archive import restored
 from peg_in_hole.experiments.table6 import TABLE_6_PAPER, PaperStages
+from peg_in_hole.systems import SYSTEMS
 
 QUICK = {"timesteps": 12_000, "eval_every": 4_000, "eval_episodes": 10, "checkpoint_every": 4_000}
 """What ``--quick`` changes in every cell's training; evaluation shrinks to 2 groups × 10."""
@@ -52,11 +60,12 @@ class Cell:
 
     def evaluated_env(self, root: Path | None = None) -> Any:
         """The env config the cell's evaluation runs: a trained cell's training env with the
-        task's default reward (evaluations score outcomes), else the task's defaults, with
-        ``env`` set on top. ``root`` (the folder whose ``cells`` the ``cell:`` references name)
+        task's default reward (evaluations score outcomes), else the ``paper`` system's config
+        of the task (a cell of another system names its skills' keys in ``env``), with ``env``
+        set on top. ``root`` (the folder whose ``cells`` the ``cell:`` references name)
         resolves the references to model paths; without it they stay references."""
-        if self.train is None:
-            base = task(self.task_name).config_class()
+        if self.train is None:  # the paper's method unless ``env`` names another's keys
+            base = system_config(self.task_name, "paper", bundled=False)
         else:
             train = self.train if root is None else resolve_train(self.train, root)
             base = default_rewards(train.env)
@@ -83,18 +92,18 @@ class Cell:
         starts_bundled = self.train is not None and self.train.init_from == "bundled"
         if starts_bundled or {"bundled", "nominal"} & set(self.policy.split("+")):
             # the shipped files count too
-            data["bundled"] = bundled_digest()
+            data["bundled"] = bundled_digest(system_of(self.evaluated_env()))
         blob = json.dumps(data, sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-CELL_KEY_SCHEMA = 2
+CELL_KEY_SCHEMA = 3
 """Version of what :attr:`Cell.key` hashes. A config that gains an option or changes a default
 changes every key it touches by itself; bump this when the recipe of the key changes, and re-file
 the committed records (``results/cells/<key>``) under their new keys once, cell by cell of every
 spec, rather than teaching the key to give the old hashes. 1: options added after a cell was
 cached left out at the value that kept its old behaviour, the env config in its layout before the
-redesign of issue 12; 2: the whole config (issue 34)."""
+redesign of issue 12; 2: the whole config (issue 34); 3: of the shipped files, only those the cell's system may run."""
 
 
 def _plain(value: Any) -> Any:
@@ -102,12 +111,16 @@ def _plain(value: Any) -> Any:
     return json.loads(json.dumps(value, default=str))
 
 
-def bundled_digest() -> str:
-    """Hash of every shipped model file (what a ``bundled`` or ``nominal`` policy runs: a task's
-    own, or another its system ships for it)."""
+def bundled_digest(system: str = "paper") -> str:
+    """Hash of the shipped model files a ``bundled`` or ``nominal`` policy may run under
+    ``system`` (:func:`~peg_in_hole.envs.registry.system_of`'s name): every task's own, and
+    those the system ships for its tasks (:attr:`~peg_in_hole.systems.System.policies`; none
+    for a custom method, which runs each task's own)."""
     digest = hashlib.sha256()
     models = [spec.bundled_model for spec in TASKS.values() if spec.bundled]
-    models += [spec.shipped_model(name) for spec in TASKS.values() for name in spec.shipped]
+    if system in SYSTEMS:
+        policies = SYSTEMS[system].policies.items()
+        models += [task(name).shipped_model(shipped) for name, shipped in sorted(policies)]
     for model in dict.fromkeys(models):
         digest.update(model.read_bytes() if model.is_file() else b"missing")
     return digest.hexdigest()[:16]
@@ -142,7 +155,9 @@ def row_settings(spec: Spec) -> dict[str, dict[str, Any]]:
         if cell.train is None or cell.label in out:
             continue
         mine = flatten(_plain(as_dict(cell.train)))
-        default = flatten(_plain(as_dict(default_train_config(cell.task_name))))
+        method = system_of(cell.train.env)  # against its own system's defaults
+        base = default_train_config(cell.task_name, method if method in SYSTEMS else "paper")
+        default = flatten(_plain(as_dict(base)))
         out[cell.label] = {k: v for k, v in mine.items() if k != "seed" and default.get(k, v) != v}
     return out
 

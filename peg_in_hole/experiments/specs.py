@@ -13,7 +13,7 @@ from typing import Any
 import optuna
 
 from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
-from peg_in_hole.agents.training import TrainConfig, default_train_config
+from peg_in_hole.agents.training import TrainConfig, default_train_config, train_env
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.conditions import conditions
@@ -69,7 +69,7 @@ def _trained(
     keys: dict[str, Any] | None = None,
 ) -> Cell:
     cfg = override(
-        TrainConfig(),
+        TrainConfig(env=train_env("insertion", "paper")),
         {
             **(tuned("insertion", algo) if keys is None else keys),
             "algo": algo,
@@ -212,7 +212,7 @@ def table11(quick: bool = False) -> Spec:
                 "env.task.observation": mode,
                 **(budget if quick else {}),
             }
-            cfg = override(default_train_config("search"), changes)
+            cfg = override(default_train_config("search", "paper"), changes)
             cells.append(Cell(mode, cfg, groups=2 if quick else 5, trials=10 if quick else 50))
     rows, paper_rows = phased_rows(quick)
     return Spec(
@@ -247,13 +247,13 @@ def phased_rows(quick: bool = False) -> tuple[tuple[Cell, ...], dict[str, float]
     for seed in PHASED_SEEDS:
         common = {"seed": seed, "torch_threads": 1, **small}
         search = override(
-            default_train_config("search"),
+            default_train_config("search", "paper"),
             {"timesteps": int(scale * PHASED_BUDGET["search"]), "eval_every": 2_500, **common},
         )
         # Each skill alone: one group of 50 (the rows compared are the assemblies').
         search_cell = Cell("phased: search skill", search, groups=1, trials=trials)
         insertion = override(
-            default_train_config("assembly-insertion"),
+            default_train_config("assembly-insertion", "paper"),
             {
                 **masks,
                 "timesteps": int(scale * PHASED_BUDGET["assembly-insertion"]),
@@ -272,7 +272,9 @@ def phased_rows(quick: bool = False) -> tuple[tuple[Cell, ...], dict[str, float]
             trials=trials,
             task="assembly",
         )
-        whole = override(default_train_config("assembly"), {**common, **masks, "timesteps": total})
+        whole = override(
+            default_train_config("assembly", "paper"), {**common, **masks, "timesteps": total}
+        )
         unphased = Cell("unphased learning (assembly)", whole, groups=groups, trials=trials)
         cells += [search_cell, insertion_cell, staged, unphased]  # each seed's arms together
     paper = {"phased learning (assembly)": 0.956, "unphased learning (assembly)": 0.913}

@@ -79,9 +79,9 @@ class ContactConfig:
     """Several contacts per convex pair (keeps flat faces from rocking on one point)."""
     iterations: int = 50
     """Constraint solver iterations."""
-    ccd_tolerance: float = 1e-6
-    """Tolerance of the convex collision search (GJK/EPA), m; 1e-6 is MuJoCo's default (and
-    gives contacts from the wrong side: docs/robustness.md, "Contacts from the wrong side")."""
+    ccd_tolerance: float = 1e-10
+    """Tolerance of the convex collision search (GJK/EPA), m; 1e-6 is MuJoCo's default and the
+    paper system's (it gives contacts from the wrong side of the peg's flat end)."""
 
 
 @dataclass(frozen=True)
