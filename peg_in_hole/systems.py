@@ -31,9 +31,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-STAGES = ("search", "insertion", "first", "scene")
+STAGES = ("search", "insertion", "first", "scene", "insertion_scene")
 """Where a skill's settings live: one stage's config, the stage that begins the episode
-(``first``: what happens at its reset), or the scene both stages share."""
+(``first``: what happens at its reset), the scene both stages share, or the insertion task's
+own scene (``insertion_scene``: in the whole assembly the insertion runs on the search's)."""
 
 TASK_STAGES: dict[str, dict[str, str]] = {
     "assembly": {"search": "search.", "insertion": "insertion.", "first": "search.", "scene": ""},
@@ -44,7 +45,7 @@ TASK_STAGES: dict[str, dict[str, str]] = {
         "scene": "",
     },
     "search": {"search": "", "first": "", "scene": ""},
-    "insertion": {"insertion": "", "first": "", "scene": ""},
+    "insertion": {"insertion": "", "first": "", "scene": "", "insertion_scene": ""},
 }
 """Each task's stages and the prefix of their keys in its config (a stage a task lacks is left
 out of it)."""
@@ -128,6 +129,14 @@ m/(N·s)), so the force law backs the peg off a wall the policy pushes it into f
 push comes (0.8 mm a step, 32 µm a tick, met at about 10 N instead of 40 N)."""
 
 ROBUST_SKILLS = (
+    Skill(
+        "tool_float",
+        "the insertion runs on the tool float the search uses (20 kN/m along the tool axis), "
+        "as it does in the whole assembly, rather than on a rigid tool that jams a tight bore",
+        "insertion_scene",
+        {"scene.tool.stiffness_n_per_m": 20_000.0},
+        {"scene.tool.stiffness_n_per_m": 0.0},
+    ),
     Skill(
         "accurate_contacts",
         "contacts solved to 1e-10 m, so none ends on the wrong side of the peg's flat end",

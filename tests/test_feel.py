@@ -120,6 +120,7 @@ def test_the_tare_reads_the_sensors_offset_in_free_air(tare: bool) -> None:
 
 
 def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
+    # On the paper's rigid tool (on robust's float this trial's walk finds the mouth untared).
     # Development seed 77 (Table 8's triangle in nylon at 0.3 mm, randomized). In trial 2, on a
     # face tilted by half a degree, the peg rests on one vertex, and a 0.4 N offset across the
     # axis moves the centre of pressure read by millimetres; the walk then wedges the peg
@@ -128,9 +129,11 @@ def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
     # walk runs out of steps).
     keys = TRIANGLE_IN_NYLON
     seeds = trial_seeds(77, 40)
-    _, plain = InsertionEnv(**keys).reset(seed=seeds[2])
+    _, plain = InsertionEnv(paper_config("insertion", **keys)).reset(seed=seeds[2])
     assert not plain["feel_search"]["found"] and plain["feel_search"]["tripped"]
-    tared = InsertionEnv(**{**keys, "task.touch_off": True, "task.feel.tare": True})
+    tared = InsertionEnv(
+        paper_config("insertion", **{**keys, "task.touch_off": True, "task.feel.tare": True})
+    )
     walks = [tared.reset(seed=seed)[1]["feel_search"] for seed in seeds]
     assert not any(w["tripped"] for w in walks)
     assert max(w["max_force_n"] for w in walks) < 30.0
@@ -138,7 +141,7 @@ def test_a_triangle_on_a_vertex_is_felt_in_once_touched_off_and_tared() -> None:
 
 
 def test_a_slow_touch_off_meets_the_face_gently() -> None:
-    # The insertion's tool is rigid: at the default 0.5 mm a step the touches of aluminium
+    # The paper's insertion tool is rigid: at the default 0.5 mm a step the touches of aluminium
     # peak at 17-45 N; at 0.1 mm a step, started 0.5 mm above the face, below 12 N.
     keys = {
         **randomize_keys(),
@@ -148,7 +151,8 @@ def test_a_slow_touch_off_meets_the_face_gently() -> None:
         "task.touch_off": True,
     }
     gentle = {**keys, "task.touch.descent_mm": 0.1, "task.touch.lift_mm": 0.5}
-    fast, slow = InsertionEnv(**keys), InsertionEnv(**gentle)
+    fast = InsertionEnv(paper_config("insertion", **keys))
+    slow = InsertionEnv(paper_config("insertion", **gentle))
     peaks = []
     for seed in trial_seeds(11, 3):
         hard = fast.reset(seed=seed)[1]["touch_off"]

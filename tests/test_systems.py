@@ -15,6 +15,7 @@ from peg_in_hole.envs.registry import TASKS, system_config, system_of, task
 from peg_in_hole.systems import DEFAULT_SYSTEM, ROBUST_SKILLS, SYSTEMS, Skill, system
 
 SKILL_TESTS = {
+    "tool_float": "tests/test_tool_float.py",
     "accurate_contacts": "tests/test_contact_side.py",
     "zero_sensor": "tests/test_zero_sensor.py",
     "touch_off": "tests/test_feel.py",

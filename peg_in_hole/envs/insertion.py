@@ -6,6 +6,7 @@ import math
 from dataclasses import replace
 from typing import Any
 
+import mujoco
 import numpy as np
 from gymnasium import spaces
 
@@ -55,7 +56,7 @@ class InsertionEnv(MujocoTaskEnv):
 
     **Versions.** ``PegInHole-Insertion-v0``: the ``paper`` system, the paper's nominal method.
     ``PegInHole-Insertion-v1``: the ``robust`` system (:mod:`peg_in_hole.systems`), the config's
-    defaults: a tared sensor, 1e-10 m contacts, the walk by feel into the mouth, the hand-off
+    defaults: the tool float, a tared sensor, 1e-10 m contacts, the walk by feel into the mouth, the hand-off
     origin, 10 N, a law that yields across the axis and runs fast down the bore. Keywords are
     dotted keys on top of either; ``InsertionEnv()`` itself is ``-v1``'s.
     """
@@ -142,6 +143,8 @@ class InsertionEnv(MujocoTaskEnv):
         start_hole = np.array([dx, dy, self.start_height_mm]) * 1e-3
         start = self.mouth + self.hole_rot @ start_hole
         q = self.home(start, seed=self._q_home)
+        if self.scene.tool.stiffness_n_per_m:  # the tool float at rest, time at zero (a rigid
+            mujoco.mj_resetData(self.model, self.data)  # tool's episodes stay as they were)
         self.controller.reset(q, start)
         # measured, the axis needs no margin for the tilt: the task's start height along it
         touch = self.measure_axis(np.array([dx, dy, self.task.start_height_mm]) * 1e-3)

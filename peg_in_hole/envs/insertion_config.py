@@ -14,6 +14,7 @@ from peg_in_hole.rewards import InsertionReward, InsertionRewardConfig
 from peg_in_hole.rewards.terms import check_step_limit
 from peg_in_hole.sim import SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
+from peg_in_hole.sim.scene_config import ToolConfig
 
 OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 """The 12 observation entries (Eq. 23), in order."""
@@ -146,6 +147,14 @@ class InsertionTaskConfig:
             raise ValueError("task.obs_high must exceed task.obs_low on every entry")
 
 
+def insertion_scene() -> SceneConfig:
+    """The insertion task's scene: the paper's sharp-rimmed hole, the peg on the tool float the
+    search uses (20 kN/m along the tool axis; in the whole assembly the insertion shares the
+    search's scene). On a rigid tool a tight bore jams: at 0.1 mm of clearance, randomized,
+    the peak force's p95 is about 100 N against about 20-40 N on the float."""
+    return SceneConfig(tool=ToolConfig(stiffness_n_per_m=20_000.0))
+
+
 def insertion_control() -> ControlConfig:
     """The insertion's control layer: the 6-axis PI force law pressing 10 N along the axis (the
     paper 25 N) and yielding across it four times as fast as the paper's law (K_i 8e-4 against
@@ -169,8 +178,8 @@ def handoff_task() -> InsertionTaskConfig:
 class InsertionEnvConfig:
     """Everything ``PegInHole-Insertion-v0`` is built from."""
 
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    """Robot, peg, hole, contact model."""
+    scene: SceneConfig = field(default_factory=insertion_scene)
+    """Robot, peg, hole, contact model, tool."""
     control: ControlConfig = field(default_factory=insertion_control)
     """Force law, interpolation, sensor, safety."""
     reward: InsertionRewardConfig = field(default_factory=InsertionRewardConfig)
