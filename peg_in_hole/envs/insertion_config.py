@@ -15,6 +15,7 @@ from peg_in_hole.rewards.terms import check_step_limit
 from peg_in_hole.sim import SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 from peg_in_hole.sim.scene_config import ToolConfig
+from peg_in_hole.systems import SOFT_INSERT, YIELDING_KI
 
 OBS_NAMES = ("p_x", "p_y", "p_z", "o_x", "o_y", "o_z", "F_x", "F_y", "F_z", "M_x", "M_y", "M_z")
 """The 12 observation entries (Eq. 23), in order."""
@@ -160,12 +161,7 @@ def insertion_control() -> ControlConfig:
     paper 25 N) and yielding across it four times as fast as the paper's law (K_i 8e-4 against
     2e-4 m/(N·s)): the policy's push into the bore's wall, 0.8 mm a step, is met at about 10 N
     instead of 40 N."""
-    return ControlConfig(
-        force=ForceControlConfig(
-            desired_wrench=(0.0, 0.0, 10.0, 0.0, 0.0, 0.0),
-            ki=(8e-4, 8e-4, 4e-4, 0.02, 0.02, 0.02),
-        )
-    )
+    return ControlConfig(force=ForceControlConfig(desired_wrench=SOFT_INSERT, ki=YIELDING_KI))
 
 
 def handoff_task() -> InsertionTaskConfig:

@@ -258,8 +258,7 @@ def system_config(
 def paper_config(name: str, **keys: Any) -> Any:
     """Task ``name``'s config under the ``paper`` system (what its ``-v0`` id builds), dotted
     ``keys`` (``__`` for ``.``) on top: the baseline a skill is measured against."""
-    changes = {k.replace("__", "."): v for k, v in keys.items()}
-    return system_config(name, "paper", changes, bundled=False)
+    return system_config(name, "paper", _dotted(keys), bundled=False)
 
 
 def system_of(env_config: Any) -> str:
@@ -281,6 +280,11 @@ def shipped_policy(spec: TaskSpec, env_config: Any) -> str:
     shipped policy)."""
     name = system_of(env_config)
     return get_system(name).policies.get(spec.name, "bundled") if name in SYSTEMS else "bundled"
+
+
+def _dotted(keys: Mapping[str, Any]) -> dict[str, Any]:
+    """Keyword arguments as dotted config keys (``task__touch_off`` → ``task.touch_off``)."""
+    return {k.replace("__", "."): v for k, v in keys.items()}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -338,7 +342,7 @@ def make_system_env(
     """Task ``task_name``'s env under ``system`` (the ``-v0`` ids: ``paper``, the ``-v1`` ids:
     ``robust``): its config the system's skills with ``overrides`` (dotted keys, ``__`` for
     ``.``) on top; a whole ``config`` given instead is its own method."""
-    changes = {k.replace("__", "."): v for k, v in overrides.items()}
+    changes = _dotted(overrides)
     if config is None:
         config = system_config(task_name, system, changes, bundled=False)
     elif changes:

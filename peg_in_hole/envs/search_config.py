@@ -16,6 +16,7 @@ from peg_in_hole.rewards.terms import check_step_limit
 from peg_in_hole.sim import CameraConfig, HoleConfig, SceneConfig
 from peg_in_hole.sim.randomize import PhysicsRandomizationConfig
 from peg_in_hole.sim.scene import ToolConfig
+from peg_in_hole.systems import GENTLE_PRESS
 
 OBS_MODES = ("tri-modal", "force-position", "position", "force")
 """Observation modes: images + force + position (the method), and the ablations of Table 11."""
@@ -233,9 +234,7 @@ def search_control() -> ControlConfig:
     # presses 15 N (the paper 25 N), stops at 20 N across the axis (the paper's system 30 N)
     # and, when a drop halts a move, moves its target onto the tip.
     return ControlConfig(
-        force=ForceControlConfig(
-            desired_wrench=(0.0, 0.0, 15.0, 0.0, 0.0, 0.0), ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)
-        ),
+        force=ForceControlConfig(desired_wrench=GENTLE_PRESS, ki=(0.0, 0.0, 4e-4, 0.0, 0.0, 0.0)),
         limits=LimitsConfig(max_force_n=600.0, max_torque_nm=12.0),
         guard=GuardConfig(
             average_samples=3,
