@@ -154,6 +154,8 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
                 2,
                 5,
                 *(log.ctypes.data for log in logs),
+                0,  # from the first tick
+                0,  # no watch
             )
     assert ctypes.c_void_p.from_address(hook).value == before
 
@@ -164,6 +166,7 @@ def test_a_mujoco_error_inside_the_loop_raises_and_leaves_the_hook_as_it_was() -
         ("PARAM_LAYOUT", tickloop.PARAM_FIELDS, "PARAMS"),
         ("STATE_LAYOUT", tickloop.STATE_FIELDS, "STATE"),
         ("ADDRESS_LAYOUT", tickloop.ADDRESS_FIELDS, "ADDRESSES"),
+        ("WATCH_LAYOUT", tickloop.WATCH_FIELDS, "WATCH"),
     ],
 )
 def test_python_fills_the_layouts_the_extension_reports(

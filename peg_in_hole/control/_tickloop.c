@@ -2,7 +2,8 @@
  *
  * One call runs the ticks of one policy step: PI force law (force.py), joint targets from the
  * resolved-rate IK map, the physics (MuJoCo's mj_step, called through the pointer the caller
- * passes), the F/T reading at its latch point (sensing.py), the tick logs and the safety check.
+ * passes), the F/T reading at its latch point (sensing.py), the tick logs, the safety check and,
+ * where the step has one, the watch that halts its motion (safety.py's SafetyMonitor.watch).
  * Every floating-point operation is the one the Python loop does, in the same order (the build
  * turns off contraction into fused multiply-adds), so both loops give bit-identical results;
  * tests/test_tickloop.py holds them equal.
@@ -85,6 +86,31 @@ static const slot state_layout[] = {
     {"torque_sq", S_TORQUE_SQ, 1},
 };
 
+/* Layout of the watch array (doubles; WATCH_LAYOUT): SafetyMonitor's settings, filled by
+ * safety.py. The watch's state (its last readings, its counts) lives one step, in the call. */
+enum {
+  W_AXIS = 0,      /* the tool axis, world (3) */
+  W_BIAS = 3,      /* subtracted from the force before it is projected on the axis (3) */
+  W_BELOW = 6,     /* the drop halt: the force along the axis below this ... */
+  W_NEED = 7,      /* ... for this many readings running */
+  W_FLOOR = 8,     /* or below this once */
+  W_ABOVE = 9,     /* the touch halt: the force along the axis above this once */
+  W_GUARD2 = 10,   /* the guarded move: |F|^2 less the axial part's square above this */
+  W_WINDOW = 11,   /* readings averaged (0: no averaged monitor; at most MAX_WINDOW) */
+  W_AVG_F2 = 12,   /* |F|^2 limit of the average */
+  W_AVG_M2 = 13,   /* |M|^2 limit of the average */
+  W_COUNT = 14
+};
+
+#define MAX_WINDOW 64
+
+static const slot watch_layout[] = {
+    {"axis", W_AXIS, 3},          {"bias", W_BIAS, 3},       {"below", W_BELOW, 1},
+    {"need", W_NEED, 1},          {"floor", W_FLOOR, 1},     {"above", W_ABOVE, 1},
+    {"guard_sq", W_GUARD2, 1},    {"window", W_WINDOW, 1},   {"average_force_sq", W_AVG_F2, 1},
+    {"average_torque_sq", W_AVG_M2, 1},
+};
+
 static const slot address_layout[] = {
     {"step", A_STEP, 1},   {"model", A_MODEL, 1},   {"data", A_DATA, 1},
     {"ctrl", A_CTRL, 1},   {"qpos", A_QPOS, 1},     {"sensor", A_SENSOR, 1},
@@ -150,22 +176,71 @@ static void sensor_read(const double *p, const double *sensor, const double *xma
   s[S_TORQUE_SQ] = m0 * m0 + m1 * m1 + m2 * m2;
 }
 
+/* One policy step's watch (SafetyMonitor.watch, the same operations in the same order). */
+typedef struct {
+  double recent[MAX_WINDOW][6]; /* the last readings, a ring: the oldest at `next` once full */
+  int count, next, low, window, need;
+  int tripped; /* the average passed its limits */
+} watch_state;
+
+/* Take one reading; nonzero: stop the step's motion. */
+static int watch(const double *w, const double *v, watch_state *st) {
+  if (st->window) {
+    memcpy(st->recent[st->next], v, 6 * sizeof(double));
+    st->next = (st->next + 1) % st->window;
+    if (st->count < st->window) ++st->count;
+  }
+  const double *a = w + W_AXIS, *b = w + W_BIAS;
+  const double normal = (v[0] - b[0]) * a[0] + (v[1] - b[1]) * a[1] + (v[2] - b[2]) * a[2];
+  st->low = normal < w[W_BELOW] ? st->low + 1 : 0;
+  if (normal < w[W_FLOOR]) st->low = st->need;
+  const int pushed = normal > w[W_ABOVE];
+  const int guarded = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] - normal * normal > w[W_GUARD2];
+  if (st->window && st->count == st->window) {
+    double mean[6];
+    for (int i = 0; i < 6; ++i) {
+      double sum = 0.0;
+      for (int r = 0; r < st->window; ++r) sum += st->recent[(st->next + r) % st->window][i];
+      mean[i] = sum / st->window;
+    }
+    if (mean[0] * mean[0] + mean[1] * mean[1] + mean[2] * mean[2] > w[W_AVG_F2] ||
+        mean[3] * mean[3] + mean[4] * mean[4] + mean[5] * mean[5] > w[W_AVG_M2]) {
+      st->tripped = 1;
+    }
+  }
+  return st->tripped || pushed || guarded || st->low >= st->need;
+}
+
 /* run(addresses, params, state, noise, shares, per_tick, ik_map, firsts, ticks,
- *     steps_per_tick, qlog, wrench_log, compliance_log) -> (ticks run, tripped)
+ *     steps_per_tick, qlog, wrench_log, compliance_log, start, watch)
+ *     -> (ticks run, tripped, halted, average tripped)
  *
- * Every argument but the integers is the address of a C-contiguous float64 (int64 for firsts,
- * uint64 for addresses) array the caller owns: noise (ticks, 6) added to the readings, or 0
- * for none; shares (ticks or 1, 6) joint increments of the policy's shares; ik_map (6, 6);
- * firsts (ticks) physics steps before each tick's latch; the logs (ticks, 6).
+ * Runs ticks start .. ticks-1. Every argument but the integers is the address of a
+ * C-contiguous float64 (int64 for firsts, uint64 for addresses) array the caller owns: noise
+ * (ticks, 6) added to the readings, or 0 for none; shares (ticks or 1, 6) joint increments of
+ * the policy's shares; ik_map (6, 6); firsts (ticks) physics steps before each tick's latch;
+ * the logs (ticks, 6); watch (W_COUNT), or 0 for none. The call returns after the tick whose
+ * reading the watch halts on (halted true): the caller applies the halt to the motion and runs
+ * the rest of the step with another call.
  */
 static PyObject *run(PyObject *self, PyObject *args) {
   (void)self;
   unsigned long long a_adr, a_params, a_state, a_noise, a_shares, a_map, a_firsts;
-  unsigned long long a_qlog, a_wlog, a_clog;
-  int per_tick, ticks, spt;
-  if (!PyArg_ParseTuple(args, "KKKKKpKKiiKKK", &a_adr, &a_params, &a_state, &a_noise, &a_shares,
-                        &per_tick, &a_map, &a_firsts, &ticks, &spt, &a_qlog, &a_wlog,
-                        &a_clog)) {
+  unsigned long long a_qlog, a_wlog, a_clog, a_watch;
+  int per_tick, ticks, spt, start;
+  if (!PyArg_ParseTuple(args, "KKKKKpKKiiKKKiK", &a_adr, &a_params, &a_state, &a_noise,
+                        &a_shares, &per_tick, &a_map, &a_firsts, &ticks, &spt, &a_qlog, &a_wlog,
+                        &a_clog, &start, &a_watch)) {
+    return NULL;
+  }
+  const double *w = address(a_watch);
+  watch_state st;
+  st.count = st.next = st.low = st.tripped = 0;
+  st.window = w == NULL ? 0 : (int)w[W_WINDOW];
+  st.need = w == NULL ? 1 : (int)w[W_NEED];
+  if (st.window < 0 || st.window > MAX_WINDOW || st.need < 1) {
+    PyErr_Format(PyExc_ValueError, "watch: window %d (at most %d), need %d (at least 1)",
+                 st.window, MAX_WINDOW, st.need);
     return NULL;
   }
   const unsigned long long *adr = address(a_adr);
@@ -186,7 +261,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
   error_hook *hook = address(adr[A_ERROR_HOOK]);
 
   /* volatile: read after a longjmp back into this frame */
-  volatile int ran = ticks, tripped = 0;
+  volatile int ran = ticks, tripped = 0, halted = 0;
   volatile error_hook previous = *hook;
   *hook = on_mujoco_error;
   if (setjmp(error_jump) != 0) {
@@ -196,7 +271,7 @@ static PyObject *run(PyObject *self, PyObject *args) {
   }
   double *q = s + S_Q;
   const double *c = s + S_CHANGE;
-  for (int j = 0; j < ticks; ++j) {
+  for (int j = start; j < ticks; ++j) {
     force_update(p, s);
     const double *share = shares + (per_tick ? 6 * j : 0);
     for (int k = 0; k < 6; ++k) {
@@ -217,9 +292,15 @@ static PyObject *run(PyObject *self, PyObject *args) {
       tripped = 1;
       break;
     }
+    if (w != NULL && watch(w, s + S_VALUES, &st)) {
+      ran = j + 1;
+      halted = 1;
+      break;
+    }
   }
   *hook = previous;
-  return Py_BuildValue("(iO)", (int)ran, tripped ? Py_True : Py_False);
+  return Py_BuildValue("(iOOO)", (int)ran, tripped ? Py_True : Py_False,
+                       halted ? Py_True : Py_False, st.tripped ? Py_True : Py_False);
 }
 
 static PyMethodDef methods[] = {
@@ -276,9 +357,12 @@ PyMODINIT_FUNC PyInit__tickloop(void) {
   if (PyModule_AddIntConstant(mod, "PARAMS", P_COUNT) < 0 ||
       PyModule_AddIntConstant(mod, "STATE", S_COUNT) < 0 ||
       PyModule_AddIntConstant(mod, "ADDRESSES", A_COUNT) < 0 ||
+      PyModule_AddIntConstant(mod, "WATCH", W_COUNT) < 0 ||
+      PyModule_AddIntConstant(mod, "MAX_WINDOW", MAX_WINDOW) < 0 ||
       add_layout(mod, "PARAM_LAYOUT", param_layout, LENGTH(param_layout), P_COUNT) < 0 ||
       add_layout(mod, "STATE_LAYOUT", state_layout, LENGTH(state_layout), S_COUNT) < 0 ||
-      add_layout(mod, "ADDRESS_LAYOUT", address_layout, LENGTH(address_layout), A_COUNT) < 0) {
+      add_layout(mod, "ADDRESS_LAYOUT", address_layout, LENGTH(address_layout), A_COUNT) < 0 ||
+      add_layout(mod, "WATCH_LAYOUT", watch_layout, LENGTH(watch_layout), W_COUNT) < 0) {
     Py_DECREF(mod);
     return NULL;
   }

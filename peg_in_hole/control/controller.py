@@ -9,7 +9,8 @@ The controller talks to the arm through an :class:`~peg_in_hole.control.backend.
 (joint targets out; joint angles and F/T readings in; one tick at a time); MuJoCo is one
 implementation (:class:`~peg_in_hole.control.backend.MujocoArm`). On a ``MujocoArm`` the tick
 loop runs in C (``_tickloop.c``, see ``tickloop.py``) where the extension was built and the step
-needs no halt callback or penetration record; otherwise in Python, through the backend. A noisy
+needs no penetration record, its halt (a :class:`~peg_in_hole.control.safety.SafetyMonitor`)
+checked there each tick; otherwise in Python, through the backend. A noisy
 sensor draws the step's noise for all its ticks at the start of the step, in either loop.
 The two give bit-identical results.
 """
@@ -17,7 +18,6 @@ The two give bit-identical results.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.backend import ArmBackend, MujocoArm
 from peg_in_hole.control.force import ForceControlConfig, PIForceController
 from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
-from peg_in_hole.control.safety import GuardConfig, LimitsConfig
+from peg_in_hole.control.safety import GuardConfig, LimitsConfig, SafetyMonitor
 from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig
 from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.control.tickloop import CompiledTicks, available
@@ -249,14 +249,14 @@ class ComplianceController:
     def step(
         self,
         action: Array,
-        halt: Callable[[tuple[float, ...]], bool] | None = None,
+        halt: SafetyMonitor | None = None,
         yield_normal: Array | None = None,
     ) -> StepLog:
         """Spread the pose increment ``action`` (6,: m, rad, world) over one policy step.
 
-        ``halt`` sees each tick's F/T sample; once it returns True the rest of the increment
-        is dropped (the force law goes on), so a contact event stops the motion within a tick
-        (:class:`~peg_in_hole.control.safety.SafetyMonitor` does this). With ``yield_normal``
+        ``halt`` watches each tick's F/T sample (it is reset first); once it halts, the rest of
+        the increment is dropped (the force law goes on), so a contact event stops the motion
+        within a tick; ``halt.halted`` and ``halt.tripped`` then tell the step's outcome. With ``yield_normal``
         (a unit vector, world) the halt also moves the position target, in the plane normal to
         it, onto where the tip is: a position-controlled arm stopped against a wall stops
         pushing on it.
@@ -283,17 +283,31 @@ class ComplianceController:
         ik.correct(target[:3], self.target_quat(target[3:]))
         share_dq = shares @ ik.map.T  # joint increments of the policy's shares
         arm.begin_step(n)  # a simulated sensor takes its latch schedule and noise here
+        if halt is not None:
+            halt.reset()
         compiled = self._compiled
-        if compiled is not None and self.use_compiled and halt is None and pen is None:
+        if (
+            compiled is not None
+            and self.use_compiled
+            and pen is None
+            and (halt is None or compiled.can_watch(halt))
+        ):
             logs = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
-            ran, tripped, q = compiled.run(
+            ik_map = np.ascontiguousarray(ik.map)
+            ran, tripped, halted, q = compiled.run(
                 ik.q.tolist(),
                 np.ascontiguousarray(share_dq),
                 share_dq.shape[0] > 1,
-                np.ascontiguousarray(ik.map),
+                ik_map,
                 logs,
+                monitor=halt,
             )
             moved = ran
+            if halted:  # the rest of the step without the motion, and no more watch
+                if yield_normal is not None:
+                    q = self._yield(q, shares, moved, yield_normal)
+                if ran < n:
+                    ran, tripped, _, q = compiled.run(q, _STILL, False, ik_map, logs, start=ran)
             qlog, wrench_log, comp_log = (log[:ran] for log in logs)
             self.loop_steps["compiled"] += 1
         else:
@@ -326,7 +340,7 @@ class ComplianceController:
         self,
         shares: Array,
         share_dq_array: Array,
-        halt: Callable[[tuple[float, ...]], bool] | None,
+        halt: SafetyMonitor | None,
         yield_normal: Array | None,
         pen: Array | None,
     ) -> tuple[list[float], int, int, bool, Array, Array, Array]:
@@ -371,20 +385,29 @@ class ComplianceController:
             if w0 * w0 + w1 * w1 + w2 * w2 > f2 or w3 * w3 + w4 * w4 + w5 * w5 > m2:
                 tripped, ran = True, j + 1
                 break
-            if halt is not None and moved == n and halt(held):
+            if halt is not None and moved == n and halt.watch(held):
                 moved = j + 1
                 share_dq = [[0.0] * 6]
                 per_tick = False
                 if yield_normal is not None:
-                    done = _travel(shares, moved)
-                    commanded = self.nominal[:3] + done[:3] + np.array(displacement[:3])
-                    err = arm.tip_position() - commanded
-                    err -= (err @ yield_normal) * yield_normal
-                    correction = np.concatenate((err, np.zeros(3)))
-                    self.nominal += correction
-                    q = [qk + dk for qk, dk in zip(q, (ik.map @ correction).tolist(), strict=True)]
+                    q = self._yield(q, shares, moved, yield_normal)
         moved = min(moved, ran)
         return q, ran, moved, tripped, np.array(qlog), np.array(wrench_log), np.array(comp_log)
+
+    def _yield(self, q: list[float], shares: Array, moved: int, normal: Array) -> list[float]:
+        """A halt's yield: the position target moves, in the plane normal to ``normal``, onto
+        where the tip is; returns the commanded joints ``q`` so moved."""
+        done = _travel(shares, moved)
+        commanded = self.nominal[:3] + done[:3] + np.array(self.force.displacement[:3])
+        err = self.arm.tip_position() - commanded
+        err -= (err @ normal) * normal
+        correction = np.concatenate((err, np.zeros(3)))
+        self.nominal += correction
+        return [qk + dk for qk, dk in zip(q, (self.ik.map @ correction).tolist(), strict=True)]
+
+
+_STILL = np.zeros((1, 6))
+"""The joint increments of a step's ticks after a halt: none."""
 
 
 def _delay_shares(pending: Array, shares: Array, n: int) -> tuple[Array, Array]:

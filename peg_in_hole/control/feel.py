@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from peg_in_hole.control.controller import ComplianceController
 from peg_in_hole.control.force import ForceControlConfig
+from peg_in_hole.control.safety import GuardConfig, SafetyMonitor
 
 Array = NDArray[np.float64]
 
@@ -184,12 +185,9 @@ class FeelSearch:
         cfg, probe = self.config, self.probe
         probe.take_over(self.task_controller)
         axis = hole_rot[:, 2]
-        ax, ay, az = (float(v) for v in axis)
         time_s, force, torque, steps, readings = 0.0, 0.0, 0.0, 0, 0
-        threshold = cfg.unload * cfg.press_n
-
-        def unloading(sample: tuple[float, ...]) -> bool:
-            return sample[0] * ax + sample[1] * ay + sample[2] * az < threshold
+        # the peg unloads as it drops into the mouth: the motion stops at the first reading
+        unloading = SafetyMonitor(GuardConfig(), axis, threshold_n=cfg.unload * cfg.press_n)
 
         def move(lateral: Array, guarded: bool) -> Array:
             nonlocal time_s, force, torque, steps

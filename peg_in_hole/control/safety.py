@@ -15,9 +15,10 @@ Two configs, two levels acting on the F/T readings tick by tick:
 
 A task builds one monitor and, each step::
 
-    monitor.reset()
-    log = controller.step(delta, halt=monitor.watch, yield_normal=monitor.yield_normal)
+    log = controller.step(delta, halt=monitor, yield_normal=monitor.yield_normal)
     tripped = log.safety_tripped or monitor.tripped
+
+The touch-off's descent and the walk by feel halt their moves with monitors too.
 """
 
 from __future__ import annotations
@@ -98,11 +99,21 @@ class GuardConfig:
 
 
 class SafetyMonitor:
-    """The per-tick watch on the F/T readings of one policy step (a ``halt`` callback).
+    """The per-tick watch on the F/T readings of one policy step (a step's ``halt``).
 
-    ``axis`` is the tool axis (the hole's axis), a unit vector, world. The drop halt: the motion
-    stops once the force along ``axis`` has read below ``threshold_n`` for ``halt_samples``
-    readings running, or at the first reading below ``floor_n`` (the defaults turn it off).
+    ``axis`` is the tool axis (the hole's axis), a unit vector, world; the force along it is
+    taken less ``bias`` (3,: a free-air reading; zero by default). The watch stops the step's
+    motion at the first reading that passes one of its rules:
+
+    - the drop halt: the force along ``axis`` below ``threshold_n`` for ``halt_samples``
+      readings running, or below ``floor_n`` once (the search's drop detector);
+    - the touch halt: the force along ``axis`` above ``above_n`` once (a touch-off's descent);
+    - the guards of ``config`` (:class:`GuardConfig`): the guarded move across the axis, and
+      the averaged monitor, whose trip is also a failure (:attr:`tripped`).
+
+    The defaults turn each rule off. The rules are data, so the compiled tick loop checks them
+    in C (:meth:`watch_values`) with the same arithmetic as :meth:`watch`, the Python loop's.
+    ``ComplianceController.step`` resets the watch when a step starts.
     """
 
     def __init__(
@@ -113,15 +124,19 @@ class SafetyMonitor:
         threshold_n: float = -math.inf,
         halt_samples: int = 1,
         floor_n: float = -math.inf,
+        above_n: float = math.inf,
+        bias: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
         config.validate()
         if not isinstance(halt_samples, int) or halt_samples < 1:
             raise ValueError(f"halt_samples must be an integer >= 1, got {halt_samples!r}")
         self.config = config
         self._ax, self._ay, self._az = (float(v) for v in axis)
+        self._bx, self._by, self._bz = (float(v) for v in bias)
         self._threshold = threshold_n
         self._need = halt_samples
         self._floor = floor_n
+        self._above = above_n
         self._window = config.average_samples
         self._f2 = config.average_max_force_n**2
         self._m2 = config.average_max_torque_nm**2
@@ -133,6 +148,8 @@ class SafetyMonitor:
         self.tripped = False
         """The averaged wrench passed its limits during this step (a failure, like the raw
         limit's ``StepLog.safety_tripped``)."""
+        self.halted = False
+        """The watch stopped this step's motion."""
         self.yield_normal: Array | None = (
             np.array([self._ax, self._ay, self._az]) if config.yield_at_halt else None
         )
@@ -145,30 +162,55 @@ class SafetyMonitor:
             self.yield_normal = np.array([self._ax, self._ay, self._az])
 
     def reset(self) -> None:
-        """Start a policy step: forget the readings, the counts and the trip."""
+        """Start a policy step: forget the readings, the counts, the halt and the trip."""
         self._recent.clear()
         self._low = 0
         self._guarded = False
         self.tripped = False
+        self.halted = False
 
     def watch(self, w: tuple[float, ...]) -> bool:
         """Take one reading (F N, M N·m, world axes); True: stop the step's motion."""
         recent, window = self._recent, self._window
         recent.append(w)
-        normal = w[0] * self._ax + w[1] * self._ay + w[2] * self._az
+        normal = (
+            (w[0] - self._bx) * self._ax
+            + (w[1] - self._by) * self._ay
+            + (w[2] - self._bz) * self._az
+        )
         self._low = self._low + 1 if normal < self._threshold else 0
         if normal < self._floor:
             self._low = self._need
+        pushed = normal > self._above
         if w[0] * w[0] + w[1] * w[1] + w[2] * w[2] - normal * normal > self._guard2:
             self._guarded = True
         if window and len(recent) == window:
-            mean = [sum(r[i] for r in recent) / window for i in range(6)]
-            if (
-                mean[0] ** 2 + mean[1] ** 2 + mean[2] ** 2 > self._f2
-                or mean[3] ** 2 + mean[4] ** 2 + mean[5] ** 2 > self._m2
-            ):
+            m0, m1, m2, m3, m4, m5 = (sum(r[i] for r in recent) / window for i in range(6))
+            if m0 * m0 + m1 * m1 + m2 * m2 > self._f2 or m3 * m3 + m4 * m4 + m5 * m5 > self._m2:
                 self.tripped = True
-        return self.tripped or self._guarded or self._low >= self._need
+        self.halted = self.tripped or pushed or self._guarded or self._low >= self._need
+        return self.halted
+
+    def watch_values(self, layout: dict[str, slice], size: int) -> Array:
+        """The rules as the compiled loop's watch array of ``size`` (``layout``: name →
+        slice)."""
+        values = np.zeros(size)
+        values[layout["axis"]] = (self._ax, self._ay, self._az)
+        values[layout["bias"]] = (self._bx, self._by, self._bz)
+        values[layout["below"]] = self._threshold
+        values[layout["need"]] = self._need
+        values[layout["floor"]] = self._floor
+        values[layout["above"]] = self._above
+        values[layout["guard_sq"]] = self._guard2
+        values[layout["window"]] = self._window
+        values[layout["average_force_sq"]] = self._f2
+        values[layout["average_torque_sq"]] = self._m2
+        return values
+
+    def settle(self, halted: bool, tripped: bool) -> None:
+        """Take the compiled loop's outcome of the step: whether it halted, and whether the
+        average tripped."""
+        self.halted, self.tripped = halted, tripped
 
 
 def refuse_search_only(guard: GuardConfig) -> None:

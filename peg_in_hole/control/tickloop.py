@@ -1,8 +1,10 @@
 """The compiled tick loop (``_tickloop.c``) and what it needs from Python.
 
 ``ComplianceController.step`` runs its ticks in C when the arm is a ``MujocoArm``, the extension
-was built at install and the step needs nothing the C loop lacks (a halt callback, penetration
-records); otherwise it runs the same loop in Python, through the arm backend. Both give bit-identical results (tests/test_tickloop.py).
+was built at install and the step needs nothing the C loop lacks (penetration records, an
+averaging window longer than the loop holds); otherwise it runs the same loop in Python, through
+the arm backend. A step's halt (a :class:`~peg_in_hole.control.safety.SafetyMonitor`) is data
+the C loop checks each tick. Both give bit-identical results (tests/test_tickloop.py).
 The C loop calls MuJoCo's ``mj_step`` directly, through the address of the function in the
 ``libmujoco`` that the ``mujoco`` package loaded, so one policy step is one call from Python.
 
@@ -27,6 +29,7 @@ from numpy.typing import NDArray
 
 from peg_in_hole.control.backend import MujocoArm
 from peg_in_hole.control.force import PIForceController
+from peg_in_hole.control.safety import SafetyMonitor
 
 Array = NDArray[np.float64]
 
@@ -113,6 +116,19 @@ STATE_FIELDS = {
     "torque_sq": 1,
 }
 """What Python copies in and out of the loop's state array: name → length."""
+WATCH_FIELDS = {
+    "axis": 3,  # the tool axis, world
+    "bias": 3,  # taken off the force before it is projected on the axis
+    "below": 1,  # the drop halt's threshold
+    "need": 1,  # its readings running
+    "floor": 1,  # its floor
+    "above": 1,  # the touch halt's threshold
+    "guard_sq": 1,  # the guarded move's |F across|² limit
+    "window": 1,  # readings averaged
+    "average_force_sq": 1,  # |F|² limit of the average
+    "average_torque_sq": 1,  # |M|² limit of the average
+}
+"""What :class:`~peg_in_hole.control.safety.SafetyMonitor` puts in the loop's watch array."""
 ADDRESS_FIELDS = dict.fromkeys(
     ("step", "model", "data", "ctrl", "qpos", "sensor", "xmat", "error_hook"), 1
 )
@@ -153,6 +169,10 @@ class CompiledTicks:
         self._p = layout_slices(ext.PARAM_LAYOUT, PARAM_FIELDS, "parameter")
         self._s = layout_slices(ext.STATE_LAYOUT, STATE_FIELDS, "state")
         self._a = layout_slices(ext.ADDRESS_LAYOUT, ADDRESS_FIELDS, "address")
+        self._w = layout_slices(ext.WATCH_LAYOUT, WATCH_FIELDS, "watch")
+        self._watch_size = int(ext.WATCH)
+        self.max_window = int(ext.MAX_WINDOW)
+        """The longest averaging window the loop's watch holds (a longer one runs in Python)."""
         s = self._s
         self._state_slices = (
             s["integral"],
@@ -222,6 +242,10 @@ class CompiledTicks:
         self.params[:] = values
         self._params_for = (axes, sensor.bias)  # held, so neither can be freed and its id reused
 
+    def can_watch(self, monitor: SafetyMonitor) -> bool:
+        """Whether the loop can run ``monitor``'s rules (its averaging window fits)."""
+        return monitor.config.average_samples <= self.max_window
+
     def run(
         self,
         q: list[float],
@@ -229,12 +253,16 @@ class CompiledTicks:
         per_tick: bool,
         ik_map: Array,
         logs: tuple[Array, Array, Array],
-    ) -> tuple[int, bool, list[float]]:
-        """Run the step's ticks (after the arm's ``begin_step``); returns (ticks run, tripped,
-        commanded joints).
+        start: int = 0,
+        monitor: SafetyMonitor | None = None,
+    ) -> tuple[int, bool, bool, list[float]]:
+        """Run the step's ticks from ``start`` (after the arm's ``begin_step``); returns (the
+        tick count the step has run, tripped, halted, commanded joints).
 
         ``shares`` (ticks or 1, 6) are the joint increments of the policy's shares; ``logs`` are
-        (ticks, 6) arrays the loop fills: joints, held wrench, compliance.
+        (ticks, 6) arrays the loop fills: joints, held wrench, compliance. With ``monitor`` the
+        loop watches each reading and returns after the one it halts on (the monitor then
+        holds the outcome, :meth:`SafetyMonitor.settle`).
         """
         self._refresh_params()
         arm, force = self._arm, self._force
@@ -252,8 +280,9 @@ class CompiledTicks:
         state[:] = values
         noise, firsts = arm.step_noise, arm.step_firsts
         qlog, wlog, clog = logs
+        watch = None if monitor is None else monitor.watch_values(self._w, self._watch_size)
         try:
-            ran, tripped = self._run(
+            ran, tripped, halted, averaged = self._run(
                 *self._ptr,
                 0 if noise is None else noise.ctypes.data,
                 shares.ctypes.data,
@@ -265,11 +294,15 @@ class CompiledTicks:
                 qlog.ctypes.data,
                 wlog.ctypes.data,
                 clog.ctypes.data,
+                start,
+                0 if watch is None else watch.ctypes.data,
             )
         except RuntimeError as err:  # a MuJoCo error: what the bindings would have raised
             raise mujoco.FatalError(str(err)) from None
-        arm.count_ticks(ran)
+        arm.count_ticks(ran - start)
+        if monitor is not None:
+            monitor.settle(halted, averaged)
         out = state.tolist()
         force.load_state(out[integral], out[output], out[change])
         sensor.load_values(tuple(out[held]), out[force_sq], out[torque_sq])
-        return ran, tripped, out[commanded]
+        return ran, tripped, halted, out[commanded]

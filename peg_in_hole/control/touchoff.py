@@ -15,7 +15,6 @@ the arm back and forth, with no reset.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -25,6 +24,7 @@ from numpy.typing import NDArray
 from peg_in_hole.control.controller import ComplianceController, ControlConfig
 from peg_in_hole.control.force import ForceControlConfig
 from peg_in_hole.control.ik import quat_from_rotvec
+from peg_in_hole.control.safety import GuardConfig, SafetyMonitor
 from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.sim.scene import hole_quat
 from peg_in_hole.sim.shapes import clearing_distance, face_start, inside, outline, separation
@@ -186,7 +186,7 @@ class FaceProbe:
         mover: ComplianceController,
         pos: Array,
         rotvec: Array | None = None,
-        halt: Callable[[tuple[float, ...]], bool] | None = None,
+        halt: SafetyMonitor | None = None,
         yield_normal: Array | None = None,
         relative: bool = False,
     ) -> StepLog:
@@ -230,18 +230,12 @@ class FaceProbe:
         per_step = cfg.descent_mm * 1e-3 * cfg.touch_ticks / policy_ticks
         hit = False
         # the free-air reading, once: a move to the point came first and set it
-        b = (np.zeros(6) if self._base is None else self._base)[:3].tolist()
-        ax = axis.tolist()
-
-        def halt(sample: tuple[float, ...]) -> bool:
-            nonlocal hit
-            push = sum((sample[i] - b[i]) * ax[i] for i in range(3))
-            hit = hit or push > limit
-            return hit
-
+        b = (np.zeros(6) if self._base is None else self._base)[:3]
+        touch = SafetyMonitor(GuardConfig(), axis, above_n=limit, bias=(b[0], b[1], b[2]))
         time_s, peak, travelled = 0.0, 0.0, 0.0
         while not hit and travelled < depth_m:
-            log = self._step(fine, -axis * per_step, halt=halt, yield_normal=axis, relative=True)
+            log = self._step(fine, -axis * per_step, halt=touch, yield_normal=axis, relative=True)
+            hit = touch.halted
             time_s += log.ticks * fine.config.tick_s
             peak = max(peak, self._peak(log))
             travelled += per_step

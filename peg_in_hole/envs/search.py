@@ -283,9 +283,8 @@ class SearchEnv(MujocoTaskEnv):
             move = np.clip(at + np.array([a[0], a[1]]) * self._step_m, -self._box_m, self._box_m)
             move -= at
             delta[:3] = self.hole_rot @ np.array([move[0], move[1], 0.0])
-        self.monitor.reset()
         self.disturb()
-        log = self.controller.step(delta, halt=self.monitor.watch, yield_normal=self._yield_normal)
+        log = self.controller.step(delta, halt=self.monitor, yield_normal=self._yield_normal)
         tripped = bool(log.safety_tripped or self.monitor.tripped)
         self.last_log = log
         self._step += 1
