@@ -26,6 +26,7 @@ provenance, which everything uses)."""
 
 LAZY = {
     ("peg_in_hole.envs.search_views", "peg_in_hole.vision.unet"): "torch, only for masks='unet'",
+    ("peg_in_hole.envs.search_views", "peg_in_hole.vision.unet_onnx"): "the same",
     ("peg_in_hole.control.tickloop", "peg_in_hole.control._tickloop"): "the optional C loop",
 }
 """Function-level imports of the package's own modules that keep an optional heavy import

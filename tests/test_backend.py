@@ -22,10 +22,12 @@ from peg_in_hole.control import (
     ComplianceController,
     ControlConfig,
     ForceControlConfig,
+    GuardConfig,
     LimitsConfig,
     MujocoArm,
     PIForceController,
     ResolvedRateIK,
+    SafetyMonitor,
 )
 from peg_in_hole.sim import SceneConfig, build_model
 
@@ -194,22 +196,23 @@ def test_without_gains_a_step_moves_the_joints_by_the_action() -> None:
     np.testing.assert_allclose(controller.nominal[:3], TARGET + action[:3], atol=1e-12)
 
 
-def test_a_halt_drops_the_rest_of_the_share_and_sees_each_reading() -> None:
+def test_a_halt_drops_the_rest_of_the_share_and_the_law_goes_on() -> None:
     config = ControlConfig(force=ForceControlConfig.position_only())
     controller, arm = scripted(READINGS, config)
-    seen: list[tuple[float, ...]] = []
-
-    def halt(w: tuple[float, ...]) -> bool:
-        seen.append(w)
-        return len(seen) == 10
-
+    # every reading is below an infinite threshold: the drop halt fires at the 10th
+    halt = SafetyMonitor(
+        GuardConfig(), np.array([0.0, 0.0, 1.0]), threshold_n=math.inf, halt_samples=10
+    )
     action = np.array([2e-3, 0.0, 0.0, 0.0, 0.0, 0.0])
     log = controller.step(action, halt=halt)
-    assert seen == READINGS[1:11]  # called until it fired, then no more
+    assert halt.halted and not halt.tripped
     assert log.ticks == 25 and arm.calls.count("advance") == 25  # the law goes on
     steps = np.diff(np.array(arm.commands), axis=0)
     assert np.all(np.abs(steps[:9]).max(axis=1) > 1e-6) and np.all(steps[9:] == 0.0)
     np.testing.assert_allclose(controller.nominal[:3], TARGET + action[:3] * 10 / 25, atol=1e-12)
+    controller.step(action, halt=halt)  # a new step: the watch starts over
+    assert halt.halted
+    assert np.all(np.diff(np.array(arm.commands[25:]), axis=0)[:9].any(axis=1))
 
 
 def test_the_raw_limit_stops_the_step_at_the_tick_that_passed_it() -> None:

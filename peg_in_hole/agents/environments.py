@@ -8,16 +8,19 @@ its hand-offs; loading a model is this layer's job, not the env's, so it is buil
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 from peg_in_hole.agents.policies import make_policy
 from peg_in_hole.envs.handoff import HandoffInsertionEnv
 from peg_in_hole.envs.insertion import InsertionEnv
 from peg_in_hole.envs.mixture import ConditionMixture, TrainingConditions
 from peg_in_hole.envs.registry import task, task_of
+from peg_in_hole.processes import require_main_guard
 
 
 def make_env(config: Any, render_mode: str | None = None, time_feature: bool = False) -> Any:
@@ -109,4 +112,14 @@ class StepLimitEnds(gym.Wrapper):
         return obs, reward, terminated or truncated, False, info
 
 
-__all__ = ["TIME_LIMITS", "StepLimitEnds", "TimeFeature", "make_env"]
+__all__ = ["TIME_LIMITS", "StepLimitEnds", "TimeFeature", "make_env", "worker_envs"]
+
+
+def worker_envs(builders: list[Callable[[], Any]]) -> DummyVecEnv | SubprocVecEnv:
+    """The envs of ``builders``: one subprocess each (the forkserver start method: each worker
+    starts from a clean interpreter, not a fork of this one's threads) where there are more
+    than one, else in this process. A script with no ``__main__`` guard is refused first."""
+    if len(builders) == 1:
+        return DummyVecEnv(builders)
+    require_main_guard(f"{len(builders)} subprocess envs (n_envs > 1)")
+    return SubprocVecEnv(builders, start_method="forkserver")

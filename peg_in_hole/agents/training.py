@@ -27,7 +27,7 @@ from typing import Any
 
 import torch
 from gymnasium import spaces
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from peg_in_hole.agents.algorithms import (
     ALGORITHMS,
@@ -47,7 +47,7 @@ from peg_in_hole.agents.checkpoints import (
     wall_so_far,
 )
 from peg_in_hole.agents.curves import write_curves
-from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_mixed_env
+from peg_in_hole.agents.environments import TIME_LIMITS, StepLimitEnds, make_mixed_env, worker_envs
 from peg_in_hole.agents.extractors import ExtractorConfig
 from peg_in_hole.agents.selection import callbacks
 from peg_in_hole.config import as_dict, derived, flatten, override
@@ -174,9 +174,7 @@ def _make_env(cfg: TrainConfig) -> Any:
 def make_vec_env(cfg: TrainConfig, monitor_dir: Path | None) -> Any:
     """The training environments: subprocesses, episode monitor, normalization."""
     fns = [_make_env(cfg) for _ in range(cfg.n_envs)]
-    venv: Any = (
-        SubprocVecEnv(fns, start_method="forkserver") if cfg.n_envs > 1 else DummyVecEnv(fns)
-    )
+    venv: Any = worker_envs(fns)
     venv.seed(cfg.seed)
     filename = None
     if monitor_dir is not None:

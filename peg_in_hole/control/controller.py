@@ -17,66 +17,20 @@ The two give bit-identical results.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from peg_in_hole.control.backend import ArmBackend, MujocoArm
-from peg_in_hole.control.force import ForceControlConfig, PIForceController
+from peg_in_hole.control.control_config import ControlConfig
+from peg_in_hole.control.force import PIForceController
 from peg_in_hole.control.ik import ArmKinematics, ResolvedRateIK, quat_from_rotvec, rotvec_between
-from peg_in_hole.control.safety import GuardConfig, LimitsConfig, SafetyMonitor
-from peg_in_hole.control.sensing import ForceTorqueSensor, SensorConfig
+from peg_in_hole.control.safety import SafetyMonitor
+from peg_in_hole.control.sensing import ForceTorqueSensor
 from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.control.tickloop import CompiledTicks, available
 
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class ControlConfig:
-    """Rates, interpolation and safety limits of the control layer."""
-
-    ticks_per_step: int = 25
-    """Control ticks per policy step N (8 Hz policy, 200 Hz control; Eq. 1 e = 1/N)."""
-    tick_s: float = 0.005
-    """Control tick, s."""
-    ramp: bool = False
-    """Spread actions with the linear ramp of Eq. 21 instead of equal shares (Eq. 1)."""
-    limits: LimitsConfig = field(default_factory=LimitsConfig)
-    """The raw F/T limits: a reading past one cuts the step short and ends the episode."""
-    guard: GuardConfig = field(default_factory=GuardConfig)
-    """The search's guards on its motion (:class:`~peg_in_hole.control.safety.SafetyMonitor`)."""
-    force: ForceControlConfig = field(default_factory=ForceControlConfig)
-    """The PI force law."""
-    sensor: SensorConfig = field(default_factory=SensorConfig)
-    """The F/T sensor model."""
-
-    def validate(self) -> None:
-        """Raise one clear ``ValueError`` naming the first field out of range."""
-        if not isinstance(self.ticks_per_step, int) or not 1 <= self.ticks_per_step <= 1000:
-            raise ValueError(
-                "control.ticks_per_step must be an integer in [1, 1000] (5 s a step at 200 Hz), "
-                f"got {self.ticks_per_step!r}"
-            )
-        if not (math.isfinite(self.tick_s) and self.tick_s > 0):
-            raise ValueError(f"control.tick_s must be a finite number > 0, got {self.tick_s!r}")
-        self.limits.validate()
-        self.guard.validate()
-        self.force.validate()
-        self.sensor.validate()
-        if self.sensor.rate_hz * self.tick_s < 1.0:
-            raise ValueError(
-                f"sensor.rate_hz must be at least the control rate {1 / self.tick_s:g} Hz "
-                f"(each tick holds the newest sample), got {self.sensor.rate_hz!r}"
-            )
-
-    @property
-    def step_s(self) -> float:
-        """One policy step, s: ``ticks_per_step × tick_s`` (0.125 s by default)."""
-        return self.ticks_per_step * self.tick_s
 
 
 class ComplianceController:
@@ -421,3 +375,6 @@ def _travel(shares: Array, ticks: int) -> Array:
     """The pose increment of a step's first ``ticks`` shares (one row: every tick's share)."""
     out: Array = shares[:ticks].sum(axis=0) if len(shares) > 1 else shares[0] * ticks
     return out
+
+
+__all__ = ["ComplianceController", "ControlConfig"]

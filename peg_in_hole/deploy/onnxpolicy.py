@@ -5,19 +5,18 @@
 the frozen ``VecNormalize`` statistics to the features (``clip((x - mean) / sqrt(var + eps))``),
 runs the deterministic actor and clips the action to the action space: what
 :meth:`~peg_in_hole.agents.policies.ModelPolicy.act` returns. :class:`OnnxPolicy` runs it on one
-thread; :func:`export_segmenter` and :class:`OnnxSegmenter` do the same for the U-Net. The
+thread; the U-Net's graph (:func:`export_segmenter`, :class:`OnnxSegmenter`) is
+:mod:`peg_in_hole.vision.unet_onnx`'s, which the env runs too. The
 folder of all three graphs and its manifest: :mod:`peg_in_hole.deploy.artifacts`.
 """
 
 from __future__ import annotations
 
 import copy
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import onnxruntime as ort
 import torch
 from gymnasium import spaces
 from numpy.typing import NDArray
@@ -25,7 +24,7 @@ from torch import nn
 
 from peg_in_hole.agents.policies import BasePolicy, ModelPolicy
 from peg_in_hole.io import atomic_path
-from peg_in_hole.vision.unet import load_weights
+from peg_in_hole.vision.unet_onnx import OnnxSegmenter, cpu_session, export_graph, export_segmenter
 
 GRAPH_FORMAT = 2
 """How :func:`export_policy` builds a graph, as the manifest records it; a folder written in
@@ -165,11 +164,9 @@ def quantize_graph(path: str | Path, variant: str = INT8_VARIANT) -> Path:
 def _export(
     module: nn.Module, inputs: tuple[torch.Tensor, ...], path: str | Path, **names: Any
 ) -> Path:
-    """``torch.onnx.export`` of ``module`` to ``path``, written atomically; torch's TorchScript
-    exporter (``dynamo=False``) needs only ``onnx``, not ``onnxscript``."""
-    with atomic_path(path) as tmp, warnings.catch_warnings(), torch.no_grad():
-        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(module, inputs, str(tmp), dynamo=False, opset_version=17, **names)
+    """``torch.onnx.export`` of ``module`` to ``path``, written atomically."""
+    with atomic_path(path) as tmp:
+        export_graph(module, inputs, tmp, **names)
     return Path(path)
 
 
@@ -182,7 +179,7 @@ class OnnxPolicy(BasePolicy):
     0.089 ms, docs/deploy.md)."""
 
     def __init__(self, path: str | Path) -> None:
-        self.session = _session(path)
+        self.session = cpu_session(path)
         self.inputs = [i.name for i in self.session.get_inputs()]
         self._buffers = {
             i.name: np.zeros(_fixed(i.shape), np.float32) for i in self.session.get_inputs()
@@ -212,65 +209,6 @@ class OnnxPolicy(BasePolicy):
 def _fixed(shape: list[Any]) -> list[int]:
     """A graph input's shape with any named (dynamic) axis as 1: one observation a call."""
     return [d if isinstance(d, int) else 1 for d in shape]
-
-
-class _Segment(nn.Module):
-    """U-Net on uint8 RGB frames (N, H, W, 3) → per-pixel classes (N, H, W) uint8."""
-
-    def __init__(self, net: nn.Module) -> None:
-        super().__init__()
-        self.net = net.eval()
-
-    def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        x = frames.permute(0, 3, 1, 2).float() / 255.0
-        out: torch.Tensor = self.net(x).argmax(dim=1).to(torch.uint8)
-        return out
-
-
-def export_segmenter(path: str | Path, weights: str | Path | None = None) -> Path:
-    """Write the U-Net (default: the shipped weights) as ONNX: uint8 frames → classes."""
-    net, _ = load_weights(weights)
-    axes = {0: "n", 1: "h", 2: "w"}
-    return _export(
-        _Segment(net),
-        (torch.zeros(2, 64, 64, 3, dtype=torch.uint8),),
-        path,
-        input_names=["frames"],
-        output_names=["classes"],
-        dynamic_axes={"frames": axes, "classes": axes},
-    )
-
-
-class OnnxSegmenter:
-    """The exported U-Net on ONNX Runtime (one thread): what
-    :meth:`~peg_in_hole.vision.unet.Segmenter.predict` gives."""
-
-    def __init__(self, path: str | Path) -> None:
-        self.session = _session(path)
-
-    def predict(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        """(..., H, W, 3) uint8 → (..., H, W) uint8 classes."""
-        frames = np.ascontiguousarray(rgb.reshape(-1, *rgb.shape[-3:]), dtype=np.uint8)
-        out: NDArray[np.uint8] = self.session.run(None, {"frames": frames})[0]
-        return out.reshape(rgb.shape[:-1])
-
-
-def _session(path: str | Path) -> ort.InferenceSession:
-    """One-thread CPU session of the graph in ``path``; a ``ValueError`` naming the file when
-    ONNX Runtime cannot read it (missing, cut short, not a graph)."""
-    options = ort.SessionOptions()
-    options.intra_op_num_threads = 1
-    options.inter_op_num_threads = 1
-    if not Path(path).is_file():
-        raise ValueError(f"{path} is missing: export it with `peg-in-hole export onnx`")
-    try:
-        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
-    except Exception as err:  # ONNX Runtime's own exception kinds (InvalidProtobuf, Fail, ...)
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise ValueError(
-            f"{path} is not a readable ONNX graph ({reason[:200]}): export it again with "
-            "`peg-in-hole export onnx`"
-        ) from None
 
 
 __all__ = [

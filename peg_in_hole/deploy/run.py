@@ -42,6 +42,7 @@ from peg_in_hole.deploy.decision import DecisionConfig, decision_process
 from peg_in_hole.deploy.link import Link
 from peg_in_hole.deploy.ur import URArm, URConfig
 from peg_in_hole.io import check_writable, write_json
+from peg_in_hole.processes import require_main_guard
 from peg_in_hole.provenance import provenance
 from peg_in_hole.systems import DEFAULT_SYSTEM
 from peg_in_hole.systems import system as get_system
@@ -161,6 +162,7 @@ def run(
         raise ValueError("backend 'ur' needs ur_rtde: pip install 'peg_in_hole[ur]' (or --dry-run)")
     folder = ensure_onnx(config.onnx, config.env, config.system)
     secret = secrets.token_hex(32)  # this run's: only its own decision process knows it
+    require_main_guard("the deployment's two processes (spawn)")
     ctx = mp.get_context("spawn")
     results, stop = ctx.Queue(), ctx.Event()
     control = ctx.Process(target=control_main, args=(config, secret, results, stop), name="control")

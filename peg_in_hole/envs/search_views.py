@@ -28,11 +28,12 @@ class SearchViews:
         """The masks' shape, (n_cameras, H, W)."""
         self.realism = CameraRealism(model, REALISTIC) if task.camera_realism else None
         self._segmenter: Any = None
-        if task.masks == "unet":
-            from peg_in_hole.vision.unet import SHIPPED_REALISM, Segmenter
+        if task.masks == "unet":  # the U-Net as the robot runs it: its graph on ONNX Runtime
+            from peg_in_hole.vision.unet import SHIPPED_REALISM
+            from peg_in_hole.vision.unet_onnx import OnnxSegmenter
 
             default = SHIPPED_REALISM if task.camera_realism else None
-            self._segmenter = Segmenter.load(task.unet_weights or default)
+            self._segmenter = OnnxSegmenter.load(task.unet_weights or default)
         self.image_shift: np.ndarray | None = None
         """Each camera's registered view offset this episode, whole pixels (n_cameras, 2)."""
         # view rectification's, per episode: the level views' maps, and the poses of the
