@@ -80,10 +80,14 @@ class Cell:
         data = {k: v for k, v in as_dict(self).items() if k != "label"}
         data["schema"] = CELL_KEY_SCHEMA
         data["evaluated_env"] = as_dict(self.evaluated_env())
+        spec, parts = task(self.task_name), self.policy.split("+")
+        # a staged task's ``A+B`` names each stage's policy among that stage's task's
+        staged = bool(spec.stages) and len(parts) == len(spec.stages)
+        owners = [task(name) for name in spec.stages] if staged else [spec] * len(parts)
         named = [
-            str(task(self.task_name).shipped_model(part))
-            for part in self.policy.split("+")
-            if part in task(self.task_name).shipped
+            str(owner.shipped_model(part))
+            for owner, part in zip(owners, parts, strict=True)
+            if part in owner.shipped
         ]
         if named:  # a named shipped policy: its own file counts
             data["shipped"] = hashlib.sha256(

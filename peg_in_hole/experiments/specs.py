@@ -15,6 +15,7 @@ import optuna
 from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.agents.training import TrainConfig, default_train_config, train_env
 from peg_in_hole.config import override
+from peg_in_hole.experiments.ablation import ablation
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.conditions import conditions
 from peg_in_hole.experiments.grid import grid
@@ -362,5 +363,6 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "table10": table10,
     "grid": grid,
     "conditions": conditions,
+    "ablation": ablation,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""

@@ -1,0 +1,127 @@
+"""What each part of the robust system is worth: leave one out.
+
+``peg-in-hole reproduce ablation`` runs the ``robust`` system (:mod:`peg_in_hole.systems`) on the
+whole assembly, under domain randomization at ``--randomize``'s default ranges and the hole
+tilted uniformly within ±10° about both horizontal axes. It then runs the same system less one
+part at a time:
+
+- each of its skills, set back to the paper's values (:attr:`~peg_in_hole.systems.Skill.off`);
+- the learned search, replaced by the spiral (200 steps, as Table 6 gives it);
+- the learned insertion, replaced by the PI force law alone (``zero``) and by adaptive
+  impedance;
+- the U-Net's masks, replaced by the simulator's ground truth (an upper bound).
+
+Every row runs robust's shipped policies (``conditions``, one per stage) unless it replaces one,
+5 groups × 50 trials of the cells' evaluation seed. The figure sets each row's success and mean
+time beside the whole system's. The assembly rows of the table give the search's and the
+insertion's success, and the runner's JSON every seed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.conditions import system_keys
+from peg_in_hole.io import save_figure
+from peg_in_hole.sim.randomize import randomize_keys
+from peg_in_hole.systems import DEFAULT_SYSTEM
+from peg_in_hole.systems import system as get_system
+
+TILT_DEG = 10.0
+"""The tilt range of the scenario, ± degrees about world x and y."""
+SCENARIO: dict[str, Any] = {**randomize_keys(), "randomize.hole_tilt_deg": (-TILT_DEG, TILT_DEG)}
+"""The world every row meets: ``--randomize --tilt-range 10``."""
+POLICY = "conditions+conditions"
+"""Robust's shipped policies, the search's and the handed-over insertion's, named outright so a
+row less a skill still runs them (``bundled`` under a system that is not robust's would run each
+task's own)."""
+NEEDS = {"touch_off": ("rectify",), "fast_bore": ("entry_walk",)}
+"""Skills that cannot run without another: left out with it (the views are rectified onto the
+face the touch-off measures; the walk at the entry waits for a depth short of the bore's)."""
+WHOLE = f"{DEFAULT_SYSTEM}, whole"
+"""The row every other is measured against."""
+
+
+def rows() -> list[tuple[str, dict[str, Any], str]]:
+    """Each row: its label, its env keys on top of the scenario, its policy."""
+    keys = system_keys("assembly")  # robust's skills, the U-Net's masks
+    out = [(WHOLE, keys, POLICY)]
+    system = get_system(DEFAULT_SYSTEM)
+    for skill in system.skills:
+        if not skill.keys_in("assembly"):
+            continue  # a skill of another task's stage (the insertion task's own scene)
+        off = skill.keys_in("assembly", on=False)
+        label = f"less {skill.name}"
+        for other in NEEDS.get(skill.name, ()):
+            off.update(system.skill(other).keys_in("assembly", on=False))
+            label += f" (and {other}, which needs it)"
+        out.append((label, {**keys, **off}, POLICY))
+    out += [
+        (
+            "spiral for the learned search",
+            {**keys, "search.task.max_steps": 200},
+            "spiral+conditions",
+        ),
+        ("the PI force law alone for the learned insertion", keys, "conditions+zero"),
+        ("adaptive impedance for the learned insertion", keys, "conditions+impedance"),
+        (
+            "ground-truth masks for the U-Net's (an upper bound)",
+            {**keys, "search.task.masks": "ground-truth"},
+            POLICY,
+        ),
+    ]
+    return out
+
+
+def ablation(quick: bool = False) -> Spec:
+    """The leave-one-out table (see the module's docstring)."""
+    groups, trials = (2, 10) if quick else (5, 50)
+    cells = tuple(
+        Cell(
+            label,
+            None,
+            policy,
+            groups,
+            trials,
+            task="assembly",
+            env=tuple(sorted({**keys, **SCENARIO}.items())),
+        )
+        for label, keys, policy in rows()
+    )
+    return Spec(
+        "ablation",
+        f"What each part of the {DEFAULT_SYSTEM} system is worth: the whole assembly under "
+        f"randomization and ±{TILT_DEG:g}° tilts, one part left out at a time",
+        cells,
+        figure=ablation_figure,
+        reference=WHOLE,
+    )
+
+
+def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
+    """Each row's success and mean simulated time beside the whole system's."""
+    whole = next(r for r in rows if r["label"] == WHOLE)
+    others = [r for r in rows if r["label"] != WHOLE]
+    labels = [r["label"] for r in others]
+    fig = Figure(figsize=(10.5, 0.32 * len(others) + 1.6), layout="constrained")
+    left, right = fig.subplots(1, 2, sharey=True)
+    ys = list(range(len(others)))
+    success = [100 * (r["success"] - whole["success"]) for r in others]
+    time_s = [(r["mean_time_s"] or 0.0) - (whole["mean_time_s"] or 0.0) for r in others]
+    left.barh(ys, success, color=["tab:red" if v < 0 else "tab:green" for v in success])
+    right.barh(ys, time_s, color=["tab:red" if v > 0 else "tab:green" for v in time_s])
+    left.set_yticks(ys, labels, fontsize=8)
+    left.invert_yaxis()
+    left.axvline(0.0, color="k", lw=0.8)
+    right.axvline(0.0, color="k", lw=0.8)
+    left.set(xlabel=f"success, points against the whole system's {100 * whole['success']:.1f}%")
+    right.set(xlabel=f"mean time, s against the whole system's {whole['mean_time_s']:.2f} s")
+    fig.suptitle(spec.title, fontsize=9)
+    return save_figure(fig, out / "ablation.png")
+
+
+__all__ = ["POLICY", "SCENARIO", "ablation", "ablation_figure", "rows"]
