@@ -42,7 +42,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     spec = SPECS[name](quick)
     keys = [c.key for c in spec.cells]
     assert len(set(keys)) == len(keys)
-    assert spec.paper or name == "grid"  # the grid goes beyond the paper: nothing to set beside
+    # the grid and the ablation go beyond the paper: nothing to set beside
+    assert spec.paper or name in ("grid", "ablation")
     assert set(spec.paper) <= {c.label for c in spec.cells}
     budgets = {  # training steps per row: (full, --quick)
         "phased: search skill": (10_000, 2_000),
@@ -51,8 +52,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     }
     default = (20_000, 6_000) if name == "table11" else (30_000, 12_000)
     trained = [c for c in spec.cells if c.train is not None]
-    # Tables 6, 8, 9, 10, the grid and the conditions table run the shipped policies
-    untrained = ("table6", "table8", "table9", "table10", "grid", "conditions")
+    # Tables 6, 8, 9, 10, the grid, the conditions table and the ablation run shipped policies
+    untrained = ("table6", "table8", "table9", "table10", "grid", "conditions", "ablation")
     assert bool(trained) == (name not in untrained)
     for c in trained:
         full, short = budgets.get(c.label, default)
