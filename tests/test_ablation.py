@@ -63,7 +63,12 @@ def test_a_row_is_keyed_by_the_shipped_policies_it_runs(
 def test_the_figure_sets_each_row_beside_the_whole(tmp_path: Path) -> None:
     spec = ablation(quick=True)
     rows = [
-        {"label": c.label, "success": 1.0 - 0.01 * k, "mean_time_s": 2.0 + 0.1 * k}
+        {
+            "label": c.label,
+            "success": 1.0 - 0.01 * k,
+            "mean_time_s": 2.0 + 0.1 * k if k != 3 else None,
+            "p95_peak_force_n": 25.0 + k,
+        }
         for k, c in enumerate(spec.cells)
     ]
     path = ablation_figure(spec, rows, tmp_path)

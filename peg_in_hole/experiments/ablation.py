@@ -12,8 +12,8 @@ part at a time:
 - the U-Net's masks, replaced by the simulator's ground truth (an upper bound).
 
 Every row runs robust's shipped policies (``conditions``, one per stage) unless it replaces one,
-5 groups × 50 trials of the cells' evaluation seed. The figure sets each row's success and mean
-time beside the whole system's. The assembly rows of the table give the search's and the
+5 groups × 50 trials of the cells' evaluation seed. The figure sets each row's success, mean
+time and p95 peak force beside the whole system's. The assembly rows of the table give the search's and the
 insertion's success, and the runner's JSON every seed.
 """
 
@@ -103,23 +103,31 @@ def ablation(quick: bool = False) -> Spec:
 
 
 def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
-    """Each row's success and mean simulated time beside the whole system's."""
+    """Each row's success, mean simulated time and p95 peak force beside the whole system's (a
+    row with no success has no time: it is marked so)."""
     whole = next(r for r in rows if r["label"] == WHOLE)
     others = [r for r in rows if r["label"] != WHOLE]
-    labels = [r["label"] for r in others]
-    fig = Figure(figsize=(10.5, 0.32 * len(others) + 1.6), layout="constrained")
-    left, right = fig.subplots(1, 2, sharey=True)
+    fig = Figure(figsize=(12.5, 0.32 * len(others) + 1.6), layout="constrained")
+    panels = fig.subplots(1, 3, sharey=True)
     ys = list(range(len(others)))
-    success = [100 * (r["success"] - whole["success"]) for r in others]
-    time_s = [(r["mean_time_s"] or 0.0) - (whole["mean_time_s"] or 0.0) for r in others]
-    left.barh(ys, success, color=["tab:red" if v < 0 else "tab:green" for v in success])
-    right.barh(ys, time_s, color=["tab:red" if v > 0 else "tab:green" for v in time_s])
-    left.set_yticks(ys, labels, fontsize=8)
-    left.invert_yaxis()
-    left.axvline(0.0, color="k", lw=0.8)
-    right.axvline(0.0, color="k", lw=0.8)
-    left.set(xlabel=f"success, points against the whole system's {100 * whole['success']:.1f}%")
-    right.set(xlabel=f"mean time, s against the whole system's {whole['mean_time_s']:.2f} s")
+    measures = (
+        ("success", 100.0, "success, points", "{:.1f}%", True),
+        ("mean_time_s", 1.0, "mean time, s", "{:.2f} s", False),
+        ("p95_peak_force_n", 1.0, "p95 peak |F|, N", "{:.1f} N", False),
+    )
+    for ax, (key, scale, name, fmt, higher_better) in zip(panels, measures, strict=True):
+        ref = whole[key]
+        for y, r in zip(ys, others, strict=True):
+            if r[key] is None or ref is None:
+                ax.text(0.0, y, " no success", va="center", fontsize=7)
+                continue
+            delta = scale * (r[key] - ref)
+            worse = delta < 0 if higher_better else delta > 0
+            ax.barh(y, delta, color="tab:red" if worse else "tab:green")
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set(xlabel=f"{name}\nagainst the whole system's " + fmt.format(scale * (ref or 0.0)))
+    panels[0].set_yticks(ys, [r["label"] for r in others], fontsize=8)
+    panels[0].invert_yaxis()
     fig.suptitle(spec.title, fontsize=9)
     return save_figure(fig, out / "ablation.png")
 
