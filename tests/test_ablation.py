@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -10,13 +11,16 @@ import pytest
 from peg_in_hole.config import as_dict, flatten
 from peg_in_hole.envs.registry import TaskSpec, system_of
 from peg_in_hole.experiments.ablation import (
+    CONDITIONS,
     NEEDS,
     POLICY,
     SCENARIO,
     WHOLE,
     ablation,
     ablation_figure,
+    condition_label,
 )
+from peg_in_hole.experiments.conditions import scenario
 from peg_in_hole.systems import SYSTEMS
 
 
@@ -25,7 +29,7 @@ def _flat(cell: Any) -> dict[str, Any]:
 
 
 def test_each_row_leaves_out_one_part_of_the_whole() -> None:
-    spec = ablation()
+    spec = replace(ablation(), cells=tuple(c for c in ablation().cells if " · " not in c.label))
     whole = next(c for c in spec.cells if c.label == WHOLE)
     assert system_of(whole.evaluated_env()) == "robust" and whole.policy == POLICY
     base = _flat(whole)
@@ -48,6 +52,23 @@ def test_each_row_leaves_out_one_part_of_the_whole() -> None:
         assert (cell.groups, cell.trials, cell.task) == (5, 50, "assembly")
 
 
+def test_every_row_runs_again_in_each_condition() -> None:
+    cells = ablation().cells
+    tilted = [c for c in cells if " · " not in c.label]
+    by_label = {c.label: c for c in cells}
+    assert len(cells) == len(tilted) * (1 + len(CONDITIONS))
+    for shape, clearance in CONDITIONS:
+        world = scenario(shape, clearance, "aluminium")
+        for row in tilted:
+            cell = by_label[condition_label(row.label, shape, clearance)]
+            assert (cell.policy, cell.groups, cell.trials) == (row.policy, 1, 50)
+            env = dict(cell.env)
+            assert all(env[k] == v for k, v in world.items())
+            # the same method as the row's: only the scenario's keys differ
+            mine = {k: v for k, v in env.items() if k not in world and k not in SCENARIO}
+            assert mine == {k: v for k, v in row.env if k not in world and k not in SCENARIO}
+
+
 def test_a_row_is_keyed_by_the_shipped_policies_it_runs(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -62,7 +83,7 @@ def test_a_row_is_keyed_by_the_shipped_policies_it_runs(
 
 def test_the_figure_sets_each_row_beside_the_whole(tmp_path: Path) -> None:
     spec = ablation(quick=True)
-    rows = [
+    rows: list[dict[str, Any]] = [
         {
             "label": c.label,
             "success": 1.0 - 0.01 * k,

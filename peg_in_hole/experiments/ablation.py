@@ -12,8 +12,10 @@ part at a time:
 - the U-Net's masks, replaced by the simulator's ground truth (an upper bound).
 
 Every row runs robust's shipped policies (``conditions``, one per stage) unless it replaces one,
-5 groups × 50 trials of the cells' evaluation seed. The figure sets each row's success, mean
-time and p95 peak force beside the whole system's. The assembly rows of the table give the search's and the
+5 groups × 50 trials of the cells' evaluation seed. Every row runs again in each of six
+conditions (:data:`CONDITIONS`: the conditions table's shapes at 0.5 and 0.1 mm, under
+``--randomize``), 1×50 a cell. The figure sets each row's success, mean time and p95 peak force
+beside the whole system's, and each row's success in each condition. The assembly rows of the table give the search's and the
 insertion's success, and the runner's JSON every seed.
 """
 
@@ -25,7 +27,7 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from peg_in_hole.experiments.cells import Cell, Spec
-from peg_in_hole.experiments.conditions import system_keys
+from peg_in_hole.experiments.conditions import SHAPES, scenario, system_keys
 from peg_in_hole.io import save_figure
 from peg_in_hole.sim.randomize import randomize_keys
 from peg_in_hole.systems import DEFAULT_SYSTEM
@@ -44,6 +46,9 @@ NEEDS = {"touch_off": ("rectify",), "fast_bore": ("entry_walk",)}
 face the touch-off measures; the walk at the entry waits for a depth short of the bore's)."""
 WHOLE = f"{DEFAULT_SYSTEM}, whole"
 """The row every other is measured against."""
+CONDITIONS = tuple((shape, clearance) for shape in SHAPES for clearance in (0.5, 0.1))
+"""The conditions table reduced to one row per shape × {0.5, 0.1 mm}, in aluminium, under
+``--randomize`` (no tilt beyond its default ±0.5°), 1×50 a cell as that table runs them."""
 
 
 def rows() -> list[tuple[str, dict[str, Any], str]]:
@@ -78,44 +83,65 @@ def rows() -> list[tuple[str, dict[str, Any], str]]:
 
 
 def ablation(quick: bool = False) -> Spec:
-    """The leave-one-out table (see the module's docstring)."""
+    """The leave-one-out table (see the module's docstring): every row under the tilted
+    scenario, 5×50; then every row in each condition of :data:`CONDITIONS`, 1×50."""
     groups, trials = (2, 10) if quick else (5, 50)
-    cells = tuple(
-        Cell(
-            label,
-            None,
-            policy,
-            groups,
-            trials,
-            task="assembly",
-            env=tuple(sorted({**keys, **SCENARIO}.items())),
-        )
-        for label, keys, policy in rows()
-    )
+    made = rows()
+    cells = [
+        Cell(label, None, policy, groups, trials, task="assembly", env=_env(keys, SCENARIO))
+        for label, keys, policy in made
+    ]
+    for shape, clearance in CONDITIONS:
+        world = scenario(shape, clearance, "aluminium")
+        cells += [
+            Cell(
+                condition_label(label, shape, clearance),
+                None,
+                policy,
+                1,
+                10 if quick else 50,
+                task="assembly",
+                env=_env(keys, world),
+            )
+            for label, keys, policy in made
+        ]
     return Spec(
         "ablation",
         f"What each part of the {DEFAULT_SYSTEM} system is worth: the whole assembly under "
-        f"randomization and ±{TILT_DEG:g}° tilts, one part left out at a time",
-        cells,
+        f"randomization and ±{TILT_DEG:g}° tilts, one part left out at a time; then in each of "
+        f"{len(CONDITIONS)} conditions",
+        tuple(cells),
         figure=ablation_figure,
         reference=WHOLE,
     )
 
 
+def _env(keys: dict[str, Any], world: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
+    return tuple(sorted({**keys, **world}.items()))
+
+
+def condition_label(label: str, shape: str, clearance_mm: float) -> str:
+    """A row's label in one condition of :data:`CONDITIONS`."""
+    return f"{label} · {shape} {clearance_mm:g} mm"
+
+
 def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
-    """Each row's success, mean simulated time and p95 peak force beside the whole system's (a
-    row with no success has no time: it is marked so)."""
-    whole = next(r for r in rows if r["label"] == WHOLE)
-    others = [r for r in rows if r["label"] != WHOLE]
-    fig = Figure(figsize=(12.5, 0.32 * len(others) + 1.6), layout="constrained")
-    panels = fig.subplots(1, 3, sharey=True)
+    """Under the tilted scenario, each row's success, mean simulated time and p95 peak force
+    beside the whole system's (a row with no success has no time: it is marked so); then each
+    row's success in each condition, as a heat map."""
+    by_label = {r["label"]: r for r in rows}
+    tilted = [r for r in rows if " · " not in r["label"]]
+    whole = by_label[WHOLE]
+    others = [r for r in tilted if r["label"] != WHOLE]
+    fig = Figure(figsize=(16.0, 0.32 * len(tilted) + 1.8), layout="constrained")
+    panels = fig.subplots(1, 4, width_ratios=(1.0, 1.0, 1.0, 1.3))
     ys = list(range(len(others)))
     measures = (
         ("success", 100.0, "success, points", "{:.1f}%", True),
         ("mean_time_s", 1.0, "mean time, s", "{:.2f} s", False),
         ("p95_peak_force_n", 1.0, "p95 peak |F|, N", "{:.1f} N", False),
     )
-    for ax, (key, scale, name, fmt, higher_better) in zip(panels, measures, strict=True):
+    for ax, (key, scale, name, fmt, higher_better) in zip(panels, measures, strict=False):
         ref = whole[key]
         for y, r in zip(ys, others, strict=True):
             if r[key] is None or ref is None:
@@ -125,11 +151,37 @@ def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
             worse = delta < 0 if higher_better else delta > 0
             ax.barh(y, delta, color="tab:red" if worse else "tab:green")
         ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_yticks(ys, [r["label"] for r in others] if ax is panels[0] else [], fontsize=8)
+        ax.set_ylim(len(others) - 0.5, -0.5)
         ax.set(xlabel=f"{name}\nagainst the whole system's " + fmt.format(scale * (ref or 0.0)))
-    panels[0].set_yticks(ys, [r["label"] for r in others], fontsize=8)
-    panels[0].invert_yaxis()
+    panels[0].set_title(f"randomized, ±{TILT_DEG:g}° tilt, 5×50", fontsize=9)
+    heat = panels[3]
+    names = [r["label"] for r in tilted]
+    grid = [
+        [
+            100 * by_label[key]["success"] if (key := condition_label(n, s, c)) in by_label else 0
+            for s, c in CONDITIONS
+        ]
+        for n in names
+    ]
+    image = heat.imshow(grid, vmin=0, vmax=100, cmap="RdYlGn", aspect="auto")
+    for i, line in enumerate(grid):
+        for j, value in enumerate(line):
+            heat.text(j, i, f"{value:.0f}", ha="center", va="center", fontsize=7)
+    heat.set_xticks(range(len(CONDITIONS)), [f"{s}\n{c:g} mm" for s, c in CONDITIONS], fontsize=7)
+    heat.set_yticks(range(len(names)), [n if n == WHOLE else "" for n in names], fontsize=8)
+    heat.set_title("success, %, randomized, 1×50 a condition (aluminium)", fontsize=9)
+    fig.colorbar(image, ax=heat, shrink=0.6)
     fig.suptitle(spec.title, fontsize=9)
     return save_figure(fig, out / "ablation.png")
 
 
-__all__ = ["POLICY", "SCENARIO", "ablation", "ablation_figure", "rows"]
+__all__ = [
+    "CONDITIONS",
+    "POLICY",
+    "SCENARIO",
+    "ablation",
+    "ablation_figure",
+    "condition_label",
+    "rows",
+]
