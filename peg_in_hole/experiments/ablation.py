@@ -132,7 +132,7 @@ def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
     by_label = {r["label"]: r for r in rows}
     tilted = [r for r in rows if " · " not in r["label"]]
     whole = by_label[WHOLE]
-    others = [r for r in tilted if r["label"] != WHOLE]
+    others = tilted  # the whole system's row first, at zero: every panel's rows line up
     fig = Figure(figsize=(16.0, 0.32 * len(tilted) + 1.8), layout="constrained")
     panels = fig.subplots(1, 4, width_ratios=(1.0, 1.0, 1.0, 1.3))
     ys = list(range(len(others)))
@@ -169,7 +169,7 @@ def ablation_figure(spec: Spec, rows: list[dict[str, Any]], out: Path) -> Path:
         for j, value in enumerate(line):
             heat.text(j, i, f"{value:.0f}", ha="center", va="center", fontsize=7)
     heat.set_xticks(range(len(CONDITIONS)), [f"{s}\n{c:g} mm" for s, c in CONDITIONS], fontsize=7)
-    heat.set_yticks(range(len(names)), [n if n == WHOLE else "" for n in names], fontsize=8)
+    heat.set_yticks(range(len(names)), [])
     heat.set_title("success, %, randomized, 1×50 a condition (aluminium)", fontsize=9)
     fig.colorbar(image, ax=heat, shrink=0.6)
     fig.suptitle(spec.title, fontsize=9)
