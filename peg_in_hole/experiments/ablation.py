@@ -28,6 +28,7 @@ from matplotlib.figure import Figure
 
 from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.conditions import SHAPES, scenario, system_keys
+from peg_in_hole.experiments.learned import learning_notes
 from peg_in_hole.io import save_figure
 from peg_in_hole.sim.randomize import randomize_keys
 from peg_in_hole.systems import DEFAULT_SYSTEM
@@ -51,6 +52,18 @@ CONDITIONS = tuple((shape, clearance) for shape in SHAPES for clearance in (0.5,
 ``--randomize`` (no tilt beyond its default ±0.5°), 1×50 a cell as that table runs them."""
 
 
+SPIRAL = "spiral for the learned search"
+FORCE_LAW = "the PI force law alone for the learned insertion"
+IMPEDANCE = "adaptive impedance for the learned insertion"
+COMPARISONS = (
+    ("the learned search", WHOLE, SPIRAL, None),
+    ("the learned insertion", WHOLE, FORCE_LAW, "insertion"),
+    ("the learned insertion", WHOLE, IMPEDANCE, "insertion"),
+)
+"""Each learned skill against its stand-ins under the tilted scenario (issue 37's second table):
+(the skill, its row, the stand-in's row, the stage whose time counts)."""
+
+
 def rows() -> list[tuple[str, dict[str, Any], str]]:
     """Each row: its label, its env keys on top of the scenario, its policy."""
     keys = system_keys("assembly")  # robust's skills, the U-Net's masks
@@ -67,12 +80,12 @@ def rows() -> list[tuple[str, dict[str, Any], str]]:
         out.append((label, {**keys, **off}, POLICY))
     out += [
         (
-            "spiral for the learned search",
+            SPIRAL,
             {**keys, "search.task.max_steps": 200},
             "spiral+conditions",
         ),
-        ("the PI force law alone for the learned insertion", keys, "conditions+zero"),
-        ("adaptive impedance for the learned insertion", keys, "conditions+impedance"),
+        (FORCE_LAW, keys, "conditions+zero"),
+        (IMPEDANCE, keys, "conditions+impedance"),
         (
             "ground-truth masks for the U-Net's (an upper bound)",
             {**keys, "search.task.masks": "ground-truth"},
@@ -113,6 +126,7 @@ def ablation(quick: bool = False) -> Spec:
         tuple(cells),
         figure=ablation_figure,
         reference=WHOLE,
+        notes=lambda spec, root: learning_notes(spec, root, COMPARISONS),
     )
 
 

@@ -149,6 +149,8 @@ class Spec:
     reference: str = "PPO"
     """The row the others are measured against in the interval estimates (the probability
     that a seed of it scores above a seed of another row)."""
+    notes: Callable[[Spec, Path], str] | None = None
+    """Markdown of the spec's own after its table (the spec, the cells' root → the text)."""
 
 
 def row_settings(spec: Spec) -> dict[str, dict[str, Any]]:

@@ -376,6 +376,8 @@ def reproduce(
     if spec.figure is not None:
         figure = spec.figure(spec, rows, out)
         table += f"\n![{figure.stem}]({figure.name})\n"
+    if spec.notes is not None:
+        table += "\n" + spec.notes(spec, root)
     curves = tuple(dict.fromkeys(c.label for c in spec.cells if c.train is not None))
     for figure in write_comparison(spec, root, out, curves):
         table += f"\n![{figure.stem}]({figure.name})\n"
