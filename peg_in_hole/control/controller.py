@@ -210,10 +210,10 @@ class ComplianceController:
 
         ``halt`` watches each tick's F/T sample (it is reset first); once it halts, the rest of
         the increment is dropped (the force law goes on), so a contact event stops the motion
-        within a tick; ``halt.halted`` and ``halt.tripped`` then tell the step's outcome. With ``yield_normal``
-        (a unit vector, world) the halt also moves the position target, in the plane normal to
-        it, onto where the tip is: a position-controlled arm stopped against a wall stops
-        pushing on it.
+        within a tick; ``halt.halted`` and ``halt.tripped`` then tell the step's outcome. With
+        ``yield_normal`` (a unit vector, world) the halt also moves the position target, in the
+        plane normal to it, onto where the tip is: a position-controlled arm stopped against a
+        wall stops pushing on it.
         """
         cfg, arm = self.config, self.arm
         n = cfg.ticks_per_step
