@@ -177,9 +177,10 @@ def test_two_reproduce_runs_share_cells_and_the_second_waits_for_the_first(
 
     def other_process_finishes() -> None:  # what the lock's holder would do
         run_cell(cells[0], tmp_path / "elsewhere", progress=False)
-        (first / "result.json").write_text(
-            (tmp_path / "elsewhere" / "cells" / cells[0].key / "result.json").read_text()
-        )
+        done = (tmp_path / "elsewhere" / "cells" / cells[0].key / "result.json").read_text()
+        partial = first / "result.json.tmp"
+        partial.write_text(done)
+        partial.replace(first / "result.json")  # atomically, as run_cell writes it
         holder.kill()
         holder.wait()
 
