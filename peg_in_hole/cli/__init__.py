@@ -49,6 +49,15 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     demo.set_defaults(func=commands.demo_command)
 
+    reference = sub.add_parser(
+        "config-reference", help="write the configuration reference (every key of every task)"
+    )
+    reference.add_argument("--out", default="docs/configuration", help="folder of the pages")
+    reference.add_argument(
+        "--check", action="store_true", help="write nothing; exit 1 if a page is not current"
+    )
+    reference.set_defaults(func=tools.config_reference)
+
     view = sub.add_parser("view", help="MuJoCo's viewer on live assemblies (needs a display)")
     view.add_argument("--policy", default="bundled", help="an assembly policy (A+B: per stage)")
     view.add_argument("--seed", type=int, default=0, help="seed of the first assembly's start")

@@ -9,7 +9,7 @@ from pathlib import Path
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface, reward_surfaces
-from peg_in_hole.io import check_writable, write_json
+from peg_in_hole.io import check_writable, write_json, write_text
 from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
 from peg_in_hole.vision.dataset import make_dataset
 from peg_in_hole.vision.realism import REALISTIC
@@ -71,4 +71,25 @@ def vision_evaluate(args: argparse.Namespace) -> int:
     print(format_scores(result))
     if args.json:
         write_json(args.json, {"weights": args.weights or "shipped", "data": args.data, **result})
+    return 0
+
+
+def config_reference(args: argparse.Namespace) -> int:
+    """Write the configuration reference pages, or with ``--check`` say which are stale."""
+    from peg_in_hole.envs.reference import pages
+
+    out = Path(args.out)
+    made = pages()
+    if args.check:
+        stale = [
+            n
+            for n, text in made.items()
+            if not (out / n).is_file() or (out / n).read_text() != text
+        ]
+        for name in stale:
+            print(f"{out / name} is not current: run peg-in-hole config-reference --out {out}")
+        return 1 if stale else 0
+    check_writable(out)
+    for name, text in made.items():
+        print(write_text(out / name, text))
     return 0
