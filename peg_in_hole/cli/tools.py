@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from peg_in_hole.config import override, parse_assignments
+from peg_in_hole.envs.reference import pages
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
 from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface, reward_surfaces
 from peg_in_hole.io import check_writable, write_json, write_text
@@ -76,8 +77,6 @@ def vision_evaluate(args: argparse.Namespace) -> int:
 
 def config_reference(args: argparse.Namespace) -> int:
     """Write the configuration reference pages, or with ``--check`` say which are stale."""
-    from peg_in_hole.envs.reference import pages
-
     out = Path(args.out)
     made = pages()
     if args.check:
