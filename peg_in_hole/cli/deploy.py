@@ -45,7 +45,7 @@ def add_parsers(sub: Any) -> None:
         choices=tuple(STAGE_TASKS),
         help="store this stage's matrix products' weights as 8-bit integers (repeatable). The "
         "search's default graph, gathering the weights of its nonzero inputs, gains no speed "
-        "from it, and its actions move by up to 0.03 (benchmarks/onnx_int8.py, docs/deploy.md)",
+        "from it, and its actions move by up to 0.03 (benchmarks/onnx_int8.py, docs/deploy-measurements.md)",
     )
     onnx.add_argument("--system", default=DEFAULT_SYSTEM, choices=tuple(SYSTEMS))
     onnx.set_defaults(func=export_command)

@@ -37,7 +37,7 @@ class _GatherLinear(nn.Module):
     ONNX: ``NonZero``, ``Gather``, ``MatMul``). The search's first fully connected layer reads
     the ReLU'd convolution of two mask planes: about 180 of its 8,160 inputs are nonzero on the
     deployed scene, so it reads 0.2 of its 8.4 MB of weights. Exact: the skipped products are
-    zeros (the action moves by float rounding, 4e-7 measured; docs/deploy.md)."""
+    zeros (the action moves by float rounding, 4e-7 measured; docs/deploy-measurements.md)."""
 
     def __init__(self, linear: nn.Linear) -> None:
         super().__init__()
@@ -107,7 +107,7 @@ def export_policy(policy: ModelPolicy, path: str | Path, gather: bool = True) ->
 INT8_OPS = ("MatMul", "Gemm")
 """The operators whose weights :func:`quantize_graph` stores as int8: the matrix products. The
 search's convolution stays float, as ONNX Runtime's integer convolution is slower than its float
-one on this machine (docs/deploy.md)."""
+one on this machine (docs/deploy-measurements.md)."""
 
 
 INT8_VARIANTS: dict[str, dict[str, Any]] = {
@@ -135,7 +135,7 @@ def quantize_graph(path: str | Path, variant: str = INT8_VARIANT) -> Path:
     graph the first fully connected layer gathers its weights at run time
     (:class:`_GatherLinear`), so its product stays float; the dense graph's is int8. The actions
     move by up to a few hundredths (tested); the assembly measured with them is in
-    docs/deploy.md."""
+    docs/deploy-measurements.md."""
     import logging
 
     from onnxruntime.quantization import QuantType, quantize_dynamic
@@ -176,7 +176,7 @@ class OnnxPolicy(BasePolicy):
     Each call writes the observation into input buffers bound to the session once, and the
     session writes the action into a bound output buffer (ONNX Runtime's I/O binding): no
     arrays are made per call but the returned copy (the small search graph's call: 0.094 →
-    0.089 ms, docs/deploy.md)."""
+    0.089 ms, docs/deploy-measurements.md)."""
 
     def __init__(self, path: str | Path) -> None:
         self.session = cpu_session(path)
