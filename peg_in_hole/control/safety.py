@@ -143,6 +143,7 @@ class SafetyMonitor:
         guard = config.lateral_n
         self._guard2 = guard**2 if guard else math.inf
         self._recent: deque[tuple[float, ...]] = deque(maxlen=self._window)
+        self._values: Array | None = None
         self._low = 0
         self._guarded = False
         self.tripped = False
@@ -158,6 +159,7 @@ class SafetyMonitor:
     def set_axis(self, axis: Array) -> None:
         """Watch along another tool axis (a hole axis measured by a touch-off)."""
         self._ax, self._ay, self._az = (float(v) for v in axis)
+        self._values = None  # the compiled loop's copy of the rules: made again when asked
         if self.yield_normal is not None:
             self.yield_normal = np.array([self._ax, self._ay, self._az])
 
@@ -193,7 +195,9 @@ class SafetyMonitor:
 
     def watch_values(self, layout: dict[str, slice], size: int) -> Array:
         """The rules as the compiled loop's watch array of ``size`` (``layout``: name →
-        slice)."""
+        slice), made once and again only after :meth:`set_axis`."""
+        if self._values is not None:
+            return self._values
         values = np.zeros(size)
         values[layout["axis"]] = (self._ax, self._ay, self._az)
         values[layout["bias"]] = (self._bx, self._by, self._bz)
@@ -205,6 +209,7 @@ class SafetyMonitor:
         values[layout["window"]] = self._window
         values[layout["average_force_sq"]] = self._f2
         values[layout["average_torque_sq"]] = self._m2
+        self._values = values
         return values
 
     def settle(self, halted: bool, tripped: bool) -> None:
