@@ -58,6 +58,19 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     reference.set_defaults(func=tools.config_reference)
 
+    report = sub.add_parser(
+        "report", help="the results site from results/, or the README's headline table"
+    )
+    report.add_argument("--out", default="runs/report", help="folder of the site's pages")
+    report.add_argument("--results", default="results", help="the committed results folder")
+    report.add_argument(
+        "--readme", help="write the headline table into this README instead of the site"
+    )
+    report.add_argument(
+        "--check", action="store_true", help="with --readme: write nothing; exit 1 if stale"
+    )
+    report.set_defaults(func=tools.report)
+
     view = sub.add_parser("view", help="MuJoCo's viewer on live assemblies (needs a display)")
     view.add_argument("--policy", default="bundled", help="an assembly policy (A+B: per stage)")
     view.add_argument("--seed", type=int, default=0, help="seed of the first assembly's start")

@@ -9,6 +9,7 @@ from pathlib import Path
 from peg_in_hole.config import override, parse_assignments
 from peg_in_hole.envs.reference import pages
 from peg_in_hole.envs.search import SearchEnv, SearchEnvConfig
+from peg_in_hole.experiments import headline, site
 from peg_in_hole.experiments.reward_surfaces import format_surface, plot_surface, reward_surfaces
 from peg_in_hole.io import check_writable, write_json, write_text
 from peg_in_hole.rewards import InsertionRewardConfig, SearchRewardConfig
@@ -91,4 +92,26 @@ def config_reference(args: argparse.Namespace) -> int:
     check_writable(out)
     for name, text in made.items():
         print(write_text(out / name, text))
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    """Build the results site, or write (``--check``: compare) the README's headline table."""
+    if args.check and not args.readme:
+        raise ValueError("--check needs --readme FILE: the site is always written afresh")
+    if args.readme:
+        readme = Path(args.readme)
+        text = readme.read_text()
+        made = headline.with_table(text, headline.table(Path(args.results).parent))
+        if args.check:
+            if made != text:
+                print(
+                    f"{readme}'s headline table is not current: run peg-in-hole report --readme {readme}"
+                )
+                return 1
+            return 0
+        print(write_text(readme, made))
+        return 0
+    pages = site.build(args.results, args.out)
+    print(f"{len(pages)} pages in {args.out}/: open {Path(args.out) / 'index.html'}")
     return 0
