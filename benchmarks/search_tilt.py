@@ -13,7 +13,7 @@ peak |F| (median, p95, max). ``--policy zero --set
 task.feel_after=1`` searches by feel alone. ``--spikes TRIAL`` instead runs only that trial and logs, at each
 tick whose |F| passes 40 N, the contacts at the tick's end that carry force (geom pair,
 normal, penetration, force, and the contact's place and normal in the true hole frame).
-robustness.md ("Going on by feel", "Contacts from the wrong side") quotes both.
+docs/robust-skills.md ("Finding the hole by feel", "Contacts from the wrong side") describes both.
 """
 
 from __future__ import annotations

@@ -3,9 +3,9 @@
 A peg standing nearly over the mouth rests on a thin crescent of the top face. With a sharp
 edge, MuJoCo resolves that penetration through the chamfer (the least way out of a convex
 piece), so the contact's normal stands 45° off the face's and throws the peg sideways: the
-tilted search's largest peaks (docs/robustness.md, "The search's peaks, read again"). A round of
-``hole.edge_radius_mm`` keeps those contacts within a few degrees to a few tens of degrees of
-the face's normal.
+tilted search's largest peaks (docs/robust-skills.md, "The gentle press and the rim's edge").
+A round of ``hole.edge_radius_mm`` keeps those contacts within a few degrees to a few tens of
+degrees of the face's normal.
 """
 
 from __future__ import annotations

@@ -51,7 +51,8 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class FeelConfig:
-    """How the hole is felt for (defaults chosen on seed 77, 1×50 at 0.1 and 0.3 mm)."""
+    """How the hole is felt for: the press the peg rests with, its lateral steps, and the fall
+    that counts as in the mouth (docs/robust-skills.md, "Finding the hole by feel")."""
 
     press_n: float = 8.0
     """Force the peg rests on the face with while the moments are read, N."""

@@ -48,9 +48,9 @@ def scene_observations(
 ) -> list[dict[str, NDArray[Any]]]:
     """The search policy's first observation in ``count`` searches of the deployed scene, as the
     decision process builds it: the masks the exported U-Net in ``folder`` segments from both
-    cameras' frames, and the 12 features (``seed``: the resets', a development seed). What the
-    search graph is timed on: about 180 of its first layer's 8,160 inputs are nonzero here,
-    against two thirds of them with random masks."""
+    cameras' frames, and the 12 features (``seed``: the resets', apart from the evaluation
+    seeds). What the search graph is timed on: about 180 of its first layer's 8,160 inputs are
+    nonzero here, against two thirds of them with random masks."""
     segmenter = OnnxSegmenter(Path(folder) / "unet.onnx")
     env = deployed_env()
     out: list[dict[str, NDArray[Any]]] = []

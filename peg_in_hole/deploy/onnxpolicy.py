@@ -175,8 +175,7 @@ class OnnxPolicy(BasePolicy):
 
     Each call writes the observation into input buffers bound to the session once, and the
     session writes the action into a bound output buffer (ONNX Runtime's I/O binding): no
-    arrays are made per call but the returned copy (the small search graph's call: 0.094 →
-    0.089 ms, docs/deploy-measurements.md)."""
+    arrays are made per call but the returned copy (about 5 µs saved a call)."""
 
     def __init__(self, path: str | Path) -> None:
         self.session = cpu_session(path)

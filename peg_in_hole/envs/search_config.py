@@ -36,7 +36,7 @@ _MODE_FEATURES = {
 def search_feel() -> FeelConfig:
     """The search by feel of ``task.feel_after``: first steps of 2 mm (a peg that stands
     millimetres off the mouth), halved at each reversal down to 0.1 mm, 30 steps at most
-    (chosen on seeds 77-79 under a ±10° tilt)."""
+    (3.75 s)."""
     return FeelConfig(first_step_mm=2.0, max_steps=30)
 
 
@@ -129,7 +129,7 @@ class SearchTaskConfig:
     in the episode's hole frame): the hole lies in that box, and clipping a point onto a box
     that holds the hole never takes it farther from the hole. A policy that walks away,
     misled by its views, then stops at the box's edge instead of leaving the search range
-    (docs/robustness.md). The paper: off."""
+    (docs/robust-skills.md, "The kept box"). The paper: off."""
     in_mouth_mm: float = 0.3
     """Ground truth of "dropped in": the tip this far below the mouth plane, mm (scores the
     detector; never used by the episode's end)."""

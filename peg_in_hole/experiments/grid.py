@@ -58,7 +58,8 @@ POLICIES: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("PI force law alone, felt for", "zero", {"task.feel_after": 0}),
 )
 """The grid's policies: label, policy name, the env keys the policy runs with (the force law
-alone after a search by feel is the tight fits' specialist, robustness.md)."""
+alone after a search by feel is the tight fits' specialist: docs/robustness.md, "The
+robustness grid")."""
 
 
 def grid(quick: bool = False) -> Spec:

@@ -41,9 +41,9 @@ robust policy inserts, or the PI force law alone with no policy motion."""
 
 
 def as_made(env: dict[str, Any]) -> dict[str, Any]:
-    """A touched-off row's env keys with the touch-off these tables were made with: the robot's
+    """A touched-off row's env keys with the touch-off these tables are made with: the robot's
     belief of the hole's position read from the randomizer's shift (none without one), and the
-    search's touch-off from 2 mm above the face in 125 ms moves (today: 1 mm, 100 ms)."""
+    search's touch-off from 2 mm above the face in 125 ms moves (``robust``'s: 1 mm, 100 ms)."""
     out = dict(env)
     shift = out.get("randomize.hole_shift_mm", (0.0, 0.0))
     for stage in ("", "search.", "insertion."):
@@ -58,15 +58,15 @@ def as_made(env: dict[str, Any]) -> dict[str, Any]:
 TOUCHED_AND_TARED = {"task.touch_off": True, "task.feel.tare": True}
 """Table 8's last rows: before the search by feel, the face is touched off (the peg's end then
 lies parallel to it, so a polygon rests along its overhanging edge, not on one vertex) and the
-sensor is zeroed in free air on the way down (``feel.tare``). Chosen on development seeds 77
-and 78 (docs/robustness.md, "A triangle on one vertex")."""
+sensor is zeroed in free air on the way down (``feel.tare``), so a sensor bias does not move
+the centre of pressure the walk reads (docs/robustness.md, "Table 8")."""
 TOUCHED_SLOWLY = {
     **TOUCHED_AND_TARED,
     "task.touch.descent_mm": 0.1,
     "task.touch.lift_mm": 0.5,
 }
 """The same with a slow touch-off: 0.1 mm a step from 0.5 mm above the face, so the rigid
-tool's touches of aluminium peak near 10 N instead of 40 N (chosen on development seed 77)."""
+tool's touches of aluminium peak near 10 N instead of 40 N."""
 TOUCHED_CASES = ("triangle, 0.5 mm, aluminium", "triangle, 0.3 mm, nylon")
 """The cases those rows run: the triangles (a 20 mm square's touch-off does not fit the
 hole's 30 mm wall beside the mouth, and the squares need none: both meet their targets felt
@@ -159,7 +159,7 @@ ACCURATE = {"scene.contact.ccd_tolerance": 1e-10, "search.control.guard.yield_at
 """Table 9's last two rows: the convex collision search run to 1e-10 m (at MuJoCo's 1e-6 it
 can end on the wrong side of the peg's flat end, one tick of 75-180 N across the axis), and the
 search's target moved onto the tip when a drop halts the motion (the peg falling in is not
-pushed on into the bore). Chosen on development seeds 80 and 81 (docs/robustness.md)."""
+pushed on into the bore; docs/robust-skills.md, "Contacts from the wrong side")."""
 
 GENTLE_PRESS = (0.0, 0.0, 15.0, 0.0, 0.0, 0.0)
 GENTLE = {
@@ -170,7 +170,7 @@ GENTLE = {
 """Table 9's gentle rows, on top of :data:`ACCURATE`: the edge between the mouth's chamfer and
 the top face rounded (a sharp edge gives a peg on a thin crescent of the face a contact through
 the chamfer, 45° off the face's normal), and both stages pressing with 15 N instead of the
-paper's 25 N. Chosen on development seeds 80-82 (docs/robustness.md)."""
+paper's 25 N (docs/robust-skills.md, "The gentle press and the rim's edge")."""
 
 SOFT_INSERT = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)
 RANDOMIZED = {
@@ -180,27 +180,25 @@ RANDOMIZED = {
 """Table 9's randomized rows, on top of :data:`ACCURATE` and :data:`GENTLE` and with domain
 randomization at its default ranges besides the tilt: the sensor zeroed in free air at each
 reset, as a real cell does (``task.zero_sensor``: a bias of 0.5 N across the axis moves the
-centre of pressure the search by feel reads by 3 mm), and the insertion pressing with 10 N.
-Chosen on development seeds 80 and 81 (docs/robustness.md)."""
+centre of pressure the search by feel reads by 3 mm), and the insertion pressing with 10 N."""
 GUARD_N = 20.0
 RANDOMIZED_GUARDED = {**RANDOMIZED, "search.control.guard.lateral_n": GUARD_N}
 """Table 9's guarded rows: :data:`RANDOMIZED` with the search's moves stopped once the force
 across the tool axis passes 20 N instead of 30 N (the guarded move of
-:class:`~peg_in_hole.control.safety.GuardConfig`). Chosen on development seeds 80, 81 and 82
-(docs/robustness.md)."""
+:class:`~peg_in_hole.control.safety.GuardConfig`)."""
 ORIGIN = {"insertion.task.handoff_axis_n": 1.0, "insertion.task.recentre_depth_mm": 1.5}
 RANDOMIZED_ORIGIN = {**RANDOMIZED_GUARDED, **ORIGIN}
 """Table 9's origin rows: :data:`RANDOMIZED_GUARDED` with the insertion counting its lateral
 position from the axis the chamfer's push points to at the hand-off (where it pushes with 1 N
 or more, over three times the sensor noise's largest deviation) instead of from the tip, and
 from where the tip is once it is 1.5 mm down (past the 1 mm chamfer, in the bore). Counted from
-the tip, the PPO insertion steered for a point up to 1 mm off the axis, in the wall. Chosen on
-development seeds 80-82 (docs/robustness.md)."""
+the tip, the PPO insertion steers for a point up to 1 mm off the axis, in the wall
+(docs/robust-skills.md, "The hand-off origin")."""
 RANDOMIZED_KEPT = {**RANDOMIZED_ORIGIN, "search.task.keep_to_offsets": True}
 """Table 9's last two rows: :data:`RANDOMIZED_ORIGIN` with the search's moves clipped to the
 box round its start that holds the hole (``search.task.keep_to_offsets``): a policy misled by
-its views at the steepest tilts walked out of the search range before the walk by feel was
-due. Chosen on 1,000 trials each of development seeds 83 and 84 (docs/robustness.md)."""
+its views at the steepest tilts stops at the box's edge instead of leaving the search range
+before the walk by feel is due (docs/robust-skills.md, "The kept box")."""
 
 
 def table9(quick: bool = False) -> Spec:

@@ -182,7 +182,8 @@ class HoleConfig:
     edge_radius_mm: float = 0.0
     """Radius of the round that breaks the edge between the chamfer and the top face, mm (0: a
     sharp edge; needs a chamfer). A peg resting on a thin crescent of the face at a sharp edge
-    gets its contact through the chamfer, 45° off the face's normal (docs/robustness.md)."""
+    gets its contact through the chamfer, 45° off the face's normal; a round keeps it within
+    30° (docs/robust-skills.md, "The gentle press and the rim's edge")."""
     wall_mm: float = 30.0
     """Thickness of the wall pieces around the outline, mm (the top face's width)."""
     pieces: int = 8

@@ -2,9 +2,9 @@
 
 The search policy learned the views of a level hole. Under a tilted hole its cameras, fixed
 in the cell, see the face and the mouth turned, and the policy misreads where the mouth is
-(docs/robustness.md, Table 9). Once the touch-off has measured the face's plane, the view a
-camera would have of the same scene turned level again is known for every point on that
-plane: it is the image of the tilted scene from the camera turned with the tilt about the
+(docs/robust-skills.md, "Rectified views"). Once the touch-off has measured the face's plane,
+the view a camera would have of the same scene turned level again is known for every point on
+that plane: it is the image of the tilted scene from the camera turned with the tilt about the
 mouth, and the two images of a plane are related by a homography. :func:`plane_maps` builds
 that map per camera: for each pixel of the level view, the ray from the turned camera meets
 the measured face at a point, which the real camera sees at a pixel; :func:`rectify` then
