@@ -19,6 +19,7 @@ from peg_in_hole.experiments.ablation import ablation
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.conditions import conditions
 from peg_in_hole.experiments.grid import grid
+from peg_in_hole.experiments.learning import fig15_robust, table4_robust
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
 from peg_in_hole.io import read_json
@@ -52,6 +53,10 @@ def tuned(task_name: str, algo: str) -> dict[str, Any]:
     if not isinstance(keys, dict):
         raise ValueError(f"tuned configuration {path} holds no 'keys' object of TrainConfig keys")
     return keys
+
+
+def _insertion_tuned(algo: str) -> dict[str, Any]:
+    return tuned("insertion", algo)
 
 
 def standard(algo: str) -> dict[str, Any]:
@@ -351,6 +356,14 @@ def table6(quick: bool = False) -> Spec:
     )
 
 
+def _fig15_robust(quick: bool = False) -> Spec:
+    return fig15_robust(_insertion_tuned, quick)
+
+
+def _table4_robust(quick: bool = False) -> Spec:
+    return table4_robust(_insertion_tuned, quick)
+
+
 SPECS: dict[str, Callable[[bool], Spec]] = {
     "table4": table4,
     "table5": table5,
@@ -364,5 +377,7 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "grid": grid,
     "conditions": conditions,
     "ablation": ablation,
+    "fig15_robust": _fig15_robust,
+    "table4_robust": _table4_robust,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""
