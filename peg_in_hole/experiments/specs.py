@@ -22,6 +22,7 @@ from peg_in_hole.experiments.grid import grid
 from peg_in_hole.experiments.learning import fig15_robust, table4_robust
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
+from peg_in_hole.experiments.study_check import ddpg_study
 from peg_in_hole.io import read_json
 
 SEEDS = (1, 2, 3, 4, 5)
@@ -364,6 +365,10 @@ def _table4_robust(quick: bool = False) -> Spec:
     return table4_robust(_insertion_tuned, quick)
 
 
+def _ddpg_study(quick: bool = False) -> Spec:
+    return ddpg_study(tuned("insertion", "ddpg"), _trained, quick)
+
+
 SPECS: dict[str, Callable[[bool], Spec]] = {
     "table4": table4,
     "table5": table5,
@@ -379,5 +384,6 @@ SPECS: dict[str, Callable[[bool], Spec]] = {
     "ablation": ablation,
     "fig15_robust": _fig15_robust,
     "table4_robust": _table4_robust,
+    "ddpg_study": _ddpg_study,
 }
 """The paper results ``peg-in-hole reproduce`` knows."""
