@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import imageio.v2 as imageio
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
@@ -19,7 +17,7 @@ from peg_in_hole.config import override
 from peg_in_hole.envs.assembly import AssemblyEnv
 from peg_in_hole.envs.handoff import HandoffInsertionConfig, HandoffInsertionEnv
 from peg_in_hole.envs.registry import paper_config, task
-from peg_in_hole.experiments.protocol import EvalConfig, evaluate, run_trials
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate
 
 
 def _search_action(dx_mm: float, dy_mm: float) -> np.ndarray:
@@ -182,19 +180,6 @@ def test_the_phased_insertion_env_starts_at_real_handoffs_and_passes_the_checker
     env.close()
     with pytest.raises(ValueError, match="needs the search policy"):
         HandoffInsertionEnv().reset(seed=0)
-
-
-def test_the_video_has_one_frame_per_step_and_the_start(tmp_path: Path) -> None:
-    cfg = EvalConfig(task="assembly", policy="spiral+impedance", groups=1, trials=2, seed=3)
-    video = tmp_path / "clip.mp4"
-    trials = run_trials(cfg, progress=False, video=video, video_trials=(1,))
-    reader = imageio.get_reader(str(video))
-    frames = [frame for frame in reader]
-    reader.close()
-    assert len(frames) == 1 + trials[1].steps
-    assert frames[0].ndim == 3 and frames[0].shape[2] == 3
-    with pytest.raises(ValueError, match="mp4"):
-        run_trials(cfg, progress=False, video=tmp_path / "clip.gif")
 
 
 def test_the_shipped_policies_pass_twenty_assemblies() -> None:

@@ -77,13 +77,17 @@ def run_episode(
     ``env`` is an unwrapped task env (it keeps ``last_log``, the step's tick log, and
     ``to_hole``). Without ``record_ticks`` the peaks come from the step infos alone and the
     tick arrays stay empty (model selection needs no trajectory). A ``recorder`` (a video)
-    sees the start (``start(title)``) and every step's info (``step(info)``).
+    is told of the episode before its reset (``start(title)``: it watches the ticks from
+    there, the moves before step one too), after it (``reset(info)``), after every step
+    (``step(info)``) and at its end (``finish()``).
     """
     before = dict(env.controller.loop_steps)
-    obs, info = env.reset(seed=seed)
-    policy.reset()
     if recorder is not None:
         recorder.start(f"trial {group + 1}.{index + 1}")
+    obs, info = env.reset(seed=seed)
+    if recorder is not None:
+        recorder.reset(info)
+    policy.reset()
     offset = info["start_offset_mm"]
     setup_force, setup_torque = info.get("setup_peak", (0.0, 0.0))  # moves before step one
     setup = {k: info[k] for k in SETUP_RECORDS if k in info}
@@ -104,6 +108,8 @@ def run_episode(
             times.append(log.time_s)
             positions.append(env.to_hole(log.tcp_pos) * 1e3)
             wrenches.append(log.wrench)
+    if recorder is not None:
+        recorder.finish()
     if record_ticks:
         wrench = np.concatenate(wrenches)
         finite = np.isfinite(wrench).all(axis=1)

@@ -37,7 +37,7 @@ def _build_parser() -> argparse.ArgumentParser:
         p.set_defaults(func=tools.rewards_surfaces)
 
     demo = sub.add_parser(
-        "demo", help="the whole assembly with the shipped policies, 5x50, figures and a video"
+        "demo", help="the whole assembly with the shipped policies, 5x50, figures and videos"
     )
     demo.add_argument("--out", default="runs/demo", help="folder for figures and summaries")
     demo.add_argument("--seed", type=int, default=2024, help="seed of the trials' starts")
@@ -46,6 +46,11 @@ def _build_parser() -> argparse.ArgumentParser:
         action="append",
         choices=tuple(SYSTEMS),
         help="a system to run (repeatable; default: robust and paper side by side)",
+    )
+    demo.add_argument(
+        "--videos-only",
+        action="store_true",
+        help="write only the robust system's two videos (nominal, ±10° tilt) into --out",
     )
     demo.set_defaults(func=commands.demo_command)
 

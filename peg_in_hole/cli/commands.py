@@ -27,7 +27,7 @@ from peg_in_hole.experiments.backends import check_backend
 from peg_in_hole.experiments.bundling import bundle_run
 from peg_in_hole.experiments.conditions import NAME as CONDITIONS
 from peg_in_hole.experiments.conditions import reproduce_conditions
-from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table
+from peg_in_hole.experiments.protocol import EvalConfig, evaluate, format_table, record_trial
 from peg_in_hole.experiments.runner import reproduce
 from peg_in_hole.experiments.specs import SPECS
 from peg_in_hole.experiments.table6 import assembly_lines, format_table6
@@ -88,15 +88,47 @@ def _trial_list(text: str) -> tuple[int, ...]:
         ) from None
 
 
+TILT10 = argparse.Namespace(randomize=True, tilt_range=10.0)
+"""The demo's second scenario, as ``--randomize --tilt-range 10`` set it: the default
+randomization and the hole's axis tilted within ±10°, unknown to the robot."""
+SYSTEM_VIDEOS = {"robust_nominal.mp4": None, "robust_tilt10.mp4": TILT10}
+"""The committed videos of the robust system (results/systems/): file → scenario flags."""
+
+
+def _scenario_config(system: str, seed: int, flags: argparse.Namespace | None) -> EvalConfig:
+    changes = {} if flags is None else randomize_changes(flags)
+    return EvalConfig(task="assembly", seed=seed, env=system_config("assembly", system, changes))
+
+
+def system_videos(folder: str | Path = "results/systems", seed: int = 2026) -> list[Path]:
+    """Trial 0 of the robust system's assembly (seed ``seed``) recorded nominal and under a
+    ±10° tilt (:data:`SYSTEM_VIDEOS`) into ``folder``; returns the files. ``peg-in-hole demo
+    --videos-only --seed 2026 --out results/systems`` writes the committed ones."""
+    out = []
+    for name, flags in SYSTEM_VIDEOS.items():
+        cfg = _scenario_config(DEFAULT_SYSTEM, seed, flags)
+        record_trial(cfg, Path(folder) / name)
+        out.append(Path(folder) / name)
+    return out
+
+
 def demo_command(args: argparse.Namespace) -> int:
     systems = tuple(dict.fromkeys(args.system or (DEFAULT_SYSTEM, "paper")))
     out = Path(args.out)
     check_writable(out)
-    rows = []
+    if args.videos_only:
+        made = system_videos(out, seed=args.seed)
+        print("\n".join(str(path) for path in made))
+        return 0
+    rows, videos = [], []
     for name in systems:
-        cfg = EvalConfig(task="assembly", seed=args.seed, env=system_config("assembly", name))
+        cfg = _scenario_config(name, args.seed, None)
         folder = out / name
-        rows.append((name, evaluate(cfg, out=folder, video=folder / "assembly.mp4")))
+        videos.append(folder / "assembly.mp4")
+        rows.append((name, evaluate(cfg, out=folder, video=videos[-1])))
+        if name == DEFAULT_SYSTEM:  # its first trial again, the hole tilted
+            videos.append(folder / "assembly_tilt10.mp4")
+            record_trial(_scenario_config(name, args.seed, TILT10), videos[-1])
     print(
         "PegInHole-Assembly (v1: robust, v0: paper): the shipped search policy (U-Net masks) "
         "hands over to the shipped insertion policy in one episode; 5 groups x 50 trials, seed "
@@ -106,7 +138,9 @@ def demo_command(args: argparse.Namespace) -> int:
     print(format_table6(rows))
     for name, summary in rows:
         print("\n".join(assembly_lines(name, summary)))
-    print(f"figures, summary.json and a video of one assembly (assembly.mp4) per system in {out}/")
+    print(f"figures and summary.json per system in {out}/")
+    print("videos of trial 1.1 at the physics ticks (the robust one also with the hole tilted):")
+    print("\n".join(f"  {path}" for path in videos))
     return 0
 
 

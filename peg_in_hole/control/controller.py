@@ -9,13 +9,15 @@ The controller talks to the arm through an :class:`~peg_in_hole.control.backend.
 (joint targets out; joint angles and F/T readings in; one tick at a time); MuJoCo is one
 implementation (:class:`~peg_in_hole.control.backend.MujocoArm`). On a ``MujocoArm`` the tick
 loop runs in C (``_tickloop.c``, see ``tickloop.py``) where the extension was built and the step
-needs no penetration record, its halt (a :class:`~peg_in_hole.control.safety.SafetyMonitor`)
-checked there each tick; otherwise in Python, through the backend. A noisy
-sensor draws the step's noise for all its ticks at the start of the step, in either loop.
-The two give bit-identical results.
+needs no penetration record and no tick observer (a video's recorder, ``observe``), its halt (a
+:class:`~peg_in_hole.control.safety.SafetyMonitor`) checked there each tick; otherwise in
+Python, through the backend. A noisy sensor draws the step's noise for all its ticks at the
+start of the step, in either loop. The two give bit-identical results.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -31,6 +33,7 @@ from peg_in_hole.control.steplog import StepLog
 from peg_in_hole.control.tickloop import CompiledTicks, available
 
 Array = NDArray[np.float64]
+TickObserver = Callable[[tuple[float, ...]], None]  # gets a tick's latched reading; only reads
 
 
 class ComplianceController:
@@ -89,6 +92,14 @@ class ComplianceController:
         self._pending = np.zeros((0, 6))  # shares sent but not yet applied (latency, 6)
         self.loop_steps = {"compiled": 0, "python": 0}
         """Policy steps each tick loop has run (results record which loop made them)."""
+        self.tick_observer: TickObserver | None = None
+        """Called after each tick this controller runs (:meth:`observe`); None: none."""
+
+    def observe(self, observer: TickObserver | None) -> None:
+        """Call ``observer`` after every tick of each controller on this arm (:attr:`family`);
+        None stops. Observed steps run in Python (bit-identical to the C loop)."""
+        for member in self.family:
+            member.tick_observer = observer
 
     @property
     def simulated_sensor(self) -> ForceTorqueSensor | None:
@@ -144,6 +155,7 @@ class ComplianceController:
         other = ComplianceController(self.model, self.arm, config)
         other.loop_steps = self.loop_steps
         other.family = self.family
+        other.tick_observer = self.tick_observer
         self.family.append(other)
         return other
 
@@ -171,7 +183,10 @@ class ComplianceController:
         change = np.asarray(self.force.update_floats(arm.wrench()), dtype=np.float64)
         ik.q += ik.map @ change
         arm.command(ik.q.tolist())
-        return arm.advance()
+        held = arm.advance()
+        if self.tick_observer is not None:
+            self.tick_observer(held)
+        return held
 
     def anchor(self, q: Array) -> None:
         """Go on from commanded joints ``q`` the arm was held at (a motion stopped in the
@@ -244,6 +259,7 @@ class ComplianceController:
             compiled is not None
             and self.use_compiled
             and pen is None
+            and self.tick_observer is None
             and (halt is None or compiled.can_watch(halt))
         ):
             logs = (np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)))
@@ -316,6 +332,7 @@ class ComplianceController:
         rows = ik.map.tolist()
         q = ik.q.tolist()
         displacement = force.displacement
+        observer = self.tick_observer
         held = arm.wrench()  # the sample held at the first tick
         tripped = False
         ran = n
@@ -335,6 +352,8 @@ class ComplianceController:
             comp_log.append(displacement[:])
             if pen is not None and deepest is not None:
                 pen[j] = deepest()
+            if observer is not None:
+                observer(held)
             w0, w1, w2, w3, w4, w5 = held  # the raw limits on |F|², |M|²
             if w0 * w0 + w1 * w1 + w2 * w2 > f2 or w3 * w3 + w4 * w4 + w5 * w5 > m2:
                 tripped, ran = True, j + 1

@@ -1,10 +1,11 @@
 """The compiled tick loop (``_tickloop.c``) and what it needs from Python.
 
 ``ComplianceController.step`` runs its ticks in C when the arm is a ``MujocoArm``, the extension
-was built at install and the step needs nothing the C loop lacks (penetration records, an
-averaging window longer than the loop holds); otherwise it runs the same loop in Python, through
-the arm backend. A step's halt (a :class:`~peg_in_hole.control.safety.SafetyMonitor`) is data
-the C loop checks each tick. Both give bit-identical results (tests/test_tickloop.py).
+was built at install and the step needs nothing the C loop lacks (penetration records, a tick
+observer, an averaging window longer than the loop holds); otherwise it runs the same loop in
+Python, through the arm backend. A step's halt (a
+:class:`~peg_in_hole.control.safety.SafetyMonitor`) is data the C loop checks each tick. Both
+give bit-identical results (tests/test_tickloop.py).
 The C loop calls MuJoCo's ``mj_step`` directly, through the address of the function in the
 ``libmujoco`` that the ``mujoco`` package loaded, so one policy step is one call from Python.
 

@@ -1,6 +1,8 @@
 """The paper's evaluation protocol (§5) for any task of the registry: groups × trials from
 seeded starts; per-group success, steps, simulated assembly time, peak force and torque, and
-the task's own fields; one JSON summary, one trials file, one set of figures.
+the task's own fields; one JSON summary, one trials file, one set of figures and, when asked,
+a video of chosen trials (:mod:`~peg_in_hole.experiments.video`; :func:`record_trial` records
+one trial alone).
 
 The summary's fields: ``task``, ``policy``, ``seed``, ``n_trials``, ``success_rate``,
 ``groups`` (success per group), ``steps`` and ``time_s`` over the successful trials,
@@ -101,14 +103,24 @@ def run_trials(
     return trials
 
 
+def record_trial(cfg: EvalConfig, video: str | Path, trial: int = 0) -> Trial:
+    """Trial number ``trial`` of the protocol alone (0-based, its start drawn as in the whole
+    run), recorded into the MP4 file ``video``."""
+    trials, recorder = _record_trials(cfg, False, video, (trial,), only=True)
+    assert recorder is not None
+    recorder.write()
+    return trials[0]
+
+
 def _record_trials(
     cfg: EvalConfig,
     progress: bool,
     video: str | Path | None,
     video_trials: tuple[int, ...],
+    only: bool = False,
 ) -> tuple[list[Trial], VideoRecorder | None]:
-    """:func:`run_trials`' trials and, with ``video``, the recorder holding the chosen trials'
-    frames, not written yet (its renderer freed)."""
+    """:func:`run_trials`' trials (``only``: the ``video_trials`` alone) and, with ``video``,
+    the recorder holding the chosen trials' tick records, not rendered yet."""
     cfg.validate()
     total = cfg.groups * cfg.trials
     if video is not None and not all(0 <= k < total for k in video_trials):
@@ -121,21 +133,30 @@ def _record_trials(
         env.render_masks = False
     seeds = trial_seeds(cfg.seed, total)
     desc = f"{spec.name} {cfg.policy}"
-    recorder = None if video is None else VideoRecorder(env, video)
+    recorder = None
+    if video is not None:
+        randomize = getattr(cfg.env, "randomize", None)
+        scene = "randomized" if randomize is not None and randomize.active() else "nominal"
+        label = f"{spec.name} {system_of(cfg.env)} {cfg.policy}, {scene}"
+        recorder = VideoRecorder(env, video, label=label, stage=spec.name)
     trials = []
-    for n, seed in enumerate(tqdm(seeds, desc=desc, unit="trial", disable=not progress)):
-        trial = run_episode(
-            env,
-            policy,
-            seed,
-            n // cfg.trials,
-            n % cfg.trials,
-            trial_fields=spec.trial_fields,
-            recorder=recorder if n in video_trials else None,
-        )
-        trials.append(trial)
-    if recorder is not None:
-        recorder.close()
+    try:
+        for n, seed in enumerate(tqdm(seeds, desc=desc, unit="trial", disable=not progress)):
+            if only and n not in video_trials:
+                continue
+            trial = run_episode(
+                env,
+                policy,
+                seed,
+                n // cfg.trials,
+                n % cfg.trials,
+                trial_fields=spec.trial_fields,
+                recorder=recorder if n in video_trials else None,
+            )
+            trials.append(trial)
+    finally:
+        if recorder is not None:
+            recorder.close()
     env.close()
     return trials, recorder
 
@@ -253,4 +274,12 @@ def evaluate(
     return summary
 
 
-__all__ = ["EvalConfig", "check_protocol", "evaluate", "format_table", "run_trials", "summarize"]
+__all__ = [
+    "EvalConfig",
+    "check_protocol",
+    "evaluate",
+    "format_table",
+    "record_trial",
+    "run_trials",
+    "summarize",
+]

@@ -1,137 +1,176 @@
-"""Videos of evaluation trials: the two search cameras and a third-person view side by side,
-the F/T trace and the active stage drawn under them, one frame per policy step (8 Hz, the
-policy's own rate: the state between two steps is not kept), encoded to MP4 with the encoder
-that imageio-ffmpeg's wheel carries.
+"""Videos of evaluation trials, rendered at the physics ticks, encoded with H.264.
 
-The frames are rendered through a copy of the env's model whose offscreen buffer matches the
-video's view size, so the env's own renderers (the search's 64×64 cameras) are untouched.
+While a chosen trial runs, :class:`VideoRecorder` observes every control tick of the env's arm
+(:meth:`~peg_in_hole.control.controller.ComplianceController.observe`), from before the reset
+on, so the settle, touch-off and zeroing moves show too: it keeps each tick's simulated time,
+``qpos``, ``qvel`` and F/T reading. An observed trial's steps run in the Python tick loop,
+which is bit-identical to the C loop, and the recorder only reads: a recorded trial's outcome
+is the unrecorded one's. Each step's info labels its ticks with the stage (``search``,
+``insertion``; ``set-up`` before step one) and marks the hand-off.
+
+The trial's frames (:mod:`~peg_in_hole.experiments.video_frames`) are rendered when the video is
+written, from a copy of the trial's model (its randomized values, a tilted hole) and a data of
+their own: the env's data and its renderers (the search's 64×64 cameras) are untouched. A frame
+every :data:`FRAME_S` of simulated time (10 ms, 4× slow motion at :data:`FPS`), 20 or 40 ms for
+a trial longer than :data:`MAX_FRAMES` frames at the finer step: never fewer than 25 frames a
+simulated second. The encoder is the ffmpeg of imageio-ffmpeg's wheel: libx264, yuv420p,
+CRF :data:`CRF`.
 """
 
 from __future__ import annotations
 
 import copy
 import errno
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import imageio.v2 as imageio
 import imageio_ffmpeg  # type: ignore[import-untyped]
-import mujoco
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
+from peg_in_hole.experiments.video_frames import Take, render_take
 from peg_in_hole.io import atomic_path
-from peg_in_hole.sim import names
 
-VIEW = 240
-"""Pixels of each view (square)."""
-FPS = 8
-"""Frames per second: the policy rate, so the video runs at simulated time."""
+FPS = 25
+"""Frames per second of the video."""
+FRAME_S = (0.01, 0.02, 0.04)
+"""Simulated time between frames, s: the first that keeps a trial within :data:`MAX_FRAMES`
+(else the last, real time at :data:`FPS`)."""
+MAX_FRAMES = 300
+"""Frames of one trial at which the next, coarser :data:`FRAME_S` is taken."""
+CRF = 28
+"""libx264's constant rate factor (lower: larger files, finer pictures)."""
+SETUP = "set-up"
+"""The stage label of the ticks before the episode's first step (settle, touch-off, zeroing)."""
+
+
+@dataclass
+class _Trial:
+    """What the recorder keeps of the trial it is watching."""
+
+    title: str
+    tick_s: float
+    time: list[float]
+    qpos: list[np.ndarray]
+    qvel: list[np.ndarray]
+    wrench: list[tuple[float, ...]]
+    stages: list[str]
+    handoff: int | None = None
+    """Ticks before the hand-off; None: none."""
+    success: bool | None = None
 
 
 class VideoRecorder:
-    """Records frames of chosen trials of one env and writes them as one MP4."""
+    """Records chosen trials of one env, tick by tick, and writes them as one MP4.
 
-    def __init__(self, env: Any, path: str | Path, view: int = VIEW) -> None:
+    ``label`` heads every frame (the task, system and policy); ``stage`` names the ticks of a
+    task whose infos carry no ``stage`` (the insertion's, the search's own).
+    """
+
+    def __init__(self, env: Any, path: str | Path, label: str = "", stage: str = "") -> None:
         path = Path(path)
         if path.suffix.lower() != ".mp4":
             raise ValueError(f"--video must name an .mp4 file, got {str(path)!r}")
-        self.path, self.view = path, view
-        self.env = env
-        model = copy.deepcopy(env.model)
-        model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), view)
-        model.vis.global_.offheight = max(int(model.vis.global_.offheight), view)
-        self._model = model
-        self._renderer = mujoco.Renderer(model, view, view)
-        self._third = mujoco.MjvCamera()
-        self._third.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self._third.lookat[:] = env.mouth
-        self._third.distance, self._third.azimuth, self._third.elevation = 0.32, 135.0, -25.0
-        self.frames: list[np.ndarray] = []
-        self._trace: list[tuple[float, np.ndarray, str]] = []
-        self._title = ""
+        self.path, self.env, self.label, self.stage = path, env, label, stage
+        self.takes: list[Take] = []
+        """The finished trials, each rendered when the video is written."""
+        self._trial: _Trial | None = None
 
     def start(self, title: str) -> None:
-        """A new trial: its first frame (the start state) comes with the reset."""
-        self._trace = []
-        self._title = title
-        self._frame("start")
+        """A new trial, before its reset: watch every tick from here."""
+        self._trial = _Trial(title, self.env.controller.config.tick_s, [], [], [], [], [])
+        self.env.controller.observe(self._tick)
+
+    def _tick(self, held: tuple[float, ...]) -> None:
+        trial, data = self._trial, self.env.data
+        assert trial is not None
+        trial.time.append(float(data.time))
+        trial.qpos.append(data.qpos.copy())
+        trial.qvel.append(data.qvel.copy())
+        trial.wrench.append(held)
+
+    def _label(self, stage: str) -> None:
+        trial = self._trial
+        assert trial is not None
+        trial.stages.extend([stage] * (len(trial.time) - len(trial.stages)))
+
+    def reset(self, info: dict[str, Any]) -> None:
+        """The reset is done: the ticks so far were its moves."""
+        self._label(SETUP)
 
     def step(self, info: dict[str, Any]) -> None:
-        """One frame after a policy step."""
-        log = self.env.last_log
-        if log is not None:
-            for t, w in zip(log.time_s, log.wrench, strict=True):
-                self._trace.append((float(t), w, str(info.get("stage", ""))))
-        stage = str(info.get("stage", ""))
-        if info.get("handoff") and stage == "search":
-            stage = "hand-off"
-        self._frame(stage)
+        """A step is done: its ticks ran in ``info["stage"]``; the hand-off if it made one."""
+        trial = self._trial
+        assert trial is not None
+        stage = str(info.get("stage", self.stage))
+        self._label(stage)
+        if trial.handoff is None and stage == "search" and info.get("handoff"):
+            trial.handoff = len(trial.time)
+        trial.success = bool(info.get("is_success", False))
 
-    def _views(self) -> np.ndarray:
-        data = self.env.data
-        out = []
-        for cam in names.CAMERAS:
-            self._renderer.update_scene(data, camera=cam)
-            out.append(self._renderer.render().copy())
-        self._renderer.update_scene(data, camera=self._third)
-        out.append(self._renderer.render().copy())
-        return np.concatenate(out, axis=1)
-
-    def _plot(self, width: int, stage: str) -> np.ndarray:
-        fig = Figure(figsize=(width / 100, 1.6), dpi=100, layout="constrained")
-        ax = fig.add_subplot()
-        if self._trace:
-            t = np.array([p[0] for p in self._trace])
-            w = np.array([p[1] for p in self._trace])
-            t0 = t[0]
-            for k, axis in enumerate("xyz"):
-                ax.plot(t - t0, w[:, k], lw=0.8, label=f"F_{axis}")
-            stages = [p[2] for p in self._trace]
-            if "insertion" in stages:
-                ax.axvline(float(t[stages.index("insertion")] - t0), color="k", lw=0.8, ls="--")
-            ax.legend(fontsize=6, ncol=3, loc="upper right")
-        ax.set_xlabel("simulated time [s]", fontsize=7)
-        ax.set_ylabel("F [N]", fontsize=7)
-        ax.tick_params(labelsize=6)
-        ax.set_title(f"{self._title}   stage: {stage}", fontsize=8)
-        canvas: Any = FigureCanvasAgg(fig)  # matplotlib's Agg canvas is untyped
-        canvas.draw()
-        image: np.ndarray = np.asarray(canvas.buffer_rgba())[..., :3]
-        return image
-
-    def _frame(self, stage: str) -> None:
-        views = self._views()
-        plot = self._plot(views.shape[1], stage)
-        if plot.shape[1] != views.shape[1]:  # the canvas may round the width
-            pad = np.full((plot.shape[0], views.shape[1], 3), 255, np.uint8)
-            n = min(plot.shape[1], views.shape[1])
-            pad[:, :n] = plot[:, :n]
-            plot = pad
-        frame = np.concatenate((views, plot), axis=0)
-        h, w = (frame.shape[0] // 16) * 16, (frame.shape[1] // 16) * 16  # the codec's blocks
-        self.frames.append(np.ascontiguousarray(frame[:h, :w]))
+    def finish(self) -> None:
+        """The trial is over: stop watching; keep its record with a copy of its model."""
+        trial = self._trial
+        self.env.controller.observe(None)
+        self._trial = None
+        if trial is None or not trial.time:
+            return
+        count = len(trial.time)
+        first = trial.time[0] - trial.tick_s  # the reset's state, a tick before the first
+        frame_s = next((s for s in FRAME_S if count * trial.tick_s / s <= MAX_FRAMES), FRAME_S[-1])
+        drawn = getattr(self.env, "drawn", None) or {}
+        tilt = [drawn[k] for k in ("hole_tilt_x_deg", "hole_tilt_y_deg") if k in drawn]
+        title = f"{self.label}\n{trial.title}".strip()
+        if tilt:  # the drawn value the pictures show
+            title += "  hole tilted " + "/".join(f"{v:+.1f}°" for v in tilt)
+        self.takes.append(
+            Take(
+                title=title,
+                model=copy.deepcopy(self.env.model),
+                time=np.asarray(trial.time) - first,
+                qpos=np.asarray(trial.qpos),
+                qvel=np.asarray(trial.qvel),
+                wrench=np.asarray(trial.wrench, dtype=np.float64),
+                stages=trial.stages + [self.stage] * (count - len(trial.stages)),
+                handoff=trial.handoff,
+                success=trial.success,
+                frame_s=frame_s,
+                fps=FPS,
+            )
+        )
 
     def write(self) -> Path:
-        """Encode the frames to ``path``: to a temporary name, read back (every frame there),
-        then renamed. The encoder can end without an error on a full disk, its file cut short;
-        that file is never renamed, and the ``OSError`` names ``path``."""
+        """Render and encode the trials to ``path``: to a temporary name, read back (every
+        frame there), then renamed. The encoder can end without an error on a full disk, its
+        file cut short; that file is never renamed, and the ``OSError`` names ``path``."""
         with atomic_path(self.path) as tmp:
             writer = imageio.get_writer(
-                str(tmp), format="FFMPEG", fps=FPS, codec="libx264", macro_block_size=16
+                str(tmp),
+                format="FFMPEG",
+                fps=FPS,
+                codec="libx264",
+                pixelformat="yuv420p",
+                quality=None,
+                ffmpeg_params=["-crf", str(CRF), "-preset", "medium"],
+                macro_block_size=16,
             )
+            count = 0
             try:
-                for frame in self.frames:
-                    writer.append_data(frame)
+                for take in self.takes:
+                    for frame in render_take(take):
+                        writer.append_data(frame)
+                        count += 1
             finally:
                 writer.close()
-            _check_frames(tmp, len(self.frames))
+            _check_frames(tmp, count)
         return self.path
 
     def close(self) -> None:
-        """Free the renderer."""
-        self._renderer.close()
+        """Stop watching (a trial cut short by an error)."""
+        if self._trial is not None:
+            self.env.controller.observe(None)
+            self._trial = None
 
 
 def _check_frames(path: Path, expected: int) -> None:
@@ -148,4 +187,4 @@ def _check_frames(path: Path, expected: int) -> None:
         )
 
 
-__all__ = ["FPS", "VideoRecorder"]
+__all__ = ["CRF", "FPS", "FRAME_S", "MAX_FRAMES", "VideoRecorder"]
