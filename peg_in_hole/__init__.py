@@ -3,10 +3,14 @@
 Importing the package registers the Gymnasium environment of every task of the registry
 (:mod:`peg_in_hole.envs.registry`):
 
-- ``PegInHole-Insertion-v0``: :class:`peg_in_hole.envs.InsertionEnv`.
-- ``PegInHole-Search-v0``: :class:`peg_in_hole.envs.SearchEnv`.
+- ``PegInHole-Insertion-v1``, ``-Search-v1``, ``-Assembly-v1``: the ``robust`` system's
+  insertion, search and whole assembly (:class:`peg_in_hole.envs.InsertionEnv`,
+  :class:`~peg_in_hole.envs.SearchEnv`, :class:`~peg_in_hole.envs.assembly.AssemblyEnv`);
+- ``PegInHole-Insertion-v0``, ``-Search-v0``, ``-Assembly-v0``: the same tasks under the
+  ``paper`` system, which the paper's tables run (Gymnasium calls them out of date because a
+  ``-v1`` exists; they are kept on purpose).
 
-Each env truncates its episodes at its own ``task.max_steps``.
+Each env truncates its episodes at its own ``task.max_steps`` (docs/tasks.md).
 
 MuJoCo's warnings go to the ``peg_in_hole.mujoco`` logger (:mod:`peg_in_hole.logs`), not to a
 ``MUJOCO_LOG.TXT`` in the working folder.

@@ -130,6 +130,7 @@ def test_a_resume_that_changes_the_config_is_refused_and_a_resume_is_recorded(
     assert "other values of seed" in refused["refused"]
     assert resumed == {"timesteps": 384, "command": "x"}
     assert main(["train", "insertion", "--resume", str(tmp_path), "--seed", "9"]) == 2
+    assert main(["train", "insertion", "--resume", str(tmp_path), "--system", "paper"]) == 2
     assert not (tmp_path / "lock").exists()
 
 
@@ -281,6 +282,17 @@ def test_bundle_refuses_a_run_of_the_time_feature_before_evaluating_it(tmp_path:
     with pytest.raises(ValueError, match=r"time_feature=true: only policies of the 12-entry"):
         bundle_run(run, seed=0, command="test", dest=tmp_path / "ship")
     assert not (tmp_path / "ship").exists()
+
+
+def test_bundle_of_an_assembly_run_is_refused_before_the_shipped_folder_is_touched(
+    tmp_path: Path,
+) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    config = as_dict(default_train_config("assembly"))
+    (run / "config.json").write_text(json.dumps({"task": "assembly", "config": config}))
+    with pytest.raises(ValueError, match=r"ships no policy of its own"):
+        bundle_run(run, seed=0, command="test")
 
 
 def test_the_time_feature_outside_the_insertion_task_is_refused_in_one_line() -> None:

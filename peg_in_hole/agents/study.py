@@ -147,7 +147,7 @@ def trial_config(cfg: TuneConfig, number: int, changes: Mapping[str, Any]) -> Tr
             "algo": cfg.algo,
             "seed": TUNING_SEED_BASE + number,
             "timesteps": cfg.timesteps,
-            # two scores a run: the trial is scored on its last (the Zoo's objective)
+            # two evaluations a run: the trial is scored on the better (tuning.run_scores)
             "eval_every": max(1, cfg.timesteps // 2),
             "eval_episodes": cfg.eval_episodes,
             "eval_seed": TUNING_EVAL_SEED,

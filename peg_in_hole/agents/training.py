@@ -9,8 +9,11 @@ A run folder holds everything needed to trust and to resume it::
                           off-policy run's replay_buffer.pkl)
     best/                 the best model on the selection seed: model.zip, vecnormalize.pkl, eval.json
     final/                the model when training ended
+    selection.jsonl       every model-selection evaluation: steps trained, success, mean steps,
+                          p95 peak force, return
     curves.png            the paper's Fig. 12: reward, steps and time per episode
     result.json           wall time, steps, the final selection score
+    lock                  held while a process trains in the folder
 
 Every file is written to a temporary name and renamed, so an interrupted run keeps its last
 checkpoint whole; ``resume`` continues from it to the configured number of steps.

@@ -22,7 +22,7 @@ a killed tuning resume where it stopped: the trials it finished are kept, and th
 counts finished trials only (``trials`` may grow on a resume). A trial it was
 running is marked failed once its heartbeat is three minutes old, and it is tried again with
 the same configuration. Each trial's
-training run is ``<out>/trial_<k>/``; ``<out>/tuning.json`` records every trial and the best
+training run is ``<out>/trial_<kkk>/`` (three digits); ``<out>/tuning.json`` records every trial and the best
 configuration as dotted ``TrainConfig`` keys (``--set`` them, or give them to a spec).
 
 A study of the first objective (the last evaluation's success, study name ``TASK_ALGO``) is

@@ -69,6 +69,7 @@ TRAIN_FLAGS = {
 }  # train's too (env.*)
 # train's options a resumed run takes from its own config.json:
 RESUME_FIXED = (
+    "system",
     "algo",
     "seed",
     "n_envs",

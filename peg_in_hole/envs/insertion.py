@@ -25,7 +25,7 @@ class InsertionEnv(MujocoTaskEnv):
     **Description.** A UR5e holds the peg through a wrist F/T sensor just above the hole, with a
     lateral offset. Each action is a pose increment that the control layer spreads over 25 ticks
     of 5 ms (8 Hz policy, 200 Hz control) while the PI force law keeps the contact compliant
-    (desired wrench (0, 0, 25 N, 0, 0, 0)).
+    (desired wrench (0, 0, 10 N, 0, 0, 0) under ``robust``, (0, 0, 25 N, 0, 0, 0) under ``paper``).
 
     **Action space.** ``Box(-1, 1, (6,))``: (Δp_x, Δp_y, Δp_z, Δo_x, Δo_y, Δo_z) in the hole's
     frame (z out of the hole), scaled to ±``max_translation_mm`` and ±``max_rotation_deg``

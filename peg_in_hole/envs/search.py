@@ -37,7 +37,8 @@ class SearchEnv(MujocoTaskEnv):
     **Description.** The hole's position is known only roughly: the arm has brought the peg to
     the estimated hole position, which is off by (d_x, d_y) from the true one (Table 1's domains,
     |d_x| ≤ 20 mm, |d_y| ≤ 5 mm). The PI force law presses the peg onto the top face with the
-    desired force (0, 0, 25 N); each action moves it in the plane, spread over 25 ticks of 5 ms.
+    desired force (0, 0, 15 N under ``robust``, 25 N under ``paper``); each action moves it in the
+    plane, spread over 25 ticks of 5 ms.
     Two cameras, front and side, 90° apart in the xoy plane, watch the mouth.
 
     **Action space.** ``Box(-1, 1, (2,))``: (Δp_x, Δp_y) in the hole frame, scaled to

@@ -58,6 +58,11 @@ def bundle_run(
             f"got {shipped_as!r}"
         )
     folder = spec.bundled if shipped_as is None else spec.shipped[shipped_as]
+    if not folder and dest is None:
+        raise ValueError(
+            f"the {spec.name} task ships no policy of its own (its stages' policies are the "
+            f"{' and '.join(spec.stages) or 'other tasks'}'s): bundle each stage's run instead"
+        )
     check_run(run)  # a selected model and finished records, before the evaluations' minutes
     env = default_rewards(trained)
     if getattr(getattr(env, "task", None), "touch_off_from_truth", False):
