@@ -31,13 +31,49 @@ from peg_in_hole.sim.randomize import randomize_keys
 from peg_in_hole.systems import DEFAULT_SYSTEM
 
 SEEDS = (1, 2, 3, 4, 5)
-"""Training seeds of every learned row (Tables 4 and 5 and Fig. 15's)."""
+"""Training seeds of every learned row of Tables 4 and 5 and Fig. 15, here and nominal."""
 TIMESTEPS = 30_000
-"""The paper's training budget, the same for every algorithm (u_max = 1,000 episodes)."""
+"""Environment steps of every learned cell of Tables 4 and 5 and Fig. 15: the paper's training
+budget (u_max = 1,000 episodes of at most 30 steps, §4.3), the same for every algorithm."""
 EVAL_EVERY = 1_000
+"""Model selection's interval in those cells: the off-policy agents can learn the task and lose
+it again between two evaluations 10,000 steps apart (TD3's standard configuration, in its tuning
+study: a moving training success of 100%, both evaluations 0%; results/tuning/insertion_td3.md)."""
 CHECKPOINT_EVERY = 5_000
+"""Checkpoint interval of those cells (a killed cell resumes from its last)."""
 SCENARIO: dict[str, Any] = randomize_keys()
-"""The world every cell meets: ``--randomize`` at its default ranges."""
+"""The world every cell of this module meets: ``--randomize`` at its default ranges."""
+
+
+def trained_cell(
+    label: str,
+    algo: str,
+    seed: int,
+    quick: bool,
+    keys: dict[str, Any],
+    env: Any,
+    changes: dict[str, Any] | None = None,
+) -> Cell:
+    """A learned cell of the tables' protocol: ``algo`` with ``keys`` trained in ``env`` for
+    :data:`TIMESTEPS`, selected every :data:`EVAL_EVERY` steps, evaluated 5×50."""
+    cfg = override(
+        TrainConfig(env=env),
+        {
+            **keys,
+            "algo": algo,
+            "seed": seed,
+            "timesteps": TIMESTEPS,
+            "eval_every": EVAL_EVERY,
+            "checkpoint_every": CHECKPOINT_EVERY,
+            "torch_threads": 1,
+            # a buffer the run never fills learns as the 1M default does, and its checkpoints
+            # (which keep it, for a resume) stay small
+            **({} if algo == "ppo" else {"off_policy.buffer_size": TIMESTEPS}),
+            **(QUICK if quick else {}),
+            **(changes or {}),
+        },
+    )
+    return Cell(label, cfg, groups=2 if quick else 5, trials=10 if quick else 50)
 
 
 def trained(
@@ -50,22 +86,7 @@ def trained(
 ) -> Cell:
     """A learned cell on the default system's insertion under :data:`SCENARIO`."""
     env = override(train_env("insertion", DEFAULT_SYSTEM), SCENARIO)
-    cfg = override(
-        TrainConfig(env=env),
-        {
-            **keys,
-            "algo": algo,
-            "seed": seed,
-            "timesteps": TIMESTEPS,
-            "eval_every": EVAL_EVERY,
-            "checkpoint_every": CHECKPOINT_EVERY,
-            "torch_threads": 1,
-            **({} if algo == "ppo" else {"off_policy.buffer_size": TIMESTEPS}),
-            **(QUICK if quick else {}),
-            **(changes or {}),
-        },
-    )
-    return Cell(label, cfg, groups=2 if quick else 5, trials=10 if quick else 50)
+    return trained_cell(label, algo, seed, quick, keys, env, changes)
 
 
 def classical(label: str, policy: str, quick: bool) -> Cell:

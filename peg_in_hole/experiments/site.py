@@ -204,17 +204,24 @@ def _summary_table(name: str, s: dict[str, Any]) -> str:
         ("max_force_n.p95", "p95 peak force N", f"{s['max_force_n']['p95']:.2f}"),
         ("max_torque_nm.p95", "p95 peak torque N·m", f"{s['max_torque_nm']['p95']:.3f}"),
     )
+    return (
+        f"<h2 id='{escape(name)}'>{escape(name)}</h2>"
+        f"<p>system <code>{escape(str(s.get('system')))}</code>, {s['n_trials']} trials on seed "
+        f"{s['seed']}</p>" + _summary(name, s, fields)
+    )
+
+
+def _summary(source: str, data: dict[str, Any], fields: tuple[tuple[str, str, str], ...]) -> str:
+    """A one-row table of ``fields`` (dotted key into ``data``, heading, text shown)."""
     head = "".join(f"<th>{label}</th>" for _, label, _ in fields)
     cells = ""
     for key, _, text in fields:
-        value: Any = s
+        value: Any = data
         for part in key.split("."):
             value = value.get(part) if isinstance(value, dict) else None
         cells += _number(value, text, key)
     return (
-        f"<h2 id='{escape(name)}'>{escape(name)}</h2>"
-        f"<p>system <code>{escape(str(s.get('system')))}</code>, {s['n_trials']} trials on seed "
-        f"{s['seed']}</p><table class='summary' data-source='{escape(name)}'><tr>{head}</tr>"
+        f"<table class='summary' data-source='{escape(source)}'><tr>{head}</tr>"
         f"<tr>{cells}</tr></table>"
     )
 
@@ -250,17 +257,10 @@ def deploy_page(folder: Path, out: Path) -> str:
             ),
             ("tick_lateness.p99_ms", "tick lateness p99 ms", f"{d['tick_lateness']['p99_ms']:.3f}"),
         )
-        head = "".join(f"<th>{label}</th>" for _, label, _ in fields)
-        cells = ""
-        for key, _, text in fields:
-            value: Any = d
-            for part in key.split("."):
-                value = value.get(part) if isinstance(value, dict) else None
-            cells += _number(value, text, key)
         command = f"peg-in-hole run --backend {d['backend']} --trials {d['trials']}"
         parts.append(
             f"<h2 id='{path.stem}'>{escape(path.stem)}</h2>"
-            f"<table class='summary' data-source='{escape(path.name)}'><tr>{head}</tr><tr>{cells}</tr></table>"
+            + _summary(path.name, d, fields)
             + _provenance(d, command)
         )
     write_text(out / "deploy" / "index.html", _page("The robust system, deployed", "".join(parts)))

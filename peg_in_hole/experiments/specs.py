@@ -13,29 +13,24 @@ from typing import Any
 import optuna
 
 from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
-from peg_in_hole.agents.training import TrainConfig, default_train_config, train_env
+from peg_in_hole.agents.training import default_train_config, train_env
 from peg_in_hole.config import override
 from peg_in_hole.experiments.ablation import ablation
-from peg_in_hole.experiments.cells import QUICK, Cell, Spec
+from peg_in_hole.experiments.cells import Cell, Spec
 from peg_in_hole.experiments.conditions import conditions
 from peg_in_hole.experiments.grid import grid
-from peg_in_hole.experiments.learning import fig15_robust, table4_robust
+from peg_in_hole.experiments.learning import (
+    EVAL_EVERY,
+    SEEDS,
+    fig15_robust,
+    table4_robust,
+    trained_cell,
+)
 from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
 from peg_in_hole.experiments.study_check import ddpg_study
 from peg_in_hole.io import read_json
 
-SEEDS = (1, 2, 3, 4, 5)
-"""Training seeds of every learned row of Tables 4 and 5 and Fig. 15."""
-TIMESTEPS = 30_000
-"""Environment steps of every learned cell of Tables 4 and 5 and Fig. 15: the paper's training
-budget (u_max = 1,000 episodes of at most 30 steps, §4.3), the same for every algorithm."""
-EVAL_EVERY = 1_000
-"""Model selection's interval in those cells: the off-policy agents can learn the task and lose
-it again between two evaluations 10,000 steps apart (TD3's standard configuration, in its tuning
-study: a moving training success of 100%, both evaluations 0%; results/tuning/insertion_td3.md)."""
-CHECKPOINT_EVERY = 5_000
-"""Checkpoint interval of those cells (a killed cell resumes from its last)."""
 TUNED_DIR = Path(__file__).resolve().parent / "tuned"
 """The tuned configuration of each algorithm, ``TASK_ALGO.json`` (``peg-in-hole tune ...
 --save-best``): every algorithm had the same budget of configurations and steps."""
@@ -75,24 +70,9 @@ def _trained(
     changes: dict[str, Any] | None = None,
     keys: dict[str, Any] | None = None,
 ) -> Cell:
-    cfg = override(
-        TrainConfig(env=train_env("insertion", "paper")),
-        {
-            **(tuned("insertion", algo) if keys is None else keys),
-            "algo": algo,
-            "seed": seed,
-            "timesteps": TIMESTEPS,
-            "eval_every": EVAL_EVERY,
-            "checkpoint_every": CHECKPOINT_EVERY,
-            "torch_threads": 1,
-            # a buffer the run never fills learns as the 1M default does, and its checkpoints
-            # (which keep it, for a resume) stay small
-            **({} if algo == "ppo" else {"off_policy.buffer_size": TIMESTEPS}),
-            **(QUICK if quick else {}),
-            **(changes or {}),
-        },
-    )
-    return Cell(label, cfg, groups=2 if quick else 5, trials=10 if quick else 50)
+    """A learned cell on the ``paper`` system's insertion, the nominal task of the tables."""
+    keys = tuned("insertion", algo) if keys is None else keys
+    return trained_cell(label, algo, seed, quick, keys, train_env("insertion", "paper"), changes)
 
 
 def table4(quick: bool = False) -> Spec:
