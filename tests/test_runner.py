@@ -42,8 +42,8 @@ def test_every_spec_builds_with_distinct_cells(name: str, quick: bool) -> None:
     spec = SPECS[name](quick)
     keys = [c.key for c in spec.cells]
     assert len(set(keys)) == len(keys)
-    # the grid and the ablation go beyond the paper: nothing to set beside
-    assert spec.paper or name in ("grid", "ablation")
+    # the grid, the ablation and the tuning study's check go beyond the paper
+    assert spec.paper or name in ("grid", "ablation", "ddpg_study")
     assert set(spec.paper) <= {c.label for c in spec.cells}
     budgets = {  # training steps per row: (full, --quick)
         "phased: search skill": (10_000, 2_000),

@@ -21,7 +21,8 @@ from peg_in_hole.agents.tuning import (
     training_peak,
     tune,
 )
-from peg_in_hole.experiments.specs import SEEDS, TIMESTEPS, table4
+from peg_in_hole.experiments.learning import SEEDS, TIMESTEPS
+from peg_in_hole.experiments.specs import table4
 
 TINY = {"n_envs": 1, "torch_threads": 1, "ppo.n_steps": 64, "ppo.batch_size": 32}
 
