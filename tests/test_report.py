@@ -237,6 +237,11 @@ def test_systems_and_deploy_pages_show_their_json(browser, server) -> None:  # t
     sources = {
         "systems": {p.parent.name: p for p in (RESULTS / "systems").glob("*/summary.json")},
         "deploy": {p.name: p for p in (RESULTS / "deploy" / "robust").glob("*.json")},
+        "evaluations": {
+            str(p.relative_to(RESULTS).with_suffix("")): p
+            for sub in ("search", "assembly", "camera_realism")
+            for p in (RESULTS / sub).glob("*.json")
+        },
     }
     for name, files in sources.items():
         page.goto(urljoin(server, f"{name}/index.html"))

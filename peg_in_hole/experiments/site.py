@@ -8,7 +8,9 @@ Plain HTML, one stylesheet, the figures and videos copied beside the pages:
   checkout and machine class, every row with every seed and the paper's figure, the intervals,
   the figures, and the Markdown ``reproduce`` wrote beside the JSON;
 - ``systems/``: the default system's committed evaluations, their figures and videos;
-- ``deploy/``: the deployed runs of ``results/deploy/robust``.
+- ``deploy/``: the deployed runs of ``results/deploy/robust``;
+- ``evaluations/``: single evaluations (``results/search``, ``assembly``, ``camera_realism``);
+- ``tuning/``: the tuning studies of ``results/tuning``.
 
 Every number a page shows carries its JSON value in a ``data-value`` attribute, so the browser
 test can check a page against its file.
@@ -73,7 +75,10 @@ def _provenance(data: dict[str, Any], command: str) -> str:
     items = [
         ("command", f"<code>{escape(command)}</code>"),
         ("checkout", f"<code class='git'>{escape(str(data.get('git', 'unknown')))}</code>"),
-        ("machine class", f"<code class='machine'>{escape(str(data.get('machine', '')))}</code>"),
+        (
+            "machine class",
+            f"<code class='machine'>{escape(data.get('machine') or 'not recorded')}</code>",
+        ),
         ("versions", escape(shown) or "–"),
     ]
     return (
@@ -267,6 +272,54 @@ def deploy_page(folder: Path, out: Path) -> str:
     return "deploy/index.html"
 
 
+def evaluations_page(files: list[Path], out: Path, root: Path) -> str:
+    """Single evaluations kept as their summaries (``evaluate --json``): one table each."""
+    parts = []
+    for path in files:
+        s = json.loads(path.read_text())
+        name = str(path.relative_to(root).with_suffix(""))
+        fields = (
+            ("success_rate", "success", _pct(s["success_rate"])),
+            ("n_trials", "trials", str(s["n_trials"])),
+            ("seed", "seed", str(s["seed"])),
+            ("time_s.mean", "mean time s", f"{s['time_s']['mean']:.3f}"),
+            ("max_force_n.p95", "p95 peak force N", f"{s['max_force_n']['p95']:.2f}"),
+        )
+        task = s.get("task", "")
+        parts.append(
+            f"<h2 id='{escape(path.stem)}'>{escape(name)}</h2>"
+            f"<p>task <code>{escape(task)}</code>, system "
+            f"<code>{escape(str(s.get('system') or 'paper'))}</code>, policy "
+            f"<code>{escape(str(s.get('policy')))}</code></p>"
+            + _summary(name, s, fields)
+            + _provenance(s, _evaluate_command(s))
+        )
+    write_text(out / "evaluations" / "index.html", _page("Single evaluations", "".join(parts)))
+    return "evaluations/index.html"
+
+
+def _evaluate_command(s: dict[str, Any]) -> str:
+    cfg = s.get("config") or {}
+    groups, trials = cfg.get("groups", len(s.get("groups") or [])), cfg.get("trials", "")
+    return (
+        f"peg-in-hole evaluate {s.get('task', '')} --policy {s.get('policy')} --groups {groups} "
+        f"--trials {trials} --seed {s['seed']} (the env config as the JSON records it)"
+    )
+
+
+def tuning_page(folder: Path, out: Path) -> str:
+    """The tuning studies as ``peg-in-hole tune`` reported them, and the diagnostics beside."""
+    parts = []
+    for path in sorted(folder.glob("*.md")):
+        title, html = _markdown(path.read_text())
+        parts.append(f"<h2 id='{escape(path.stem)}'>{escape(title or path.stem)}</h2>{html}")
+    for path in sorted(folder.glob("*.txt")):
+        parts.append(f"<h2 id='{escape(path.stem)}'>{escape(path.name)}</h2>")
+        parts.append(f"<pre>{escape(path.read_text())}</pre>")
+    write_text(out / "tuning" / "index.html", _page("The tuning studies", "".join(parts)))
+    return "tuning/index.html"
+
+
 def _site_link(page: str) -> str:
     """Where a headline row's results page is in the site."""
     parts = Path(page).parts
@@ -293,6 +346,16 @@ def build(results: str | Path, out: str | Path) -> list[Path]:
         listed.append(
             ("The robust system, deployed", deploy_page(results / "deploy" / "robust", out))
         )
+    singles = sorted(
+        p
+        for sub in ("search", "assembly", "camera_realism")
+        for p in (results / sub).glob("*.json")
+        if (results / sub).is_dir()
+    )
+    if singles:
+        listed.append(("Single evaluations", evaluations_page(singles, out, results)))
+    if (results / "tuning").is_dir():
+        listed.append(("The tuning studies", tuning_page(results / "tuning", out)))
     made = headline.table(results.parent)
     rows = []
     for row, line in zip(headline.ROWS, made.splitlines()[2:], strict=True):
