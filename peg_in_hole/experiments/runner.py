@@ -368,7 +368,7 @@ def reproduce(
             line for label, s in assembly for line in assembly_lines(label, s, paper)
         )
         table += "\n"
-    if spec.name == "fig15":
+    if spec.name.startswith("fig15"):
         figure = normalized_curves(spec, root, out)
         table += f"\n![Fig. 15]({figure.name})\n"
     if settings := format_settings(spec):

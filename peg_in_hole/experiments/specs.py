@@ -88,8 +88,16 @@ def table4(quick: bool = False) -> Spec:
         for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"))
         for seed in SEEDS
     ]
-    ddpg = standard("ddpg")
-    cells += [_trained("DDPG, standard configuration", "ddpg", s, quick, keys=ddpg) for s in SEEDS]
+    record = read_json(TUNED_DIR / "insertion_ddpg.json", "tuned configuration")
+    if "study_keys" in record:  # the study's own choice, replaced by ddpg_study's check
+        label = f"DDPG, the study's own choice (trial {record['study_trial']})"
+        cells += [_trained(label, "ddpg", s, quick, keys=record["study_keys"]) for s in SEEDS]
+    ddpg = [
+        _trained("DDPG, standard configuration", "ddpg", s, quick, keys=standard("ddpg"))
+        for s in SEEDS
+    ]
+    if ddpg[0].key != cells[len(SEEDS)].key:  # the DDPG row is not the standard one already
+        cells += ddpg
     cells += [
         _trained(label, algo, seed, quick)
         for label, algo in (("SAC", "sac"), ("TD3", "td3"))

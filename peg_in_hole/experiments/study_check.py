@@ -18,12 +18,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import optuna
 
 from peg_in_hole.agents.spaces import LIBRARY_DEFAULTS, SPACES
 from peg_in_hole.experiments.cells import Cell, Spec
+from peg_in_hole.experiments.records import read_record
 
 TRAIN_SEEDS = (11, 12)
 """Development training seeds (the tables train on 1-5)."""
@@ -89,4 +91,33 @@ def ddpg_study(
         tuple(cells),
         {},
         reference="trial 10 (the standard configuration)",
+        notes=study_notes,
     )
+
+
+def best(spec: Spec, root: Path) -> tuple[str, dict[str, list[float]]]:
+    """The candidate of highest mean success over the development seeds, and every
+    candidate's success per seed (from the cells' records under ``root``)."""
+    per: dict[str, list[float]] = {}
+    for cell in spec.cells:
+        record = read_record(root / "cells" / cell.key / "result.json", cell.key)
+        per.setdefault(cell.label, []).append(float(record["summary"]["success_rate"]))
+    return max(per, key=lambda label: sum(per[label]) / len(per[label])), per
+
+
+def study_notes(spec: Spec, root: Path) -> str:
+    """Markdown: each candidate's mean over the development seeds, and the one chosen."""
+    chosen, per = best(spec, root)
+    lines = [
+        "### The choice\n",
+        "| candidate | success, each development seed | mean |",
+        "|---|---|---|",
+    ]
+    for label, values in per.items():
+        seeds = ", ".join(f"{100 * v:.1f}%" for v in values)
+        lines.append(f"| {label} | {seeds} | {100 * sum(values) / len(values):.1f}% |")
+    lines.append(
+        f"\nThe best by mean success on the development seeds: **{chosen}**. Table 4's DDPG row "
+        "trains with it (`experiments/tuned/insertion_ddpg.json`).\n"
+    )
+    return "\n".join(lines)
