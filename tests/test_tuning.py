@@ -210,9 +210,14 @@ def test_an_amended_chosen_trial_trains_on_its_seed_and_replaces_it_only_if_it_r
         amend(cfg, tmp_path, report, {})
 
 
-def test_table4_s_standard_ddpg_row_trains_what_its_study_s_standard_trial_trained() -> None:
-    cells = [c for c in table4().cells if c.label == "DDPG, standard configuration"]
+def test_table4_s_ddpg_row_trains_what_its_study_s_standard_trial_trained() -> None:
+    # ddpg_study's check chose the standard configuration over the study's own choice
+    spec = table4()
+    cells = [c for c in spec.cells if c.label == "DDPG"]
     assert [c.train.seed for c in cells] == list(SEEDS)
+    own = [c for c in spec.cells if c.label == "DDPG, the study's own choice (trial 9)"]
+    assert len(own) == len(SEEDS) and own[0].train.off_policy.learning_starts == 100
+    assert not any(c.label == "DDPG, standard configuration" for c in spec.cells)
     base = {"n_envs": 1, "torch_threads": 1}
     changes = SPACES["ddpg"](optuna.trial.FixedTrial(LIBRARY_DEFAULTS["ddpg"]))
     study = trial_config(TuneConfig(system="paper", algo="ddpg", base=base), 10, changes)

@@ -72,7 +72,7 @@ def _table6(data: dict[str, Any]) -> str:
 
 
 def _table4(data: dict[str, Any]) -> str:
-    labels = ("PPO", "SAC", "TD3", "DDPG, standard configuration")
+    labels = ("PPO", "SAC", "TD3", "DDPG")
     return "; ".join(_iqm(data, label) for label in labels)
 
 
@@ -155,8 +155,7 @@ ROWS = (
         "`peg-in-hole reproduce table6`",
     ),
     Headline(
-        "Table 4, insertion at the 1 mm fit, 5 seeds a row: PPO, SAC, TD3, DDPG (standard "
-        "configuration); IQM [95% CI]",
+        "Table 4, insertion at the 1 mm fit, 5 seeds a row: PPO, SAC, TD3, DDPG; IQM [95% CI]",
         "results/table4/table4.json",
         "results/table4/table4.md",
         _table4,

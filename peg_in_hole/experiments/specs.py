@@ -79,10 +79,10 @@ def table4(quick: bool = False) -> Spec:
     """Paper Table 4: insertion success of PPO, DDPG, SAC and TD3, each tuned on the same
     budget, five seeds each, and adaptive impedance control, 5×50 each.
 
-    Not in the paper: DDPG's standard configuration too, five seeds. Its tuning study chose a
-    configuration on one seed's two evaluations; the standard one learned the task in training
-    (97% success) between them and lost it again, which the table's model selection every 1,000
-    steps can catch (docs/baselines.md)."""
+    DDPG trains with the configuration ``reproduce ddpg_study`` chose on development seeds (its
+    standard one); the configuration its tuning study chose on one seed's two evaluations is a
+    row of its own, not in the paper, as is the standard configuration where DDPG's row is
+    another (docs/baselines.md)."""
     cells = [
         _trained(label, algo, seed, quick)
         for label, algo in (("PPO", "ppo"), ("DDPG", "ddpg"))
@@ -354,7 +354,8 @@ def _table4_robust(quick: bool = False) -> Spec:
 
 
 def _ddpg_study(quick: bool = False) -> Spec:
-    return ddpg_study(tuned("insertion", "ddpg"), _trained, quick)
+    record = read_json(TUNED_DIR / "insertion_ddpg.json", "tuned configuration")
+    return ddpg_study(record.get("study_keys", record["keys"]), _trained, quick)
 
 
 SPECS: dict[str, Callable[[bool], Spec]] = {
