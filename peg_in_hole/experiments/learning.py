@@ -26,7 +26,7 @@ from peg_in_hole.agents.training import TrainConfig, train_env
 from peg_in_hole.config import override
 from peg_in_hole.experiments.cells import QUICK, Cell, Spec
 from peg_in_hole.experiments.conditions import system_keys
-from peg_in_hole.experiments.paper import TABLE_4
+from peg_in_hole.experiments.paper import FIG_15, TABLE_4
 from peg_in_hole.sim.randomize import randomize_keys
 from peg_in_hole.systems import DEFAULT_SYSTEM
 
@@ -118,7 +118,7 @@ def fig15_robust(keys_of: KeysOf, quick: bool = False) -> Spec:
         "fig15_robust",
         "Fig. 15 on the robust insertion, randomized: fuzzy against traditional reward (PPO)",
         tuple(cells),
-        {"fuzzy reward": 0.938, "traditional reward": 0.86},
+        FIG_15,
         reference="fuzzy reward",
     )
 

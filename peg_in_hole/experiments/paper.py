@@ -57,3 +57,7 @@ TABLE_10: dict[str, float] = {
 }
 """Table 10: success by shape and clearance (average steps 12.5, 10.0, 12.1, 12.0; times
 7.11, 6.04, 7.13, 6.44 s)."""
+
+
+FIG_15 = {"fuzzy reward": 0.938, "traditional reward": 0.86}
+"""Fig. 15's ablation: the success rates the paper reports for it (in its Table 11)."""

@@ -26,7 +26,7 @@ from peg_in_hole.experiments.learning import (
     table4_robust,
     trained_cell,
 )
-from peg_in_hole.experiments.paper import TABLE_4, TABLE_6
+from peg_in_hole.experiments.paper import FIG_15, TABLE_4, TABLE_6
 from peg_in_hole.experiments.robustness import ACCURATE, table8, table9, table10
 from peg_in_hole.experiments.study_check import ddpg_study
 from peg_in_hole.io import read_json
@@ -170,7 +170,7 @@ def fig15(quick: bool = False) -> Spec:
         "fig15",
         "Paper Fig. 15 / Table 11: fuzzy vs traditional reward (PPO)",
         tuple(cells),
-        {"fuzzy reward": 0.938, "traditional reward": 0.86},
+        FIG_15,
         reference="fuzzy reward",
     )
 
